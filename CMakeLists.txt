@@ -1,0 +1,82 @@
+cmake_minimum_required(VERSION 3.25)
+project(canopy LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+find_package(Vulkan REQUIRED)
+find_package(glm REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(TBB REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
+find_program(SPIRV_VAL spirv-val REQUIRED)
+
+# --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
+set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
+file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
+set(KERNELS camera trace_closest shade)
+set(EMBEDDED_SOURCES)
+foreach(kernel ${KERNELS})
+  set(spv ${CMAKE_BINARY_DIR}/shaders/${kernel}.spv)
+  set(cpp ${CMAKE_BINARY_DIR}/shaders/embedded_${kernel}.cpp)
+  # vulkan1.2: vulkan1.3 would emit LocalSizeId, which needs maintenance4.
+  add_custom_command(
+    OUTPUT ${spv}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/shaders
+    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${SHADER_DIR} -o ${spv} ${SHADER_DIR}/${kernel}.comp
+    COMMAND ${SPIRV_VAL} --target-env vulkan1.2 ${spv}
+    DEPENDS ${SHADER_DIR}/${kernel}.comp ${SHADER_SOURCES}
+    COMMENT "glslangValidator + spirv-val: ${kernel}.comp"
+    VERBATIM)
+  add_custom_command(
+    OUTPUT ${cpp}
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${spv} -DOUTPUT=${cpp} -DNAME=${kernel} -P ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
+    DEPENDS ${spv} ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
+    VERBATIM)
+  list(APPEND EMBEDDED_SOURCES ${cpp})
+endforeach()
+
+# --- The library every program and test shares. ---
+add_library(canopy_lib STATIC
+  src/scene/scene.cpp
+  src/scene/gltf_loader.cpp
+  src/scene/builtin_scenes.cpp
+  src/scene/generators.cpp
+  src/accel/sah_builder.cpp
+  src/accel/flatten.cpp
+  src/accel/cpu_traversal.cpp
+  src/gpu/context.cpp
+  src/gpu/buffer.cpp
+  src/gpu/pipeline.cpp
+  src/trace/tracer.cpp
+  src/trace/gpu_tracer.cpp
+  src/trace/embree_tracer.cpp
+  src/trace/cpu_tracer.cpp
+  src/trace/ray_io.cpp
+  src/render/renderer.cpp
+  src/render/image_io.cpp
+  ${EMBEDDED_SOURCES})
+target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
+target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)
+# -Wno-missing-field-initializers: Vulkan structs are written {VK_STRUCTURE_TYPE_...}, the rest zero.
+target_compile_options(canopy_lib PUBLIC -Wall -Wextra -Wno-missing-field-initializers)
+
+add_executable(canopy
+  src/app/main.cpp
+  src/app/render.cpp
+  src/app/trace.cpp)
+target_link_libraries(canopy PRIVATE canopy_lib CLI11::CLI11)
+
+# --- Tests ---
+enable_testing()
+include(GoogleTest)
+add_subdirectory(tests)

@@ -1,0 +1,22 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Camera kernel: one primary ray per pixel through the pixel's centre, row 0 at
+// the top of the image.
+#include "layout.h"
+
+layout(local_size_x = kGroupSize) in;
+
+layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { GpuRay rays[]; };
+layout(push_constant) uniform Push { CameraParams cam; };
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= cam.width * cam.height) return;
+    uint x = i % cam.width, y = i / cam.width;
+    float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
+    float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
+    rays[i].origin = cam.eye;
+    rays[i].tmin = 0.0;
+    rays[i].dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
+    rays[i].tmax = uintBitsToFloat(0x7F800000u);  // +inf
+}

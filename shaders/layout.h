@@ -1,0 +1,141 @@
+// Every GPU buffer layout, written once, included by C++ and by GLSL.
+//
+// GLSL sees std430 structs; C++ sees the same fields with plain float triples
+// for vec3, and static_asserts (at the end) check that every size and offset
+// agrees with the std430 rules (vec3 aligned to 16 bytes, a uint may follow it
+// in the same 16-byte slot). Do not copy whole structs between these buffers and
+// locals in GLSL: glslang 12 can emit invalid SPIR-V for such copies, so the
+// shaders read fields one by one.
+#ifndef CANOPY_LAYOUT_H
+#define CANOPY_LAYOUT_H
+
+#ifdef __cplusplus
+#include <cstddef>
+#include <cstdint>
+namespace canopy::gl {
+using uint = uint32_t;
+struct vec3 { float x, y, z; };
+struct vec4 { float x, y, z, w; };
+#define CANOPY_GPU_STRUCT(name) struct alignas(16) name
+#define CANOPY_CONST(type, name, value) constexpr type name = value
+#else
+#define CANOPY_GPU_STRUCT(name) struct name
+#define CANOPY_CONST(type, name, value) const type name = value
+#endif
+
+// Workgroup size of every 1D kernel. Not tied to the subgroup size (lavapipe's
+// follows the CPU's SIMD width).
+CANOPY_CONST(uint, kGroupSize, 64u);
+// Traversal stack entries. Builders bound the tree depth so this never overflows
+// (see SahBuilder::Config::max_depth).
+CANOPY_CONST(uint, kStackSize, 64u);
+// Triangle id of a miss; a miss also has t = +inf.
+CANOPY_CONST(uint, kNoHit, 0xFFFFFFFFu);
+// A child reference that points nowhere (only the right child of a root that is
+// a single leaf).
+CANOPY_CONST(uint, kInvalidChild, 0xFFFFFFFFu);
+
+// A ray: origin, [tmin, tmax] interval, direction (need not be unit length).
+CANOPY_GPU_STRUCT(GpuRay) {
+    vec3 origin; float tmin;
+    vec3 dir;    float tmax;
+};
+
+// A closest hit, exactly the 16-byte record of the hit file format. u, v are the
+// barycentric weights of the triangle's second and third vertex (Embree's
+// convention): p = (1-u-v)*v0 + u*v1 + v*v2.
+CANOPY_GPU_STRUCT(GpuHit) {
+    float t; uint triangle; float u; float v;
+};
+
+// Binary BVH node in the child-bounds layout of Aila and Laine (2009), 64 bytes.
+// Chosen over pbrt's 32-byte own-box node because one fetch gives both
+// children's boxes, so the kernel orders them by real entry distance and never
+// visits (or pushes) a child whose box the ray misses; as only interior nodes
+// are stored, the total size is the same as the 32-byte layout.
+// A child with count == 0 is an interior node (index into the node array); with
+// count > 0 it is a leaf of `count` triangles starting at `index` in the
+// triangle array.
+CANOPY_GPU_STRUCT(GpuBvhNode) {
+    vec3 left_lo;  uint left_index;
+    vec3 left_hi;  uint left_count;
+    vec3 right_lo; uint right_index;
+    vec3 right_hi; uint right_count;
+};
+
+// A triangle as the trace kernels read it, in leaf order; `id` is its triangle
+// id in the scene (see src/scene/triangle_soup.h).
+CANOPY_GPU_STRUCT(GpuTriangle) {
+    vec3 v0; uint id;
+    vec3 v1; uint pad1;
+    vec3 v2; uint pad2;
+};
+
+// Per triangle, in id order: what shading needs.
+CANOPY_GPU_STRUCT(GpuShadeTriangle) {
+    vec3 normal;    // unit geometric normal, (v1-v0) x (v2-v0)
+    uint material;  // index into the material buffer
+};
+
+CANOPY_GPU_STRUCT(GpuMaterial) {
+    vec4 base_color;  // linear RGBA
+    vec4 emissive;    // rgb emission, a unused
+};
+
+// Push constants of camera.comp.
+CANOPY_GPU_STRUCT(CameraParams) {
+    vec3 eye;     float tan_half_fov;
+    vec3 forward; float aspect;
+    vec3 right;   uint width;
+    vec3 up;      uint height;
+};
+
+// Push constants of the 1D kernels (trace, shade): a range of the buffers.
+CANOPY_GPU_STRUCT(RangeParams) {
+    uint offset; uint count; uint width; uint pad;
+};
+
+// pbrt's conservative slab test scales each slab's far distance by
+// 1 + 2*gamma(3), gamma(n) = n*eps/(1 - n*eps), eps = 2^-24: that covers the
+// rounding of (bound - origin) * inv_dir, so a ray that touches a box is never
+// missed (the false misses Ize 2013 shows).
+CANOPY_CONST(float, kBoxFarScale, 1.0f + 2.0f * (3.0f * 5.9604644775390625e-8f) / (1.0f - 3.0f * 5.9604644775390625e-8f));
+
+// Descriptor bindings, one list per kernel.
+CANOPY_CONST(uint, kCameraBindingRays, 0u);
+
+CANOPY_CONST(uint, kTraceBindingRays, 0u);
+CANOPY_CONST(uint, kTraceBindingHits, 1u);
+CANOPY_CONST(uint, kTraceBindingNodes, 2u);
+CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
+
+CANOPY_CONST(uint, kShadeBindingRays, 0u);
+CANOPY_CONST(uint, kShadeBindingHits, 1u);
+CANOPY_CONST(uint, kShadeBindingTriangles, 2u);
+CANOPY_CONST(uint, kShadeBindingMaterials, 3u);
+CANOPY_CONST(uint, kShadeBindingImage, 4u);
+
+#ifdef __cplusplus
+static_assert(sizeof(GpuRay) == 32 && offsetof(GpuRay, tmin) == 12 && offsetof(GpuRay, dir) == 16 &&
+              offsetof(GpuRay, tmax) == 28);
+static_assert(sizeof(GpuHit) == 16 && offsetof(GpuHit, triangle) == 4 && offsetof(GpuHit, u) == 8 &&
+              offsetof(GpuHit, v) == 12);
+static_assert(sizeof(GpuBvhNode) == 64 && offsetof(GpuBvhNode, left_index) == 12 &&
+              offsetof(GpuBvhNode, left_hi) == 16 && offsetof(GpuBvhNode, left_count) == 28 &&
+              offsetof(GpuBvhNode, right_lo) == 32 && offsetof(GpuBvhNode, right_index) == 44 &&
+              offsetof(GpuBvhNode, right_hi) == 48 && offsetof(GpuBvhNode, right_count) == 60);
+static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && offsetof(GpuTriangle, v1) == 16 &&
+              offsetof(GpuTriangle, v2) == 32);
+static_assert(sizeof(GpuShadeTriangle) == 16 && offsetof(GpuShadeTriangle, material) == 12);
+static_assert(sizeof(GpuMaterial) == 32 && offsetof(GpuMaterial, emissive) == 16);
+static_assert(sizeof(CameraParams) == 64 && offsetof(CameraParams, tan_half_fov) == 12 &&
+              offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
+              offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
+              offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
+static_assert(sizeof(RangeParams) == 16 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, width) == 8);
+}  // namespace canopy::gl
+#undef CANOPY_GPU_STRUCT
+#undef CANOPY_CONST
+#endif
+
+#endif  // CANOPY_LAYOUT_H

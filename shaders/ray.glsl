@@ -1,0 +1,36 @@
+// Per-ray values the box and triangle tests reuse (mirrors RayPrep in
+// src/accel/intersect.h).
+struct RayPrep {
+    vec3 org;
+    vec3 dir;
+    vec3 inv_dir;
+    int kx, ky, kz;   // watertight test: kz is the axis of largest |dir|
+    vec3 shear;       // (dir[kx]/dir[kz], dir[ky]/dir[kz], 1/dir[kz])
+    float tmin;
+    float tmax;
+};
+
+#define kInfinity uintBitsToFloat(0x7F800000u)
+
+RayPrep prepare_ray(vec3 org, vec3 dir, float tmin, float tmax) {
+    RayPrep r;
+    r.org = org;
+    r.dir = dir;
+    r.tmin = tmin;
+    r.tmax = tmax;
+    // A zero component would give 0 * inf = NaN in the slab test when the origin
+    // lies on a slab plane; a tiny signed value keeps it finite.
+    for (int a = 0; a < 3; ++a) {
+        float d = abs(dir[a]) < 1e-20 ? (dir[a] >= 0.0 ? 1e-20 : -1e-20) : dir[a];
+        r.inv_dir[a] = 1.0 / d;
+    }
+    vec3 ad = abs(dir);
+    r.kz = ad.x > ad.y ? (ad.x > ad.z ? 0 : 2) : (ad.y > ad.z ? 1 : 2);
+    r.kx = (r.kz + 1) % 3;
+    r.ky = (r.kx + 1) % 3;
+    if (dir[r.kz] < 0.0) {  // keep the winding, so the edge functions keep their signs
+        int k = r.kx; r.kx = r.ky; r.ky = k;
+    }
+    r.shear = vec3(dir[r.kx] / dir[r.kz], dir[r.ky] / dir[r.kz], 1.0 / dir[r.kz]);
+    return r;
+}

@@ -1,0 +1,60 @@
+// Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
+// child first; the includer declares `nodes` and `triangles`. Mirrors
+// trace_closest_cpu in src/accel/cpu_traversal.cpp.
+
+// Reads one triangle's vertices field by field (no struct copies; see layout.h).
+bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out float u, out float v) {
+    return intersect_triangle(r, triangles[i].v0, triangles[i].v1, triangles[i].v2, tmax, t, u, v);
+}
+
+void trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
+    float best = r.tmax;
+    uint stack_index[kStackSize];
+    uint stack_count[kStackSize];
+    float stack_t[kStackSize];
+    int sp = 0;
+    uint cur_index = 0u, cur_count = 0u;  // the root is always an interior node
+    for (;;) {
+        bool descend = false;
+        if (cur_count > 0u) {
+            for (uint i = cur_index; i < cur_index + cur_count; ++i) {
+                float t, u, v;
+                if (intersect_leaf_triangle(r, i, best, t, u, v)) {
+                    best = t;
+                    hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v;
+                }
+            }
+        } else {
+            uint ai = nodes[cur_index].left_index, ac = nodes[cur_index].left_count;
+            uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
+            float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kInfinity;
+            float bt = bi != kInvalidChild ? intersect_box(r, nodes[cur_index].right_lo, nodes[cur_index].right_hi, best) : kInfinity;
+            if (bt < at) {
+                uint si = ai, sc = ac; float st = at;
+                ai = bi; ac = bc; at = bt;
+                bi = si; bc = sc; bt = st;
+            }
+            if (at < kInfinity) {
+                if (bt < kInfinity) {
+                    stack_index[sp] = bi; stack_count[sp] = bc; stack_t[sp] = bt;
+                    ++sp;
+                }
+                cur_index = ai; cur_count = ac;
+                descend = true;
+            }
+        }
+        if (descend) continue;
+        // Pop the nearest pending child that can still hold a closer hit.
+        bool found = false;
+        while (sp > 0) {
+            --sp;
+            if (stack_t[sp] <= best) {
+                cur_index = stack_index[sp]; cur_count = stack_count[sp];
+                found = true;
+                break;
+            }
+        }
+        if (!found) return;
+    }
+}

@@ -1,0 +1,70 @@
+#include "accel/cpu_traversal.h"
+
+#include "accel/intersect.h"
+
+namespace canopy {
+namespace {
+
+glm::vec3 v3(const gl::vec3& v) { return {v.x, v.y, v.z}; }
+
+struct Entry {
+    uint32_t index, count;
+    float t;
+};
+
+}  // namespace
+
+Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
+    const RayPrep r(ray);
+    Hit hit = miss();
+    float best = ray.tmax;
+    Entry stack[gl::kStackSize];
+    int sp = 0;
+    Entry cur{0, 0, 0.0f};  // the root is always an interior node
+    for (;;) {
+        if (cur.count > 0) {
+            for (uint32_t i = cur.index; i < cur.index + cur.count; ++i) {
+                const gl::GpuTriangle& tri = bvh.triangles[i];
+                float t, u, v;
+                if (intersect_triangle(r, v3(tri.v0), v3(tri.v1), v3(tri.v2), best, t, u, v)) {
+                    best = t;
+                    hit = Hit{t, tri.id, u, v};
+                }
+            }
+        } else {
+            const gl::GpuBvhNode& n = bvh.nodes[cur.index];
+            Entry a{n.left_index, n.left_count, INFINITY}, b{n.right_index, n.right_count, INFINITY};
+            if (a.index != gl::kInvalidChild) a.t = intersect_box(r, v3(n.left_lo), v3(n.left_hi), best);
+            if (b.index != gl::kInvalidChild) b.t = intersect_box(r, v3(n.right_lo), v3(n.right_hi), best);
+            if (b.t < a.t) std::swap(a, b);
+            if (a.t < INFINITY) {
+                if (b.t < INFINITY) stack[sp++] = b;
+                cur = a;
+                continue;
+            }
+        }
+        // Pop the nearest pending child that can still hold a closer hit.
+        for (;;) {
+            if (sp == 0) return hit;
+            cur = stack[--sp];
+            if (cur.t <= best) break;
+        }
+    }
+}
+
+Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray) {
+    const RayPrep r(ray);
+    Hit hit = miss();
+    float best = ray.tmax;
+    for (uint32_t id = 0; id < soup.size(); ++id) {
+        const Triangle& tri = soup.triangles[id];
+        float t, u, v;
+        if (intersect_triangle(r, tri.v[0], tri.v[1], tri.v[2], best, t, u, v)) {
+            best = t;
+            hit = Hit{t, id, u, v};
+        }
+    }
+    return hit;
+}
+
+}  // namespace canopy

@@ -1,0 +1,18 @@
+// Reference traversals on the CPU: the flattened BVH exactly as the GPU kernel
+// walks it, and brute force over the soup. They are the ground truth that the
+// tests hold every other tracer to.
+#pragma once
+
+#include "accel/flatten.h"
+#include "accel/ray.h"
+
+namespace canopy {
+
+// Stack-based closest hit, nearer child first: the algorithm of
+// shaders/traverse_bvh.glsl.
+Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray);
+
+// Every triangle, same triangle test: the definition of the right answer.
+Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray);
+
+}  // namespace canopy

@@ -1,0 +1,26 @@
+// Rays and hits on the CPU are the GPU records themselves (shaders/layout.h),
+// so a ray buffer can go to any tracer unchanged.
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#include <glm/glm.hpp>
+
+#include "layout.h"
+
+namespace canopy {
+
+using Ray = gl::GpuRay;
+using Hit = gl::GpuHit;
+
+inline Ray make_ray(const glm::vec3& o, const glm::vec3& d, float tmin = 0.0f,
+                    float tmax = std::numeric_limits<float>::infinity()) {
+    return Ray{{o.x, o.y, o.z}, tmin, {d.x, d.y, d.z}, tmax};
+}
+inline Hit miss() { return Hit{std::numeric_limits<float>::infinity(), gl::kNoHit, 0.0f, 0.0f}; }
+inline bool is_hit(const Hit& h) { return h.triangle != gl::kNoHit; }
+inline glm::vec3 origin(const Ray& r) { return {r.origin.x, r.origin.y, r.origin.z}; }
+inline glm::vec3 direction(const Ray& r) { return {r.dir.x, r.dir.y, r.dir.z}; }
+
+}  // namespace canopy

@@ -1,0 +1,58 @@
+// canopy: a ray tracer on Vulkan compute that compares spatial structures
+// against Embree. Exit codes: 0 success, 2 bad input or usage, 3 GPU failure,
+// 4 validation messages under --validate.
+#include <cstdio>
+#include <exception>
+
+#include "app/commands.h"
+#include "scene/scene.h"
+
+namespace canopy::app {
+
+void GpuOptions::add_to(CLI::App& cmd) {
+    cmd.add_option("--device", device, "Vulkan device index (default: discrete, then integrated, then CPU/lavapipe)")
+        ->check(CLI::NonNegativeNumber);
+    cmd.add_flag("--validate", validate,
+                 "Enable VK_LAYER_KHRONOS_validation; any message it reports fails the command (exit 4). "
+                 "Also enabled by CANOPY_VALIDATION=1");
+}
+
+int finish(const gpu::Context& ctx) {
+    if (ctx.validation_messages() == 0) return 0;
+    std::fprintf(stderr, "canopy: error: %zu validation message(s)\n", ctx.validation_messages());
+    return 4;
+}
+
+}  // namespace canopy::app
+
+int main(int argc, char** argv) {
+    CLI::App app{"canopy: trace SAH BVHs in Vulkan compute shaders, checked against Embree"};
+    app.require_subcommand(1);
+    app.set_version_flag("--version", "canopy 0.1");
+    canopy::app::add_render_command(app);
+    canopy::app::add_trace_command(app);
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::RuntimeError& e) {
+        return e.get_exit_code();  // a command's own failure, already reported
+    } catch (const CLI::ParseError& e) {
+        app.exit(e);
+        return 2;
+    } catch (const canopy::InputError& e) {
+        std::fprintf(stderr, "canopy: error: %s\n", e.what());
+        return 2;
+    } catch (const canopy::gpu::GpuError& e) {
+        std::fprintf(stderr, "canopy: error: GPU: %s\n", e.what());
+        return 3;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "canopy: error: %s\n", e.what());
+        return 1;
+    }
+    return 0;
+}

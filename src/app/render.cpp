@@ -1,0 +1,50 @@
+// canopy render [SCENE] [--accel sah|embree] [--width W] [--height H] [--out FILE.png]
+#include <cstdio>
+#include <map>
+
+#include "app/commands.h"
+#include "render/renderer.h"
+#include "scene/scene.h"
+
+namespace canopy::app {
+
+void add_render_command(CLI::App& app) {
+    struct Args {
+        std::string scene, out = "canopy.png";
+        RenderOptions render;
+        GpuOptions gpu;
+    };
+    auto args = std::make_shared<Args>();
+    CLI::App* cmd = app.add_subcommand("render", "Render a scene (glTF, or the built-in Cornell box) to a PNG");
+    cmd->add_option("scene", args->scene, "glTF 2.0 file (.gltf or .glb); omitted: the built-in Cornell box");
+    const std::map<std::string, Accel> accels{{"sah", Accel::Sah}, {"embree", Accel::Embree}};
+    cmd->add_option("--accel", args->render.accel,
+                    "Structure that traces the rays: sah (our SAH BVH on the GPU) or embree (Embree 3 on the CPU, "
+                    "same rays, same shading)")
+        ->transform(CLI::CheckedTransformer(accels, CLI::ignore_case))
+        ->default_str("sah");
+    cmd->add_option("--width", args->render.width, "Image width in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
+    cmd->add_option("--height", args->render.height, "Image height in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
+    cmd->add_option("--out", args->out, "Output PNG file")->capture_default_str();
+    args->gpu.add_to(*cmd);
+    cmd->callback([args] {
+        const Scene scene = load_scene(args->scene);
+        gpu::Context ctx(args->gpu.context());
+        std::printf("device: %s\n", ctx.description().c_str());
+        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+        RenderStats st;
+        const Image image = render(ctx, scene, args->render, &st);
+        write_png(args->out, image);
+        const char* accel = accel_name(args->render.accel);
+        std::printf("build: %.2f ms (%s)\n", st.build_ms, accel);
+        std::printf("trace: %.2f ms (%s, %s)\n", st.trace_ms, accel,
+                    st.gpu_timed ? "GPU timestamps" : args->render.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock");
+        std::printf("total: %.2f ms\n", st.total_ms);
+        std::printf("primary rays: %zu, %.3f Mrays/s (%s)\n", st.primary_rays,
+                    st.trace_ms > 0 ? st.primary_rays / (st.trace_ms * 1e3) : 0.0, accel);
+        std::printf("wrote %s (%dx%d)\n", args->out.c_str(), image.width, image.height);
+        if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
+    });
+}
+
+}  // namespace canopy::app

@@ -1,0 +1,15 @@
+// SPIR-V of every kernel, compiled from shaders/ at build time (glslangValidator,
+// checked by spirv-val) and embedded, so the program runs from any directory.
+// The definitions are generated into the build tree.
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+namespace canopy::shaders {
+
+std::span<const uint32_t> camera();
+std::span<const uint32_t> trace_closest();
+std::span<const uint32_t> shade();
+
+}  // namespace canopy::shaders

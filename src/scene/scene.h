@@ -1,0 +1,68 @@
+// Scene: what a file or a built-in generator describes, already flattened to
+// world space. Later issues add lights; for now a scene is triangles, materials
+// and an optional camera.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "scene/triangle_soup.h"
+
+namespace canopy {
+
+// Bad input from outside (a scene file, a ray file): the message names the file
+// and the problem, and the programs turn it into a one-line error and exit code 2.
+struct InputError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+struct Material {
+    std::string name;
+    glm::vec4 base_color{0.8f, 0.8f, 0.8f, 1.0f};  // linear RGBA (glTF baseColorFactor)
+    float metallic = 0.0f;
+    float roughness = 1.0f;
+    glm::vec3 emissive{0.0f};
+};
+
+// A pinhole camera in world space. yfov in radians; aspect comes from the image.
+struct Camera {
+    glm::vec3 eye{0.0f, 0.0f, 1.0f};
+    glm::vec3 forward{0.0f, 0.0f, -1.0f};  // unit
+    glm::vec3 up{0.0f, 1.0f, 0.0f};        // unit, orthogonal to forward
+    float yfov = 0.8f;
+};
+
+struct Scene {
+    std::string name;                  // file path or built-in name, for messages
+    TriangleSoup soup;
+    std::vector<Material> materials;   // never empty once loaded (a default is added)
+    std::optional<Camera> camera;      // the first glTF camera, if any
+};
+
+// A camera looking at the centre of `bounds` from the +z side (slightly above),
+// far enough back that the whole box fits in the vertical field of view.
+Camera frame_bounds(const Aabb& bounds, float yfov = 0.8f);
+
+// The camera to render with: the scene's own, or one that frames its bounds.
+inline Camera render_camera(const Scene& s) { return s.camera ? *s.camera : frame_bounds(s.soup.bounds()); }
+
+// glTF 2.0 (.gltf with external or embedded buffers, or .glb), default scene
+// (or scene 0 when none is marked). Every triangle primitive, node transforms
+// (matrix or TRS) applied through the whole hierarchy; indexed and non-indexed.
+// Throws InputError naming the file for anything missing, malformed, out of
+// range or without triangles.
+Scene load_gltf(const std::filesystem::path& file);
+
+// The built-in default scene, generated in code: a Cornell box with a mirror
+// sphere and a point light (the light arrives with the lighting issue).
+Scene builtin_cornell_box();
+
+// Loads `path`, or returns the built-in scene when `path` is empty.
+Scene load_scene(const std::string& path);
+
+}  // namespace canopy

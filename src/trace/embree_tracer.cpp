@@ -1,0 +1,73 @@
+#include "trace/embree_tracer.h"
+
+#include <stdexcept>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace canopy {
+
+EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
+    device_ = rtcNewDevice(nullptr);
+    if (!device_) throw std::runtime_error("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
+    const auto start = std::chrono::steady_clock::now();
+    scene_ = rtcNewScene(device_);
+    rtcSetSceneBuildQuality(scene_, quality);
+    RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    const size_t n = soup.size();
+    // Unshared vertices: triangle i uses vertices 3i, 3i+1, 3i+2, so Embree sees
+    // exactly our world-space floats and its primID is our triangle id.
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                          3 * sizeof(float), 3 * n));
+    auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                               3 * sizeof(uint32_t), n));
+    if (n > 0 && (!v || !idx)) throw std::runtime_error("Embree could not allocate geometry buffers");
+    for (size_t i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) {
+            const glm::vec3& p = soup.triangles[i].v[k];
+            v[9 * i + 3 * k + 0] = p.x;
+            v[9 * i + 3 * k + 1] = p.y;
+            v[9 * i + 3 * k + 2] = p.z;
+            idx[3 * i + k] = static_cast<uint32_t>(3 * i + k);
+        }
+    }
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(scene_, geom);
+    rtcReleaseGeometry(geom);
+    rtcCommitScene(scene_);
+    build_ms_ = ms_since(start);
+    if (rtcGetDeviceError(device_) != RTC_ERROR_NONE) throw std::runtime_error("Embree failed to build the scene");
+}
+
+EmbreeTracer::~EmbreeTracer() {
+    if (scene_) rtcReleaseScene(scene_);
+    if (device_) rtcReleaseDevice(device_);
+}
+
+std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays) {
+    std::vector<Hit> hits(rays.size());
+    const auto start = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size(), 256), [&](const tbb::blocked_range<size_t>& range) {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        for (size_t i = range.begin(); i != range.end(); ++i) {
+            const Ray& r = rays[i];
+            RTCRayHit rh{};
+            rh.ray.org_x = r.origin.x; rh.ray.org_y = r.origin.y; rh.ray.org_z = r.origin.z;
+            rh.ray.dir_x = r.dir.x; rh.ray.dir_y = r.dir.y; rh.ray.dir_z = r.dir.z;
+            rh.ray.tnear = r.tmin;
+            rh.ray.tfar = r.tmax;
+            rh.ray.mask = 0xFFFFFFFFu;
+            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+            rtcIntersect1(scene_, &context, &rh);
+            hits[i] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? miss()
+                                                                 : Hit{rh.ray.tfar, rh.hit.primID, rh.hit.u, rh.hit.v};
+        }
+    });
+    trace_ms_ = ms_since(start);
+    return hits;
+}
+
+}  // namespace canopy

@@ -1,0 +1,27 @@
+// Embree 3 (rtcIntersect1 on one triangle geometry whose primIDs are our
+// triangle ids), on all cores via TBB: the reference every structure is held to.
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include "scene/triangle_soup.h"
+#include "trace/tracer.h"
+
+namespace canopy {
+
+class EmbreeTracer : public Tracer {
+public:
+    explicit EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality = RTC_BUILD_QUALITY_MEDIUM);
+    ~EmbreeTracer() override;
+    EmbreeTracer(const EmbreeTracer&) = delete;
+    EmbreeTracer& operator=(const EmbreeTracer&) = delete;
+
+    std::string name() const override { return "embree"; }
+    std::vector<Hit> trace(std::span<const Ray> rays) override;
+
+private:
+    RTCDevice device_ = nullptr;
+    RTCScene scene_ = nullptr;
+};
+
+}  // namespace canopy

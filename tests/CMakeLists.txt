@@ -1,0 +1,20 @@
+# Every test binary runs its Vulkan work under VK_LAYER_KHRONOS_validation
+# (CANOPY_VALIDATION=1) and fails on any message it reports.
+set(TEST_ENV "CANOPY_VALIDATION=1;XDG_RUNTIME_DIR=${CMAKE_BINARY_DIR}/xdg")
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/xdg)
+
+function(canopy_test name)
+  add_executable(${name} ${name}.cpp ${ARGN})
+  target_link_libraries(${name} PRIVATE canopy_lib GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    CANOPY_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    CANOPY_BINARY="$<TARGET_FILE:canopy>")
+  gtest_discover_tests(${name} PROPERTIES ENVIRONMENT "${TEST_ENV}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+canopy_test(test_sah_builder)
+canopy_test(test_gltf_loader)
+canopy_test(test_ray_io)
+canopy_test(test_gpu_tracer)
+canopy_test(test_cli)
+add_dependencies(test_cli canopy)

@@ -1,0 +1,806 @@
+// Tests for canopy::load_gltf: models are built in code with tinygltf, written
+// to a temporary directory as .gltf (embedded or external buffers) or .glb,
+// loaded back, and compared with world positions computed here independently
+// (plain arithmetic, not the loader's glm code path).
+#include <tiny_gltf.h>
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <glm/glm.hpp>
+
+#include "scene/scene.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kTol = 1e-5;
+
+// ---------------------------------------------------------------- transforms
+// An affine map x -> M x + t, in double, built and applied by hand.
+struct Xf {
+    double m[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};  // m[row][col]
+    double t[3] = {0, 0, 0};
+
+    std::array<double, 3> point(const std::array<double, 3>& p) const {
+        std::array<double, 3> r{};
+        for (int i = 0; i < 3; ++i) r[i] = m[i][0] * p[0] + m[i][1] * p[1] + m[i][2] * p[2] + t[i];
+        return r;
+    }
+    std::array<double, 3> dir(const std::array<double, 3>& p) const {
+        std::array<double, 3> r{};
+        for (int i = 0; i < 3; ++i) r[i] = m[i][0] * p[0] + m[i][1] * p[1] + m[i][2] * p[2];
+        return r;
+    }
+};
+
+// a then b: (a * b)(x) = a(b(x))
+Xf compose(const Xf& a, const Xf& b) {
+    Xf r;
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            r.m[i][j] = 0;
+            for (int k = 0; k < 3; ++k) r.m[i][j] += a.m[i][k] * b.m[k][j];
+        }
+        r.t[i] = a.t[i];
+        for (int k = 0; k < 3; ++k) r.t[i] += a.m[i][k] * b.t[k];
+    }
+    return r;
+}
+
+// Unit quaternion (x, y, z, w) for a rotation of `angle` about `axis`.
+std::vector<double> axis_angle(double ax, double ay, double az, double angle) {
+    double n = std::sqrt(ax * ax + ay * ay + az * az);
+    double s = std::sin(angle / 2) / n;
+    return {ax * s, ay * s, az * s, std::cos(angle / 2)};
+}
+
+// T * R * S, with the rotation matrix from the textbook quaternion formula.
+Xf trs(const std::vector<double>& t, const std::vector<double>& q, const std::vector<double>& s) {
+    Xf r;
+    double x = q[0], y = q[1], z = q[2], w = q[3];
+    double R[3][3] = {
+        {1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)},
+        {2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)},
+        {2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)},
+    };
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) r.m[i][j] = R[i][j] * s[size_t(j)];
+        r.t[i] = t[size_t(i)];
+    }
+    return r;
+}
+
+// From 16 column-major values (glTF node.matrix), affine part only.
+Xf from_column_major(const std::vector<double>& c) {
+    Xf r;
+    for (int col = 0; col < 3; ++col)
+        for (int row = 0; row < 3; ++row) r.m[row][col] = c[size_t(col * 4 + row)];
+    for (int row = 0; row < 3; ++row) r.t[row] = c[size_t(12 + row)];
+    return r;
+}
+
+std::array<double, 3> normalized(std::array<double, 3> v) {
+    double n = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    return {v[0] / n, v[1] / n, v[2] / n};
+}
+
+void expect_vec(const glm::vec3& got, const std::array<double, 3>& want, const std::string& what) {
+    EXPECT_NEAR(got.x, want[0], kTol) << what;
+    EXPECT_NEAR(got.y, want[1], kTol) << what;
+    EXPECT_NEAR(got.z, want[2], kTol) << what;
+}
+
+void expect_tri(const canopy::Triangle& got, const Xf& xf, const std::array<std::array<double, 3>, 3>& local,
+                const std::string& what) {
+    for (int k = 0; k < 3; ++k) expect_vec(got.v[k], xf.point(local[size_t(k)]), what + " vertex " + std::to_string(k));
+}
+
+using Tri = std::array<std::array<double, 3>, 3>;
+
+// ---------------------------------------------------------------- model builder
+struct Builder {
+    tinygltf::Model model;
+
+    Builder() {
+        model.asset.version = "2.0";
+        model.asset.generator = "canopy test";
+        model.buffers.emplace_back();
+    }
+
+    void append(const void* data, size_t n) {
+        auto& buf = model.buffers[0].data;
+        while (buf.size() % 4) buf.push_back(0);
+        const auto* p = static_cast<const unsigned char*>(data);
+        buf.insert(buf.end(), p, p + n);
+    }
+
+    int view(const void* data, size_t n, int target, size_t stride = 0) {
+        auto& buf = model.buffers[0].data;
+        while (buf.size() % 4) buf.push_back(0);
+        tinygltf::BufferView v;
+        v.buffer = 0;
+        v.byteOffset = buf.size();
+        v.byteLength = n;
+        v.byteStride = stride;
+        v.target = target;
+        append(data, n);
+        model.bufferViews.push_back(v);
+        return int(model.bufferViews.size() - 1);
+    }
+
+    int accessor(int view, int ctype, int type, size_t count, size_t offset = 0) {
+        tinygltf::Accessor a;
+        a.bufferView = view;
+        a.componentType = ctype;
+        a.type = type;
+        a.count = count;
+        a.byteOffset = offset;
+        model.accessors.push_back(a);
+        return int(model.accessors.size() - 1);
+    }
+
+    int positions(const std::vector<std::array<float, 3>>& p) {
+        int v = view(p.data(), p.size() * 12, TINYGLTF_TARGET_ARRAY_BUFFER);
+        int a = accessor(v, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, p.size());
+        auto& acc = model.accessors[size_t(a)];
+        acc.minValues = {1e30, 1e30, 1e30};
+        acc.maxValues = {-1e30, -1e30, -1e30};
+        for (const auto& q : p)
+            for (int k = 0; k < 3; ++k) {
+                acc.minValues[size_t(k)] = std::min(acc.minValues[size_t(k)], double(q[size_t(k)]));
+                acc.maxValues[size_t(k)] = std::max(acc.maxValues[size_t(k)], double(q[size_t(k)]));
+            }
+        return a;
+    }
+    // Positions from the local triangles, non-indexed.
+    int positions(const std::vector<Tri>& tris) {
+        std::vector<std::array<float, 3>> p;
+        for (const Tri& t : tris)
+            for (const auto& v : t) p.push_back({float(v[0]), float(v[1]), float(v[2])});
+        return positions(p);
+    }
+
+    int indices16(const std::vector<uint16_t>& idx) {
+        int v = view(idx.data(), idx.size() * 2, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+        return accessor(v, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT, TINYGLTF_TYPE_SCALAR, idx.size());
+    }
+    int indices32(const std::vector<uint32_t>& idx) {
+        int v = view(idx.data(), idx.size() * 4, TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+        return accessor(v, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, TINYGLTF_TYPE_SCALAR, idx.size());
+    }
+
+    static tinygltf::Primitive prim(int pos, int indices = -1, int material = -1, int mode = TINYGLTF_MODE_TRIANGLES) {
+        tinygltf::Primitive p;
+        p.attributes["POSITION"] = pos;
+        p.indices = indices;
+        p.material = material;
+        p.mode = mode;
+        return p;
+    }
+
+    int mesh(const std::vector<tinygltf::Primitive>& prims) {
+        tinygltf::Mesh m;
+        m.primitives = prims;
+        model.meshes.push_back(m);
+        return int(model.meshes.size() - 1);
+    }
+
+    int node(int mesh = -1, const std::vector<int>& children = {}) {
+        tinygltf::Node n;
+        n.mesh = mesh;
+        n.children = children;
+        model.nodes.push_back(n);
+        return int(model.nodes.size() - 1);
+    }
+
+    void scene(const std::vector<int>& roots) {
+        tinygltf::Scene s;
+        s.nodes = roots;
+        model.scenes.push_back(s);
+        model.defaultScene = 0;
+    }
+};
+
+enum class Format { EmbeddedGltf, ExternalBin, Glb };
+
+class GltfLoaderTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        static std::atomic<int> counter{0};
+        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+        dir_ = fs::temp_directory_path() /
+               ("canopy_gltf_" + std::string(info->name()) + "_" + std::to_string(::getpid()) + "_" +
+                std::to_string(counter++));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override {
+        std::error_code ec;
+        fs::remove_all(dir_, ec);
+    }
+
+    fs::path write(Builder& b, const std::string& name, Format format = Format::EmbeddedGltf) {
+        fs::path p = dir_ / name;
+        tinygltf::TinyGLTF gltf;
+        if (format == Format::ExternalBin) b.model.buffers[0].uri = fs::path(name).stem().string() + "_data.bin";
+        else b.model.buffers[0].uri.clear();
+        const bool embed = format == Format::EmbeddedGltf;
+        const bool binary = format == Format::Glb;
+        EXPECT_TRUE(gltf.WriteGltfSceneToFile(&b.model, p.string(), true, embed, true, binary)) << p;
+        return p;
+    }
+
+    fs::path write_text(const std::string& name, const std::string& text) {
+        fs::path p = dir_ / name;
+        std::ofstream(p, std::ios::binary) << text;
+        return p;
+    }
+
+    // Loads `p`, expecting an InputError whose one-line message names the file
+    // and contains `needle`.
+    void expect_error(const fs::path& p, const std::string& needle) {
+        try {
+            canopy::Scene s = canopy::load_gltf(p);
+            ADD_FAILURE() << "loaded " << p << " without error (" << s.soup.size() << " triangles)";
+        } catch (const canopy::InputError& e) {
+            std::string msg = e.what();
+            EXPECT_NE(msg.find(p.filename().string()), std::string::npos) << msg;
+            EXPECT_EQ(msg.find('\n'), std::string::npos) << msg;
+            EXPECT_EQ(msg.find('\r'), std::string::npos) << msg;
+            EXPECT_NE(msg.find(needle), std::string::npos) << "message: " << msg << "\nexpected to contain: " << needle;
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << "wrong exception type: " << e.what();
+        }
+    }
+
+    fs::path dir_;
+};
+
+const Tri kTriA = {{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}};
+const Tri kTriB = {{{1, 2, 3}, {-1, 0.5, 2}, {0.25, -3, 1}}};
+const Tri kTriC = {{{-2, -2, 0.5}, {3, 1, -1}, {0, 4, 2}}};
+
+// A single-node model with one indexed/non-indexed triangle primitive.
+Builder one_mesh(const std::vector<Tri>& tris, int index_bits) {
+    Builder b;
+    int prim;
+    if (index_bits == 0) {
+        prim = b.mesh({Builder::prim(b.positions(tris))});
+    } else {
+        // Shared vertex list in reverse order, indices pick them back out.
+        std::vector<std::array<float, 3>> verts;
+        std::vector<uint32_t> idx;
+        for (const Tri& t : tris)
+            for (const auto& v : t) verts.insert(verts.begin(), {float(v[0]), float(v[1]), float(v[2])});
+        for (size_t i = 0; i < tris.size() * 3; ++i) idx.push_back(uint32_t(verts.size() - 1 - i));
+        int pos = b.positions(verts);
+        int ind = index_bits == 16 ? b.indices16(std::vector<uint16_t>(idx.begin(), idx.end())) : b.indices32(idx);
+        prim = b.mesh({Builder::prim(pos, ind)});
+    }
+    b.scene({b.node(prim)});
+    return b;
+}
+
+void expect_identity_tris(const canopy::Scene& s, const std::vector<Tri>& tris) {
+    ASSERT_EQ(s.soup.size(), tris.size());
+    ASSERT_EQ(s.soup.material.size(), tris.size());
+    Xf id;
+    for (size_t i = 0; i < tris.size(); ++i) expect_tri(s.soup.triangles[i], id, tris[i], "triangle " + std::to_string(i));
+}
+
+// ---------------------------------------------------------------- formats
+
+TEST_F(GltfLoaderTest, EmbeddedBufferNonIndexed) {
+    Builder b = one_mesh({kTriA, kTriB}, 0);
+    fs::path p = write(b, "embedded.gltf", Format::EmbeddedGltf);
+    std::ifstream in(p);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_NE(text.find("data:application/octet-stream;base64,"), std::string::npos) << "buffer not embedded";
+    canopy::Scene s = canopy::load_gltf(p);
+    expect_identity_tris(s, {kTriA, kTriB});
+    EXPECT_EQ(s.name, p.string());
+    ASSERT_EQ(s.materials.size(), 1u);  // just the default
+    EXPECT_EQ(s.soup.material[0], 0u);
+    EXPECT_FALSE(s.camera.has_value());
+}
+
+TEST_F(GltfLoaderTest, ExternalBinUint16) {
+    Builder b = one_mesh({kTriB, kTriC, kTriA}, 16);
+    fs::path p = write(b, "external.gltf", Format::ExternalBin);
+    ASSERT_TRUE(fs::exists(dir_ / "external_data.bin")) << "no external .bin written";
+    canopy::Scene s = canopy::load_gltf(p);
+    expect_identity_tris(s, {kTriB, kTriC, kTriA});
+}
+
+TEST_F(GltfLoaderTest, ExternalBinMissing) {
+    Builder b = one_mesh({kTriA}, 16);
+    fs::path p = write(b, "nobin.gltf", Format::ExternalBin);
+    fs::remove(dir_ / "nobin_data.bin");
+    expect_error(p, "nobin.gltf: ");
+}
+
+TEST_F(GltfLoaderTest, GlbUint32) {
+    Builder b = one_mesh({kTriC, kTriA}, 32);
+    fs::path p = write(b, "binary.glb", Format::Glb);
+    {
+        std::ifstream in(p, std::ios::binary);
+        char magic[4] = {};
+        in.read(magic, 4);
+        ASSERT_EQ(std::string(magic, 4), "glTF");
+    }
+    canopy::Scene s = canopy::load_gltf(p);
+    expect_identity_tris(s, {kTriC, kTriA});
+}
+
+TEST_F(GltfLoaderTest, GlbDetectedByMagicWithOtherExtension) {
+    Builder b = one_mesh({kTriB}, 32);
+    fs::path glb = write(b, "binary.glb", Format::Glb);
+    fs::path other = dir_ / "binary_renamed.gltf";
+    fs::copy_file(glb, other);
+    expect_identity_tris(canopy::load_gltf(other), {kTriB});
+}
+
+TEST_F(GltfLoaderTest, ByteStrideInterleaved) {
+    // Positions interleaved with a dummy float4 per vertex: stride 28 bytes, offset 0.
+    Builder b;
+    std::vector<float> data;
+    for (const auto& v : kTriC) {
+        data.insert(data.end(), {float(v[0]), float(v[1]), float(v[2]), 9.f, 9.f, 9.f, 9.f});
+    }
+    int view = b.view(data.data(), data.size() * 4, TINYGLTF_TARGET_ARRAY_BUFFER, 28);
+    int pos = b.accessor(view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC3, 3);
+    b.scene({b.node(b.mesh({Builder::prim(pos)}))});
+    expect_identity_tris(canopy::load_gltf(write(b, "stride.gltf")), {kTriC});
+}
+
+TEST_F(GltfLoaderTest, StripAndFan) {
+    Builder b;
+    std::vector<std::array<float, 3>> v = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 2, 0}};
+    int pos = b.positions(v);
+    int fan_idx = b.indices16({0, 1, 2, 3, 4});
+    b.scene({b.node(b.mesh({Builder::prim(pos, -1, -1, TINYGLTF_MODE_TRIANGLE_STRIP),
+                            Builder::prim(pos, fan_idx, -1, TINYGLTF_MODE_TRIANGLE_FAN),
+                            Builder::prim(pos, -1, -1, TINYGLTF_MODE_LINE_STRIP)}))});
+    canopy::Scene s = canopy::load_gltf(write(b, "strip.gltf"));
+    const std::vector<std::array<int, 3>> want = {{0, 1, 2}, {1, 3, 2}, {2, 3, 4},   // strip
+                                                  {0, 1, 2}, {0, 2, 3}, {0, 3, 4}};  // fan
+    ASSERT_EQ(s.soup.size(), want.size());
+    for (size_t t = 0; t < want.size(); ++t)
+        for (int k = 0; k < 3; ++k) {
+            const auto& w = v[size_t(want[t][size_t(k)])];
+            expect_vec(s.soup.triangles[t].v[k], {w[0], w[1], w[2]}, "triangle " + std::to_string(t));
+        }
+}
+
+// ---------------------------------------------------------------- hierarchy
+
+TEST_F(GltfLoaderTest, HierarchyTransformsAndTriangleOrder) {
+    // Node indices deliberately differ from the traversal order.
+    //   scene roots: [2, 4]
+    //   node 2 (TRS, mesh 0 with two primitives), children [0, 3]
+    //     node 0 (matrix, mesh 1), children [1]
+    //       node 1 (TRS translation+scale, mesh 2)
+    //     node 3 (TRS rotation only, mesh 3)
+    //   node 4 (no transform, mesh 4)
+    // Expected triangle order: mesh0.prim0, mesh0.prim1 (2 tris), mesh1, mesh2, mesh3, mesh4.
+    const Tri t0 = kTriA, t1a = kTriB, t1b = kTriC;
+    const Tri t2 = {{{0.5, 0.5, 0.5}, {1.5, 0.5, 0.5}, {0.5, 1.5, -0.5}}};
+    const Tri t3 = {{{-1, 0, 0}, {0, -1, 0}, {0, 0, -1}}};
+    const Tri t4 = {{{2, 0, 1}, {0, 2, 1}, {1, 1, 3}}};
+    const Tri t5 = {{{7, 7, 7}, {8, 7, 7}, {7, 8, 7}}};
+
+    Builder b;
+    int m0 = b.mesh({Builder::prim(b.positions({t0})), Builder::prim(b.positions({t1a, t1b}))});
+    int m1 = b.mesh({Builder::prim(b.positions({t2}))});
+    int m2 = b.mesh({Builder::prim(b.positions({t3}))});
+    int m3 = b.mesh({Builder::prim(b.positions({t4}))});
+    int m4 = b.mesh({Builder::prim(b.positions({t5}))});
+
+    const std::vector<double> a_t = {1, -2, 0.5}, a_r = axis_angle(1, 2, 3, 0.7), a_s = {2, 0.5, 3};
+    const std::vector<double> b_m = {0, 1, 0, 0,  -1, 0, 0, 0,  0.5, 0, 2, 0,  5, -1, 0.5, 1};
+    const std::vector<double> d_t = {0.25, -4, 1}, d_s = {1.5, 1.5, 0.5};
+    const std::vector<double> c_r = axis_angle(1, 0, 0, 0.78539816339744831);
+
+    b.model.nodes.resize(5);
+    auto& n0 = b.model.nodes[0];
+    n0.mesh = m1;
+    n0.matrix = b_m;
+    n0.children = {1};
+    auto& n1 = b.model.nodes[1];
+    n1.mesh = m2;
+    n1.translation = d_t;
+    n1.scale = d_s;
+    auto& n2 = b.model.nodes[2];
+    n2.mesh = m0;
+    n2.translation = a_t;
+    n2.rotation = a_r;
+    n2.scale = a_s;
+    n2.children = {0, 3};
+    auto& n3 = b.model.nodes[3];
+    n3.mesh = m3;
+    n3.rotation = c_r;
+    b.model.nodes[4].mesh = m4;
+    b.scene({2, 4});
+
+    const Xf A = trs(a_t, a_r, a_s);
+    const Xf B = compose(A, from_column_major(b_m));
+    const Xf D = compose(B, trs(d_t, {0, 0, 0, 1}, d_s));
+    const Xf C = compose(A, trs({0, 0, 0}, c_r, {1, 1, 1}));
+    const Xf I;
+
+    for (Format f : {Format::EmbeddedGltf, Format::ExternalBin, Format::Glb}) {
+        const char* name = f == Format::Glb ? "tree.glb" : f == Format::ExternalBin ? "tree_ext.gltf" : "tree.gltf";
+        canopy::Scene s = canopy::load_gltf(write(b, name, f));
+        ASSERT_EQ(s.soup.size(), 7u) << name;
+        expect_tri(s.soup.triangles[0], A, t0, std::string(name) + " tri 0 (node 2 prim 0)");
+        expect_tri(s.soup.triangles[1], A, t1a, std::string(name) + " tri 1 (node 2 prim 1)");
+        expect_tri(s.soup.triangles[2], A, t1b, std::string(name) + " tri 2 (node 2 prim 1)");
+        expect_tri(s.soup.triangles[3], B, t2, std::string(name) + " tri 3 (node 0, matrix)");
+        expect_tri(s.soup.triangles[4], D, t3, std::string(name) + " tri 4 (node 1, under node 0)");
+        expect_tri(s.soup.triangles[5], C, t4, std::string(name) + " tri 5 (node 3)");
+        expect_tri(s.soup.triangles[6], I, t5, std::string(name) + " tri 6 (node 4, second root)");
+    }
+}
+
+TEST_F(GltfLoaderTest, SecondRootAfterFirstSubtree) {
+    Builder b;
+    int m0 = b.mesh({Builder::prim(b.positions({kTriA}))});
+    int m1 = b.mesh({Builder::prim(b.positions({kTriB}))});
+    int m2 = b.mesh({Builder::prim(b.positions({kTriC}))});
+    int leaf = b.node(m1);
+    int root1 = b.node(m0, {leaf});
+    int root2 = b.node(m2);
+    b.model.nodes[size_t(root2)].translation = {10, 0, 0};
+    b.scene({root2, root1});  // listed order, not index order
+    canopy::Scene s = canopy::load_gltf(write(b, "roots.gltf"));
+    ASSERT_EQ(s.soup.size(), 3u);
+    Xf t;
+    t.t[0] = 10;
+    expect_tri(s.soup.triangles[0], t, kTriC, "root2");
+    expect_tri(s.soup.triangles[1], Xf{}, kTriA, "root1");
+    expect_tri(s.soup.triangles[2], Xf{}, kTriB, "leaf");
+}
+
+TEST_F(GltfLoaderTest, DefaultSceneSelection) {
+    Builder b;
+    int n0 = b.node(b.mesh({Builder::prim(b.positions({kTriA}))}));
+    int n1 = b.node(b.mesh({Builder::prim(b.positions({kTriB, kTriC}))}));
+    b.scene({n0});
+    b.scene({n1});
+    b.model.defaultScene = 1;
+    expect_identity_tris(canopy::load_gltf(write(b, "scene1.gltf")), {kTriB, kTriC});
+    b.model.defaultScene = -1;  // none marked: scene 0
+    expect_identity_tris(canopy::load_gltf(write(b, "scene0.gltf")), {kTriA});
+}
+
+// ---------------------------------------------------------------- materials, camera
+
+TEST_F(GltfLoaderTest, MaterialsAndDefault) {
+    Builder b;
+    tinygltf::Material red;
+    red.name = "red";
+    red.pbrMetallicRoughness.baseColorFactor = {1.0, 0.0, 0.0, 0.5};
+    red.pbrMetallicRoughness.metallicFactor = 0.25;
+    red.pbrMetallicRoughness.roughnessFactor = 0.75;
+    red.emissiveFactor = {0.1, 0.2, 0.3};
+    tinygltf::Value::Object strength;
+    strength["emissiveStrength"] = tinygltf::Value(4.0);
+    red.extensions["KHR_materials_emissive_strength"] = tinygltf::Value(strength);
+    b.model.extensionsUsed.push_back("KHR_materials_emissive_strength");
+    tinygltf::Material blue;
+    blue.name = "blue";
+    blue.pbrMetallicRoughness.baseColorFactor = {0.0, 0.0, 1.0, 1.0};
+    b.model.materials = {red, blue};
+
+    int pa = b.positions({kTriA});
+    int pb = b.positions({kTriB, kTriC});
+    b.scene({b.node(b.mesh({Builder::prim(pa, -1, 1), Builder::prim(pb, -1, -1), Builder::prim(pa, -1, 0)}))});
+    canopy::Scene s = canopy::load_gltf(write(b, "materials.glb", Format::Glb));
+
+    ASSERT_EQ(s.materials.size(), 3u);
+    EXPECT_EQ(s.materials[0].name, "red");
+    EXPECT_NEAR(s.materials[0].base_color.r, 1.0, kTol);
+    EXPECT_NEAR(s.materials[0].base_color.g, 0.0, kTol);
+    EXPECT_NEAR(s.materials[0].base_color.a, 0.5, kTol);
+    EXPECT_NEAR(s.materials[0].metallic, 0.25, kTol);
+    EXPECT_NEAR(s.materials[0].roughness, 0.75, kTol);
+    expect_vec(s.materials[0].emissive, {0.4, 0.8, 1.2}, "red emissive * strength");
+    EXPECT_EQ(s.materials[1].name, "blue");
+    EXPECT_NEAR(s.materials[1].base_color.b, 1.0, kTol);
+    EXPECT_NEAR(s.materials[1].base_color.r, 0.0, kTol);
+    EXPECT_NEAR(s.materials[1].metallic, 1.0, kTol);  // glTF default
+    expect_vec(s.materials[1].emissive, {0, 0, 0}, "blue emissive");
+    // the appended default
+    EXPECT_NEAR(s.materials[2].base_color.r, 0.8, kTol);
+    EXPECT_NEAR(s.materials[2].base_color.g, 0.8, kTol);
+    EXPECT_NEAR(s.materials[2].base_color.b, 0.8, kTol);
+
+    ASSERT_EQ(s.soup.material.size(), 4u);
+    EXPECT_EQ(s.soup.material[0], 1u);
+    EXPECT_EQ(s.soup.material[1], 2u);
+    EXPECT_EQ(s.soup.material[2], 2u);
+    EXPECT_EQ(s.soup.material[3], 0u);
+}
+
+TEST_F(GltfLoaderTest, CameraFromNestedNode) {
+    Builder b;
+    tinygltf::Camera ortho;
+    ortho.type = "orthographic";
+    ortho.orthographic.xmag = ortho.orthographic.ymag = 1;
+    ortho.orthographic.znear = 0.1;
+    ortho.orthographic.zfar = 10;
+    tinygltf::Camera persp;
+    persp.type = "perspective";
+    persp.perspective.yfov = 0.6;
+    persp.perspective.znear = 0.01;
+    tinygltf::Camera persp2 = persp;
+    persp2.perspective.yfov = 1.2;
+    b.model.cameras = {ortho, persp, persp2};
+
+    int mesh = b.mesh({Builder::prim(b.positions({kTriA}))});
+    // root (mesh, TRS) -> [ortho node, persp node -> [persp2 node]]
+    int leaf2 = b.node();
+    b.model.nodes[size_t(leaf2)].camera = 2;
+    int cam_node = b.node(-1, {leaf2});
+    b.model.nodes[size_t(cam_node)].camera = 1;
+    int ortho_node = b.node();
+    b.model.nodes[size_t(ortho_node)].camera = 0;
+    int root = b.node(mesh, {ortho_node, cam_node});
+
+    const std::vector<double> r_t = {1, 2, 3}, r_r = axis_angle(0, 1, 0, 1.5707963267948966), r_s = {2, 2, 2};
+    const std::vector<double> c_t = {0, 1, 0.5}, c_r = axis_angle(1, 1, 0, 0.4);
+    b.model.nodes[size_t(root)].translation = r_t;
+    b.model.nodes[size_t(root)].rotation = r_r;
+    b.model.nodes[size_t(root)].scale = r_s;
+    b.model.nodes[size_t(cam_node)].translation = c_t;
+    b.model.nodes[size_t(cam_node)].rotation = c_r;
+    b.scene({root});
+
+    canopy::Scene s = canopy::load_gltf(write(b, "camera.gltf"));
+    ASSERT_TRUE(s.camera.has_value());
+    const Xf world = compose(trs(r_t, r_r, r_s), trs(c_t, c_r, {1, 1, 1}));
+    expect_vec(s.camera->eye, world.point({0, 0, 0}), "eye");
+    expect_vec(s.camera->forward, normalized(world.dir({0, 0, -1})), "forward");
+    expect_vec(s.camera->up, normalized(world.dir({0, 1, 0})), "up");
+    EXPECT_NEAR(s.camera->yfov, 0.6, kTol);
+    EXPECT_NEAR(glm::dot(s.camera->forward, s.camera->up), 0.0, kTol);
+}
+
+TEST_F(GltfLoaderTest, OrthographicCameraOnlyGivesNoCamera) {
+    Builder b = one_mesh({kTriA}, 0);
+    tinygltf::Camera ortho;
+    ortho.type = "orthographic";
+    ortho.orthographic.xmag = ortho.orthographic.ymag = 1;
+    ortho.orthographic.znear = 0.1;
+    ortho.orthographic.zfar = 10;
+    b.model.cameras = {ortho};
+    b.model.nodes[0].camera = 0;
+    EXPECT_FALSE(canopy::load_gltf(write(b, "ortho.gltf")).camera.has_value());
+}
+
+// ---------------------------------------------------------------- errors
+
+TEST_F(GltfLoaderTest, ErrorMissingFile) {
+    expect_error(dir_ / "does_not_exist.gltf", "no such file");
+}
+
+TEST_F(GltfLoaderTest, ErrorNotGltf) {
+    const std::string junk = "this is not a glTF file\nsecond line {[ \n\x01\x02\x03 binary junk";
+    expect_error(write_text("junk.gltf", junk), "not a glTF file");
+    expect_error(write_text("junk.glb", junk), "not a glTF file");
+    expect_error(write_text("brokenjson.gltf", "{ \"asset\": { \"version\": \"2.0\" }, \n \"nodes\": [ "),
+                 "not a valid glTF file");
+}
+
+TEST_F(GltfLoaderTest, ErrorOnlyPoints) {
+    Builder b;
+    int pos = b.positions({kTriA, kTriB});
+    b.scene({b.node(b.mesh({Builder::prim(pos, -1, -1, TINYGLTF_MODE_POINTS)}))});
+    expect_error(write(b, "points.gltf"), "no triangles in the default scene");
+}
+
+TEST_F(GltfLoaderTest, ErrorIndexOutOfRange) {
+    Builder b;
+    int pos = b.positions({kTriA});
+    int idx = b.indices16({0, 1, 3});
+    b.scene({b.node(b.mesh({Builder::prim(pos, idx)}))});
+    expect_error(write(b, "badindex.gltf"), "out of range");
+}
+
+TEST_F(GltfLoaderTest, ErrorAccessorPastEndOfView) {
+    Builder b;
+    int pos = b.positions({kTriA});
+    b.model.accessors[size_t(pos)].count = 6;  // the view holds 3
+    b.scene({b.node(b.mesh({Builder::prim(pos)}))});
+    expect_error(write(b, "pastend.gltf"), "accessor 0 reads past the end of buffer view 0");
+}
+
+TEST_F(GltfLoaderTest, ErrorAccessorOffsetPastEndOfView) {
+    Builder b;
+    int pos = b.positions({kTriA});
+    b.model.accessors[size_t(pos)].byteOffset = 4;  // last vertex now overruns by 4 bytes
+    b.scene({b.node(b.mesh({Builder::prim(pos)}))});
+    expect_error(write(b, "offset.gltf"), "reads past the end");
+}
+
+TEST_F(GltfLoaderTest, ErrorNodeCycle) {
+    Builder b;
+    int mesh = b.mesh({Builder::prim(b.positions({kTriA}))});
+    b.node(mesh, {1});
+    b.node(-1, {0});
+    b.scene({0});
+    expect_error(write(b, "cycle.gltf"), "more than once");
+}
+
+TEST_F(GltfLoaderTest, ErrorSharedNode) {
+    Builder b;
+    int mesh = b.mesh({Builder::prim(b.positions({kTriA}))});
+    int shared = b.node(mesh);
+    b.scene({b.node(-1, {shared}), b.node(-1, {shared})});
+    expect_error(write(b, "shared.gltf"), "more than once");
+}
+
+TEST_F(GltfLoaderTest, ErrorNodeIndexOutOfRange) {
+    Builder b;
+    int mesh = b.mesh({Builder::prim(b.positions({kTriA}))});
+    b.node(mesh, {7});
+    b.scene({0});
+    expect_error(write(b, "badnode.gltf"), "node 7");
+}
+
+TEST_F(GltfLoaderTest, ErrorOtherBadReferences) {
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.nodes[0].mesh = 3;
+        expect_error(write(b, "badmesh.gltf"), "mesh 3");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.meshes[0].primitives[0].material = 2;
+        expect_error(write(b, "badmaterial.gltf"), "material 2");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.nodes[0].camera = 0;
+        expect_error(write(b, "badcamera.gltf"), "camera 0");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.scenes[0].nodes = {4};
+        expect_error(write(b, "badroot.gltf"), "node 4");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.defaultScene = 3;
+        expect_error(write(b, "badscene.gltf"), "scene 3");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.scenes.clear();
+        b.model.defaultScene = -1;
+        expect_error(write(b, "noscene.gltf"), "no scenes");
+    }
+    {
+        Builder b = one_mesh({kTriA, kTriB}, 0);
+        b.model.accessors[0].count = 4;
+        expect_error(write(b, "notthree.gltf"), "multiple of 3");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.accessors[0].componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+        expect_error(write(b, "shortpos.gltf"), "expected FLOAT");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 16);
+        b.model.accessors[1].componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+        expect_error(write(b, "floatidx.gltf"), "UNSIGNED_SHORT");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.bufferViews[0].byteLength += 64;  // view past the end of the buffer
+        expect_error(write(b, "bigview.gltf"), "past the end of buffer 0");
+    }
+    {
+        Builder b = one_mesh({kTriA}, 0);
+        b.model.accessors[0].count = size_t(1) << 62;  // overflowing size arithmetic
+        expect_error(write(b, "hugecount.gltf"), "past the end");
+    }
+}
+
+TEST_F(GltfLoaderTest, ErrorNonFinitePosition) {
+    Tri big = {{{1e30, 0, 0}, {1, 0, 0}, {0, 1, 0}}};
+    Builder b2 = one_mesh({big}, 0);
+    b2.model.nodes[0].scale = {1e20, 1, 1};
+    expect_error(write(b2, "inf.gltf"), "accessor 0");
+}
+
+TEST_F(GltfLoaderTest, ErrorDeepHierarchy) {
+    Builder b;
+    int mesh = b.mesh({Builder::prim(b.positions({kTriA}))});
+    const int depth = 5000;
+    for (int i = 0; i < depth; ++i) b.node(i + 1 < depth ? -1 : mesh, i + 1 < depth ? std::vector<int>{i + 1} : std::vector<int>{});
+    b.scene({0});
+    expect_error(write(b, "deep.gltf"), "deeper than");
+}
+
+// ---------------------------------------------------------------- shared models
+
+fs::path shared_scenes_dir() {
+    if (const char* env = std::getenv("CANOPY_SHARED_SCENES"); env && *env) return fs::path(env);
+#ifdef CANOPY_SOURCE_DIR
+    return fs::path(CANOPY_SOURCE_DIR) / ".." / "shared" / "scenes";
+#else
+    return fs::path("/work/main") / ".." / "shared" / "scenes";
+#endif
+}
+
+TEST(GltfSharedScenes, TriangleCountsMatchTrimesh) {
+    const fs::path dir = shared_scenes_dir();
+    if (!fs::is_directory(dir)) GTEST_SKIP() << "shared scenes directory " << dir << " not found (set CANOPY_SHARED_SCENES)";
+    const std::vector<std::pair<std::string, size_t>> table = {
+        {"cornell_box", 36},          {"avocado", 682},          {"suzanne", 3936},
+        {"duck", 4212},               {"antique_camera", 20066}, {"nasa_voyager", 20390},
+        {"nasa_dsn34_antenna", 31842}, {"dabrovic_sponza", 66454}, {"stanford_bunny", 69451},
+        {"flight_helmet", 94722},     {"toy_car", 108936},       {"stanford_dragon_res2", 202520},
+    };
+    size_t checked = 0;
+    for (const auto& [name, count] : table) {
+        const fs::path p = dir / (name + ".glb");
+        if (!fs::exists(p)) {
+            ADD_FAILURE() << p << " is missing";
+            continue;
+        }
+        try {
+            canopy::Scene s = canopy::load_gltf(p);
+            EXPECT_EQ(s.soup.size(), count) << name;
+            EXPECT_EQ(s.soup.material.size(), s.soup.size()) << name;
+            ASSERT_FALSE(s.materials.empty()) << name;
+            for (uint32_t m : s.soup.material) ASSERT_LT(m, s.materials.size()) << name;
+            canopy::Aabb box = s.soup.bounds();
+            EXPECT_FALSE(box.empty()) << name;
+            ++checked;
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << name << ": " << e.what();
+        }
+    }
+    // Any other .glb in the directory must at least load.
+    for (const auto& entry : fs::directory_iterator(dir)) {
+        if (entry.path().extension() != ".glb") continue;
+        EXPECT_NO_THROW(canopy::load_gltf(entry.path())) << entry.path();
+    }
+    EXPECT_EQ(checked, table.size());
+}
+
+TEST(GltfSharedScenes, DuckCameraAndBounds) {
+    const fs::path p = shared_scenes_dir() / "duck.glb";
+    if (!fs::exists(p)) GTEST_SKIP() << p << " not found (set CANOPY_SHARED_SCENES)";
+    canopy::Scene s = canopy::load_gltf(p);
+    EXPECT_TRUE(s.camera.has_value());
+    if (s.camera) {
+        EXPECT_NEAR(glm::length(s.camera->forward), 1.0, 1e-5);
+        EXPECT_NEAR(glm::length(s.camera->up), 1.0, 1e-5);
+        EXPECT_GT(s.camera->yfov, 0.0f);
+    }
+    canopy::Aabb box = s.soup.bounds();
+    EXPECT_NEAR(box.lo.x, -0.693, 1e-2);
+    EXPECT_NEAR(box.lo.y, 0.099, 1e-2);
+    EXPECT_NEAR(box.lo.z, -0.613, 1e-2);
+    EXPECT_NEAR(box.hi.x, 0.962, 1e-2);
+    EXPECT_NEAR(box.hi.y, 1.640, 1e-2);
+    EXPECT_NEAR(box.hi.z, 0.539, 1e-2);
+}
+
+}  // namespace
