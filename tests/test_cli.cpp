@@ -1,1 +1,584 @@
+// End-to-end tests of the `canopy` program: runs the built binary (CANOPY_BINARY)
+// as a child process and checks its exit code, its output and the files it
+// writes. The environment is passed through, so under ctest every GPU run has
+// CANOPY_VALIDATION=1 and any validation message fails it with exit code 4.
 #include <gtest/gtest.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <random>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "render/image_io.h"
+#include "scene/scene.h"
+#include "trace/ray_io.h"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+struct Result {
+    int code = -1;          // exit status, or -1 when killed by a signal / timed out
+    int signal = 0;         // the signal that ended it, if any
+    bool timed_out = false;
+    std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+std::ostream& operator<<(std::ostream& os, const Result& r) {
+    os << "exit code " << r.code;
+    if (r.signal) os << " (signal " << r.signal << ")";
+    if (r.timed_out) os << " (timed out)";
+    return os << "\n--- stdout ---\n" << r.out << "--- stderr ---\n" << r.err << "--------------";
+}
+
+int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
+
+class Cli : public ::testing::Test {
+protected:
+    void SetUp() override {
+        static std::atomic<int> counter{0};
+        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+        dir_ = fs::temp_directory_path() /
+               ("canopy_test_cli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" + info->name());
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+    }
+    void TearDown() override {
+        std::error_code ec;
+        if (!HasFailure()) fs::remove_all(dir_, ec);  // kept on failure, for a look
+    }
+    std::string path(const std::string& name) const { return (dir_ / name).string(); }
+
+    void write_file(const std::string& name, const std::string& bytes) const {
+        std::ofstream out(path(name), std::ios::binary);
+        out.write(bytes.data(), std::streamsize(bytes.size()));
+        ASSERT_TRUE(out.good()) << path(name);
+    }
+
+    // Runs CANOPY_BINARY with `args` in the test's directory; stdout and stderr
+    // go to files there. Killed after `timeout_s`.
+    Result run(const std::vector<std::string>& args, int timeout_s = 60) {
+        static int n = 0;
+        const std::string tag = std::to_string(n++);
+        const std::string out_path = path("stdout_" + tag), err_path = path("stderr_" + tag);
+        std::vector<std::string> argv_s = {CANOPY_BINARY};
+        argv_s.insert(argv_s.end(), args.begin(), args.end());
+        std::vector<char*> argv;
+        for (std::string& a : argv_s) argv.push_back(a.data());
+        argv.push_back(nullptr);
+
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+        posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        posix_spawn_file_actions_addopen(&fa, 2, err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        // Run in the test directory, so default outputs (canopy.png) land there.
+        const fs::path old_cwd = fs::current_path();
+        fs::current_path(dir_);
+        pid_t pid = -1;
+        const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), environ);
+        fs::current_path(old_cwd);
+        posix_spawn_file_actions_destroy(&fa);
+        Result r;
+        if (rc != 0) {
+            ADD_FAILURE() << "posix_spawn " << CANOPY_BINARY << ": " << std::strerror(rc);
+            return r;
+        }
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
+        int status = 0;
+        for (;;) {
+            pid_t w = ::waitpid(pid, &status, WNOHANG);
+            if (w == pid) break;
+            if (w < 0 && errno != EINTR) {
+                ADD_FAILURE() << "waitpid: " << std::strerror(errno);
+                return r;
+            }
+            if (std::chrono::steady_clock::now() > deadline) {
+                ::kill(pid, SIGKILL);
+                ::waitpid(pid, &status, 0);
+                r.timed_out = true;
+                break;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+        if (WIFEXITED(status)) r.code = WEXITSTATUS(status);
+        if (WIFSIGNALED(status)) r.signal = WTERMSIG(status);
+        r.out = slurp(out_path);
+        r.err = slurp(err_path);
+        return r;
+    }
+
+    // A bad-input run: exit code 2, not a crash, one line on stderr naming
+    // `file` and containing one of `words`; nothing on stdout.
+    void expect_input_error(const Result& r, const std::string& file, const std::vector<std::string>& words) {
+        EXPECT_EQ(r.code, 2) << r;
+        EXPECT_EQ(r.signal, 0) << r;
+        EXPECT_EQ(count_lines(r.err), 1) << "stderr is not exactly one line\n" << r;
+        EXPECT_TRUE(!r.err.empty() && r.err.back() == '\n') << r;
+        EXPECT_NE(r.err.find(file), std::string::npos) << "stderr does not name " << file << "\n" << r;
+        bool word = false;
+        for (const std::string& w : words) word |= r.err.find(w) != std::string::npos;
+        EXPECT_TRUE(word) << "stderr says nothing about the problem (expected one of the words given)\n" << r;
+        EXPECT_EQ(r.out, "") << r;
+    }
+
+    fs::path dir_;
+};
+
+// ---------------------------------------------------------------------------
+// Help
+
+TEST_F(Cli, HelpListsSubcommands) {
+    const Result r = run({"--help"});
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.out.find("render"), std::string::npos) << r;
+    EXPECT_NE(r.out.find("trace"), std::string::npos) << r;
+}
+
+TEST_F(Cli, RenderHelpListsEveryOption) {
+    const Result r = run({"render", "--help"});
+    ASSERT_EQ(r.code, 0) << r;
+    for (const char* opt : {"--accel", "--width", "--height", "--out", "--device", "--validate"})
+        EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
+    // The accel choices are named.
+    EXPECT_NE(r.out.find("sah"), std::string::npos) << r;
+    EXPECT_NE(r.out.find("embree"), std::string::npos) << r;
+}
+
+TEST_F(Cli, TraceHelpListsEveryOption) {
+    const Result r = run({"trace", "--help"});
+    ASSERT_EQ(r.code, 0) << r;
+    for (const char* opt : {"--rays", "--out", "--accel", "--text", "--device", "--validate"})
+        EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
+    for (const char* accel : {"sah", "embree", "cpu"}) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
+}
+
+TEST_F(Cli, NoSubcommandIsUsageError) {
+    const Result r = run({});
+    EXPECT_EQ(r.code, 2) << r;
+    EXPECT_EQ(r.signal, 0) << r;
+}
+
+// ---------------------------------------------------------------------------
+// Render
+
+size_t distinct_colours(const canopy::Image& im) {
+    return std::set<uint32_t>(im.pixels.begin(), im.pixels.end()).size();
+}
+
+TEST_F(Cli, ReadmeRenderCommandWritesDefaultSizeImage) {
+    const std::string out = path("cornell.png");
+    const Result r = run({"render", "--out", out});
+    ASSERT_EQ(r.code, 0) << r;
+    ASSERT_TRUE(fs::exists(out)) << r;
+    const canopy::Image im = canopy::read_png(out);
+    EXPECT_EQ(im.width, 800);
+    EXPECT_EQ(im.height, 600);
+    ASSERT_EQ(im.pixels.size(), size_t(800) * 600);
+    EXPECT_GT(distinct_colours(im), 10u) << "the image is (nearly) one colour";
+    // The walls are red and green: some pixels are clearly red, some clearly green.
+    size_t red = 0, green = 0;
+    for (uint32_t p : im.pixels) {
+        const int R = p & 0xFF, G = (p >> 8) & 0xFF, B = (p >> 16) & 0xFF;
+        red += R > 2 * G + 10 && R > 2 * B + 10;
+        green += G > R + 10 && G > B + 10;
+    }
+    EXPECT_GT(red, im.pixels.size() / 50) << "no red wall";
+    EXPECT_GT(green, im.pixels.size() / 50) << "no green wall";
+
+    // stdout names the device and reports primary rays per second.
+    const size_t dev = r.out.find("device: ");
+    ASSERT_NE(dev, std::string::npos) << r;
+    const size_t eol = r.out.find('\n', dev);
+    EXPECT_GT(eol, dev + 8 + 2) << "empty device name\n" << r;
+    const size_t mrays = r.out.find("Mrays/s");
+    ASSERT_NE(mrays, std::string::npos) << r;
+    // "primary rays: N, X Mrays/s": N is every pixel, X a positive number.
+    const size_t pr = r.out.find("primary rays: ");
+    ASSERT_NE(pr, std::string::npos) << r;
+    size_t rays = 0;
+    double rate = 0.0;
+    ASSERT_EQ(std::sscanf(r.out.c_str() + pr, "primary rays: %zu, %lf Mrays/s", &rays, &rate), 2) << r;
+    EXPECT_EQ(rays, size_t(800) * 600) << r;
+    EXPECT_GT(rate, 0.0) << r;
+    EXPECT_TRUE(std::isfinite(rate)) << r;
+}
+
+TEST_F(Cli, RenderWritesCanopyPngByDefault) {
+    const Result r = run({"render", "--width", "40", "--height", "30"});
+    ASSERT_EQ(r.code, 0) << r;
+    const canopy::Image im = canopy::read_png(path("canopy.png"));
+    EXPECT_EQ(im.width, 40);
+    EXPECT_EQ(im.height, 30);
+}
+
+TEST_F(Cli, RenderSahAndEmbreeAgree) {
+    const std::string sah = path("sah.png"), embree = path("embree.png");
+    const Result a = run({"render", "--accel", "sah", "--width", "400", "--height", "300", "--out", sah});
+    ASSERT_EQ(a.code, 0) << a;
+    const Result b = run({"render", "--accel", "embree", "--width", "400", "--height", "300", "--out", embree});
+    ASSERT_EQ(b.code, 0) << b;
+    EXPECT_NE(a.out.find("(sah"), std::string::npos) << a;
+    EXPECT_NE(b.out.find("(embree"), std::string::npos) << b;
+    const canopy::Image ia = canopy::read_png(sah), ib = canopy::read_png(embree);
+    ASSERT_EQ(ia.width, 400);
+    ASSERT_EQ(ia.height, 300);
+    ASSERT_EQ(ib.width, 400);
+    ASSERT_EQ(ib.height, 300);
+    ASSERT_EQ(ia.pixels.size(), ib.pixels.size());
+    // Not trivially equal because both are broken.
+    EXPECT_GT(distinct_colours(ia), 10u);
+    EXPECT_GT(distinct_colours(ib), 10u);
+    size_t differ = 0;
+    for (size_t i = 0; i < ia.pixels.size(); ++i) differ += ia.pixels[i] != ib.pixels[i];
+    EXPECT_LT(differ, ia.pixels.size() / 1000) << differ << " of " << ia.pixels.size() << " pixels differ";
+}
+
+TEST_F(Cli, RenderHonoursWidthAndHeight) {
+    const std::string out = path("small.png");
+    const Result r = run({"render", "--width", "64", "--height", "48", "--out", out});
+    ASSERT_EQ(r.code, 0) << r;
+    const canopy::Image im = canopy::read_png(out);
+    EXPECT_EQ(im.width, 64);
+    EXPECT_EQ(im.height, 48);
+    EXPECT_EQ(im.pixels.size(), size_t(64) * 48);
+    EXPECT_GT(distinct_colours(im), 10u);
+    EXPECT_NE(r.out.find("64x48"), std::string::npos) << r;
+}
+
+// ---------------------------------------------------------------------------
+// Bad input
+
+TEST_F(Cli, RenderMissingSceneFile) {
+    const Result r = run({"render", "/nonexistent/x.glb", "--out", path("x.png")});
+    expect_input_error(r, "/nonexistent/x.glb", {"no such file", "not found", "cannot open", "No such file"});
+    EXPECT_FALSE(fs::exists(path("x.png")));
+}
+
+TEST_F(Cli, RenderTextFileThatIsNotGltf) {
+    write_file("x.gltf", "this is not a glTF file\njust some words { and a brace\n");
+    const Result r = run({"render", path("x.gltf"), "--out", path("x.png")});
+    expect_input_error(r, "x.gltf", {"glTF", "JSON", "json", "parse"});
+    EXPECT_FALSE(fs::exists(path("x.png")));
+}
+
+TEST_F(Cli, RenderRandomBytesThatAreNotGlb) {
+    std::mt19937 rng(7);
+    std::string bytes(4096, '\0');
+    for (char& c : bytes) c = char(rng() & 0xFF);
+    bytes[0] = 'x';  // surely not the "glTF" magic
+    write_file("y.glb", bytes);
+    const Result r = run({"render", path("y.glb"), "--out", path("y.png")});
+    expect_input_error(r, "y.glb", {"glTF", "magic", "binary"});
+    EXPECT_FALSE(fs::exists(path("y.png")));
+}
+
+std::string base64(const std::string& in) {
+    static const char* table = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    size_t i = 0;
+    for (; i + 2 < in.size(); i += 3) {
+        const uint32_t n = (uint32_t(uint8_t(in[i])) << 16) | (uint32_t(uint8_t(in[i + 1])) << 8) | uint8_t(in[i + 2]);
+        out += table[(n >> 18) & 63];
+        out += table[(n >> 12) & 63];
+        out += table[(n >> 6) & 63];
+        out += table[n & 63];
+    }
+    if (i + 1 == in.size()) {
+        const uint32_t n = uint32_t(uint8_t(in[i])) << 16;
+        out += table[(n >> 18) & 63];
+        out += table[(n >> 12) & 63];
+        out += "==";
+    } else if (i + 2 == in.size()) {
+        const uint32_t n = (uint32_t(uint8_t(in[i])) << 16) | (uint32_t(uint8_t(in[i + 1])) << 8);
+        out += table[(n >> 18) & 63];
+        out += table[(n >> 12) & 63];
+        out += table[(n >> 6) & 63];
+        out += '=';
+    }
+    return out;
+}
+
+TEST(Base64, KnownVectors) {  // the encoder the glTF tests rely on
+    EXPECT_EQ(base64(""), "");
+    EXPECT_EQ(base64("f"), "Zg==");
+    EXPECT_EQ(base64("fo"), "Zm8=");
+    EXPECT_EQ(base64("foo"), "Zm9v");
+    EXPECT_EQ(base64("foobar"), "Zm9vYmFy");
+    EXPECT_EQ(base64(std::string("\xff\xfe\x00", 3)), "//4A");
+}
+
+// A one-primitive glTF with three embedded float positions and the given mode.
+std::string one_primitive_gltf(int mode) {
+    const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    const std::string buf(reinterpret_cast<const char*>(pos), sizeof pos);
+    return std::string(R"({"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],)") +
+           R"("meshes":[{"primitives":[{"attributes":{"POSITION":0},"mode":)" + std::to_string(mode) + "}]}]," +
+           R"("accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3",)" +
+           R"("min":[0,0,0],"max":[1,1,0]}],)" + R"("bufferViews":[{"buffer":0,"byteOffset":0,"byteLength":36}],)" +
+           R"("buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,)" + base64(buf) + R"("}]})";
+}
+
+TEST_F(Cli, RenderGltfWithoutTriangles) {
+    write_file("points.gltf", one_primitive_gltf(0));  // mode 0: POINTS
+    const Result r = run({"render", path("points.gltf"), "--out", path("p.png")});
+    expect_input_error(r, "points.gltf", {"triangle"});
+    EXPECT_FALSE(fs::exists(path("p.png")));
+}
+
+TEST_F(Cli, RenderSameGltfWithTrianglesWorks) {
+    // The control for the test above: the very same file with mode 4 is valid.
+    write_file("tri.gltf", one_primitive_gltf(4));
+    const std::string out = path("t.png");
+    const Result r = run({"render", path("tri.gltf"), "--width", "32", "--height", "24", "--out", out});
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.out.find("1 triangles"), std::string::npos) << r;
+    const canopy::Image im = canopy::read_png(out);
+    EXPECT_EQ(im.width, 32);
+    EXPECT_EQ(im.height, 24);
+}
+
+TEST_F(Cli, TraceRayFileNotMultipleOf32Bytes) {
+    write_file("bad.bin", std::string(33, '\0'));
+    const Result r = run({"trace", "builtin", "--rays", path("bad.bin"), "--out", path("hits.bin")});
+    expect_input_error(r, "bad.bin", {"multiple", "32"});
+    EXPECT_FALSE(fs::exists(path("hits.bin")));
+}
+
+TEST_F(Cli, TraceMissingRayFile) {
+    const Result r = run({"trace", "builtin", "--rays", path("nope.bin"), "--out", path("hits.bin")});
+    expect_input_error(r, "nope.bin", {"cannot open", "No such file", "no such file"});
+}
+
+TEST_F(Cli, UnknownAccelIsUsageError) {
+    const Result a = run({"render", "--accel", "bogus", "--out", path("b.png")});
+    EXPECT_EQ(a.code, 2) << a;
+    EXPECT_EQ(a.signal, 0) << a;
+    EXPECT_NE(a.err.find("bogus"), std::string::npos) << a;
+    EXPECT_FALSE(fs::exists(path("b.png")));
+
+    write_file("one.bin", std::string(32, '\0'));
+    const Result b = run({"trace", "builtin", "--rays", path("one.bin"), "--out", path("h.bin"), "--accel", "bvh4"});
+    EXPECT_EQ(b.code, 2) << b;
+    EXPECT_EQ(b.signal, 0) << b;
+    EXPECT_NE(b.err.find("bvh4"), std::string::npos) << b;
+    EXPECT_FALSE(fs::exists(path("h.bin")));
+}
+
+TEST_F(Cli, BadWidthIsUsageError) {
+    for (const char* w : {"0", "-5", "abc", "100000"}) {
+        const Result r = run({"render", "--width", w, "--out", path("w.png")});
+        EXPECT_EQ(r.code, 2) << "--width " << w << "\n" << r;
+        EXPECT_EQ(r.signal, 0) << r;
+    }
+    EXPECT_FALSE(fs::exists(path("w.png")));
+}
+
+// ---------------------------------------------------------------------------
+// Trace
+
+// 2000 rays from near the camera into the box, then rays that surely miss.
+struct RaySet {
+    std::vector<canopy::Ray> rays;
+    size_t into_box = 0;  // rays [0, into_box) aim at points inside [0,1]^3
+    std::vector<size_t> away;       // rays that point away from the scene
+    std::vector<size_t> too_short;  // rays into the box whose tmax ends before it
+};
+
+RaySet make_rays() {
+    RaySet s;
+    std::mt19937 rng(2024);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    const glm::vec3 o(0.5f, 0.5f, 2.0f);
+    for (int i = 0; i < 2000; ++i) {
+        const glm::vec3 target(unit(rng), unit(rng), unit(rng));
+        s.rays.push_back(canopy::make_ray(o, glm::normalize(target - o), 0.0f, kInf));
+    }
+    s.into_box = s.rays.size();
+    for (glm::vec3 d : {glm::vec3(0, 0, 1), glm::vec3(0.3f, -0.2f, 1), glm::vec3(-1, 0, 0.1f), glm::vec3(0, 1, 0)}) {
+        s.away.push_back(s.rays.size());
+        s.rays.push_back(canopy::make_ray(o, glm::normalize(d), 0.0f, kInf));
+    }
+    // Straight at the back wall, but tmax stops short of the box's open side (z = 1).
+    s.too_short.push_back(s.rays.size());
+    s.rays.push_back(canopy::make_ray(o, glm::vec3(0, 0, -1), 0.0f, 0.9f));
+    // ... or tmin starts beyond the back wall (z = 0).
+    s.too_short.push_back(s.rays.size());
+    s.rays.push_back(canopy::make_ray(o, glm::vec3(0, 0, -1), 2.5f, kInf));
+    return s;
+}
+
+bool rel_close(float a, float b, float rel) { return std::fabs(a - b) <= rel * std::max(std::fabs(a), std::fabs(b)); }
+
+// Every hit is a real hit on its triangle: the barycentric point is where the ray is at t.
+void expect_hits_on_triangles(const std::vector<canopy::Hit>& hits, const std::vector<canopy::Ray>& rays,
+                              const canopy::TriangleSoup& soup, const char* name) {
+    size_t bad = 0;
+    for (size_t i = 0; i < hits.size() && bad < 10; ++i) {
+        const canopy::Hit& h = hits[i];
+        if (!canopy::is_hit(h)) {
+            if (h.t != kInf) ++bad, ADD_FAILURE() << name << " ray " << i << ": miss with t = " << h.t;
+            continue;
+        }
+        if (h.triangle >= soup.size()) {
+            ++bad, ADD_FAILURE() << name << " ray " << i << ": triangle id " << h.triangle << " out of range";
+            continue;
+        }
+        const canopy::Triangle& tri = soup.triangles[h.triangle];
+        const glm::vec3 p_bary = (1.0f - h.u - h.v) * tri.v[0] + h.u * tri.v[1] + h.v * tri.v[2];
+        const glm::vec3 p_ray = canopy::origin(rays[i]) + h.t * canopy::direction(rays[i]);
+        const bool ok = h.t >= rays[i].tmin && h.t <= rays[i].tmax && h.u >= -1e-5f && h.v >= -1e-5f &&
+                        h.u + h.v <= 1.0f + 1e-5f && glm::length(p_bary - p_ray) < 1e-4f;
+        if (!ok)
+            ++bad, ADD_FAILURE() << name << " ray " << i << ": hit t=" << h.t << " tri=" << h.triangle << " u=" << h.u
+                                 << " v=" << h.v << " is not on its triangle (distance "
+                                 << glm::length(p_bary - p_ray) << ")";
+    }
+}
+
+// Hit/miss agreement and t where both hit.
+void expect_same_hits(const std::vector<canopy::Hit>& a, const std::vector<canopy::Hit>& b, const char* na,
+                      const char* nb) {
+    ASSERT_EQ(a.size(), b.size());
+    size_t disagree = 0, ids_differ = 0, t_differs = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        if (canopy::is_hit(a[i]) != canopy::is_hit(b[i])) {
+            ++disagree;
+            continue;
+        }
+        if (!canopy::is_hit(a[i])) continue;
+        if (a[i].triangle != b[i].triangle) {
+            ++ids_differ;
+            if (!rel_close(a[i].t, b[i].t, 1e-5f)) {
+                ++t_differs;
+                ADD_FAILURE() << na << " and " << nb << " hit different triangles (" << a[i].triangle << ", "
+                              << b[i].triangle << ") at different t (" << a[i].t << ", " << b[i].t << ") for ray "
+                              << i;
+            }
+        } else {
+            EXPECT_TRUE(rel_close(a[i].t, b[i].t, 1e-4f))
+                << na << " and " << nb << " hit triangle " << a[i].triangle << " at t " << a[i].t << " vs " << b[i].t
+                << " for ray " << i;
+        }
+    }
+    EXPECT_LE(disagree * 1000, a.size()) << na << " and " << nb << " disagree on hit/miss for " << disagree << " of "
+                                         << a.size() << " rays";
+    EXPECT_LE(ids_differ * 100, a.size()) << ids_differ << " rays hit different triangles";
+}
+
+TEST_F(Cli, TraceSahEmbreeAndCpuAgree) {
+    const RaySet set = make_rays();
+    const std::string rays = path("r.bin");
+    canopy::write_rays(rays, set.rays, false);
+    ASSERT_EQ(fs::file_size(rays), set.rays.size() * 32);
+
+    std::vector<std::vector<canopy::Hit>> all;
+    const canopy::Scene scene = canopy::builtin_cornell_box();
+    for (const char* accel : {"sah", "embree", "cpu"}) {
+        const std::string out = path(std::string("h_") + accel + ".bin");
+        const Result r = run({"trace", "builtin", "--rays", rays, "--out", out, "--accel", accel});
+        ASSERT_EQ(r.code, 0) << accel << ": " << r;
+        ASSERT_TRUE(fs::exists(out)) << r;
+        EXPECT_EQ(fs::file_size(out), set.rays.size() * 16) << accel;
+        std::vector<canopy::Hit> hits = canopy::read_hits(out, false);
+        ASSERT_EQ(hits.size(), set.rays.size()) << accel;
+        // The summary line counts the rays.
+        EXPECT_NE(r.err.find(std::to_string(set.rays.size()) + " rays"), std::string::npos) << r;
+
+        SCOPED_TRACE(accel);
+        for (size_t i : set.away) {
+            EXPECT_FALSE(canopy::is_hit(hits[i])) << "ray " << i << " points away but hit " << hits[i].triangle;
+            EXPECT_EQ(hits[i].triangle, 0xFFFFFFFFu) << "ray " << i;
+            EXPECT_EQ(hits[i].t, kInf) << "ray " << i;
+        }
+        for (size_t i : set.too_short) {
+            EXPECT_FALSE(canopy::is_hit(hits[i])) << "ray " << i << " is outside [tmin, tmax] but hit t=" << hits[i].t;
+            EXPECT_EQ(hits[i].t, kInf) << "ray " << i;
+        }
+        size_t into = 0;
+        for (size_t i = 0; i < set.into_box; ++i) into += canopy::is_hit(hits[i]);
+        // The box is closed but for its +z side, which the rays enter through: all hit.
+        EXPECT_GE(into * 1000, set.into_box * 999) << into << " of " << set.into_box << " rays into the box hit";
+        expect_hits_on_triangles(hits, set.rays, scene.soup, accel);
+        all.push_back(std::move(hits));
+    }
+    ASSERT_EQ(all.size(), 3u);
+    expect_same_hits(all[0], all[2], "sah", "cpu");
+    expect_same_hits(all[1], all[2], "embree", "cpu");
+    expect_same_hits(all[0], all[1], "sah", "embree");
+    // Our GPU and CPU traversals of the same BVH find the same triangles.
+    size_t same_tri = 0;
+    for (size_t i = 0; i < all[0].size(); ++i) same_tri += all[0][i].triangle == all[2][i].triangle;
+    EXPECT_GE(same_tri * 1000, all[0].size() * 999);
+}
+
+TEST_F(Cli, TraceTextModeMatchesBinaryMode) {
+    const RaySet set = make_rays();
+    canopy::write_rays(path("r.bin"), set.rays, false);
+    canopy::write_rays(path("r.txt"), set.rays, true);
+    const Result b = run({"trace", "builtin", "--rays", path("r.bin"), "--out", path("h.bin"), "--accel", "cpu"});
+    ASSERT_EQ(b.code, 0) << b;
+    const Result t =
+        run({"trace", "builtin", "--rays", path("r.txt"), "--out", path("h.txt"), "--accel", "cpu", "--text"});
+    ASSERT_EQ(t.code, 0) << t;
+    const std::vector<canopy::Hit> hb = canopy::read_hits(path("h.bin"), false);
+    const std::vector<canopy::Hit> ht = canopy::read_hits(path("h.txt"), true);
+    ASSERT_EQ(hb.size(), set.rays.size());
+    ASSERT_EQ(ht.size(), set.rays.size());
+    // The text hit file really is text: one line of 4 fields per ray.
+    const std::string text = slurp(path("h.txt"));
+    EXPECT_EQ(count_lines(text), int(set.rays.size()));
+    EXPECT_EQ(text.find('\0'), std::string::npos);
+    size_t hits = 0;
+    for (size_t i = 0; i < hb.size(); ++i) {
+        hits += canopy::is_hit(hb[i]);
+        EXPECT_EQ(std::memcmp(&hb[i], &ht[i], sizeof(canopy::Hit)), 0)
+            << "ray " << i << ": binary t=" << hb[i].t << " id=" << hb[i].triangle << " u=" << hb[i].u
+            << " v=" << hb[i].v << ", text t=" << ht[i].t << " id=" << ht[i].triangle << " u=" << ht[i].u
+            << " v=" << ht[i].v;
+    }
+    EXPECT_GE(hits, set.into_box * 999 / 1000);
+}
+
+TEST_F(Cli, TraceAccelNameIsCaseInsensitive) {
+    // The option accepts SAH (ignore_case); it must then run the GPU tracer, not
+    // silently fall through to another one.
+    const RaySet set = make_rays();
+    canopy::write_rays(path("r.bin"), set.rays, false);
+    const Result r = run({"trace", "builtin", "--rays", path("r.bin"), "--out", path("h.bin"), "--accel", "SAH"});
+    if (r.code == 2) return;  // rejecting it would be fine too
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.err.find("GPU"), std::string::npos) << "--accel SAH did not run the GPU tracer\n" << r;
+}
+
+}  // namespace

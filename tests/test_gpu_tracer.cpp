@@ -1,1 +1,123 @@
-#include <gtest/gtest.h>
+// The trace kernel on the Vulkan device (lavapipe in CI), under the validation
+// layer, against Embree and against the CPU reference traversal, on identical
+// rays: the default scene, a generated 100k-triangle mesh and real models.
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "accel/cpu_traversal.h"
+#include "render/renderer.h"
+#include "scene/generators.h"
+#include "scene/scene.h"
+#include "test_support.h"
+#include "trace/cpu_tracer.h"
+#include "trace/embree_tracer.h"
+#include "trace/gpu_tracer.h"
+
+namespace canopy {
+namespace {
+
+constexpr double kHitMissAgreement = 0.9999;  // of rays where GPU and Embree agree on hit or miss
+// Relative t within which two different triangle ids count as a tie on a shared
+// edge (see test::compare_hits for hits on the same triangle): 1e-5 for camera
+// rays, as they are. Rays from random points aimed at random triangles are the
+// harder set: many graze the surface they aim at, so for them the bound is
+// scaled by the grazing factor 1/|cos| (test::compare_hits with the soup).
+constexpr double kPrimaryTolerance = 1e-5;
+constexpr double kIncoherentTolerance = 1e-5;
+
+class GpuTracerTest : public ::testing::Test {
+protected:
+    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
+    void TearDown() override {
+        ASSERT_TRUE(ctx_->validation_enabled());
+        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
+    }
+
+    // GPU vs Embree by the project's rule, and GPU vs the CPU reference of the
+    // same BVH, which runs the same algorithm and so must agree as closely.
+    void check(const TriangleSoup& soup, const std::vector<Ray>& rays, size_t min_hits, const std::string& what,
+               double tolerance, bool grazing_aware = false) {
+        GpuBvhTracer gpu(*ctx_, soup);
+        EmbreeTracer embree(soup);
+        CpuBvhTracer cpu(gpu.flat());
+        const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
+        ASSERT_EQ(g.size(), rays.size());
+        test::Agreement vs_embree = test::compare_hits(rays, e, g, tolerance, &soup, grazing_aware);
+        test::Agreement vs_cpu = test::compare_hits(rays, c, g, tolerance, &soup, grazing_aware);
+        std::printf("[ %s ] %zu triangles; GPU vs Embree: %s\n", what.c_str(), soup.size(), vs_embree.summary().c_str());
+        std::printf("[ %s ] GPU vs CPU reference: %s\n", what.c_str(), vs_cpu.summary().c_str());
+        EXPECT_GE(vs_embree.hit_miss_agreement(), kHitMissAgreement) << what << ": " << vs_embree.summary();
+        EXPECT_EQ(vs_embree.id_differ_not_tie, 0u) << what << ": " << vs_embree.summary();
+        EXPECT_EQ(vs_embree.t_differ, 0u) << what << ": " << vs_embree.summary();
+        EXPECT_GE(vs_cpu.hit_miss_agreement(), kHitMissAgreement) << what << ": " << vs_cpu.summary();
+        EXPECT_EQ(vs_cpu.id_differ_not_tie, 0u) << what << ": " << vs_cpu.summary();
+        EXPECT_EQ(vs_cpu.t_differ, 0u) << what << ": " << vs_cpu.summary();
+        EXPECT_GE(vs_embree.hits, min_hits) << what << ": too few hits for the comparison to mean much";
+    }
+
+    std::unique_ptr<gpu::Context> ctx_;
+};
+
+TEST_F(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
+    const Scene scene = builtin_cornell_box();
+    const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 400, 300);
+    check(scene.soup, rays, rays.size() * 9 / 10, "cornell primary", kPrimaryTolerance);
+}
+
+TEST_F(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
+    TriangleSoup soup;
+    add_terrain(soup, 224, 0);  // 100,352 triangles
+    ASSERT_GE(soup.size(), 100000u);
+    Camera cam;  // above the terrain, looking down at 45 degrees
+    cam.eye = glm::vec3(0.5f, 0.7f, 1.2f);
+    cam.forward = glm::normalize(glm::vec3(0.0f, -0.7f, -0.7f));
+    cam.up = glm::normalize(glm::vec3(0.0f, 0.7f, -0.7f));
+    cam.yfov = 0.9f;
+    const std::vector<Ray> rays = camera_rays(*ctx_, cam, 400, 300);
+    check(soup, rays, rays.size() / 2, "terrain 100k primary", kPrimaryTolerance);
+    check(soup, test::mixed_rays(soup, 100000, 21), 40000, "terrain 100k incoherent", kIncoherentTolerance, true);
+}
+
+TEST_F(GpuTracerTest, RandomSoupAndSingleLeafTree) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.1f, 31, 0);
+    check(soup, test::mixed_rays(soup, 50000, 32), 20000, "random soup", kIncoherentTolerance, true);
+    TriangleSoup tiny;  // fits in one leaf: the root's right child is invalid
+    tiny.add(glm::vec3(0, 0, 0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+    tiny.add(glm::vec3(0, 0, 1), glm::vec3(1, 0, 1), glm::vec3(0, 1, 1), 0);
+    check(tiny, test::mixed_rays(tiny, 2000, 33), 500, "single leaf", kIncoherentTolerance, true);
+}
+
+TEST_F(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
+    TriangleSoup soup;
+    add_uv_sphere(soup, glm::vec3(10, -3, 7), 2.0f, 96, 48, 0);
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(9, -4, 6), glm::vec3(11, -2, 8)}, 50000, 41);
+    GpuBvhTracer gpu(*ctx_, soup);
+    const std::vector<Hit> hits = gpu.trace(rays);
+    size_t missed = 0;
+    for (const Hit& h : hits) missed += !is_hit(h);
+    EXPECT_EQ(missed, 0u) << "the watertight test must not leak between triangles";
+    check(soup, rays, rays.size(), "inside sphere", kPrimaryTolerance);
+}
+
+TEST_F(GpuTracerTest, SharedModelsMatchEmbree) {
+    const std::filesystem::path dir = test::shared_scenes();
+    if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << "shared scenes folder " << dir << " is absent";
+    size_t checked = 0;
+    for (const char* name : {"stanford_bunny.glb", "dabrovic_sponza.glb", "nasa_dsn34_antenna.glb", "toy_car.glb"}) {
+        const std::filesystem::path file = dir / name;
+        if (!std::filesystem::exists(file)) {
+            ADD_FAILURE() << file << " is missing from the shared scenes";
+            continue;
+        }
+        const Scene scene = load_gltf(file);
+        const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 320, 240);
+        check(scene.soup, rays, rays.size() / 10, std::string(name) + " primary", kPrimaryTolerance);
+        check(scene.soup, test::mixed_rays(scene.soup, 40000, 51), 10000, std::string(name) + " incoherent",
+              kIncoherentTolerance, true);
+        ++checked;
+    }
+    EXPECT_EQ(checked, 4u);
+}
+
+}  // namespace
+}  // namespace canopy

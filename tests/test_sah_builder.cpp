@@ -1,1 +1,200 @@
-#include <gtest/gtest.h>
+// The SAH builder's trees are well formed, and the CPU reference traversal of
+// their flattened form returns exactly the brute-force closest hit.
+#include <algorithm>
+#include <cstring>
+
+#include <tbb/parallel_for.h>
+
+#include "accel/cpu_traversal.h"
+#include "accel/sah_builder.h"
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "scene/generators.h"
+#include "test_support.h"
+
+namespace canopy {
+namespace {
+
+using test::Agreement;
+
+bool contains(const Aabb& outer, const Aabb& inner) {
+    return glm::all(glm::lessThanEqual(outer.lo, inner.lo)) && glm::all(glm::greaterThanEqual(outer.hi, inner.hi));
+}
+
+// Every triangle in exactly one leaf, every box tight around what it holds,
+// leaves within the size limit.
+void check_well_formed(const Bvh& bvh, const TriangleSoup& soup, const SahBuilder::Config& config) {
+    ASSERT_FALSE(bvh.nodes.empty());
+    std::vector<int> seen(soup.size(), 0);
+    std::vector<uint32_t> stack{0};
+    while (!stack.empty()) {
+        const BvhNode& n = bvh.nodes[stack.back()];
+        stack.pop_back();
+        if (n.is_leaf()) {
+            ASSERT_LE(n.first + n.count, bvh.prim_indices.size());
+            Aabb box;
+            for (uint32_t i = n.first; i < n.first + n.count; ++i) {
+                ++seen[bvh.prim_indices[i]];
+                box.grow(soup.triangles[bvh.prim_indices[i]].bounds());
+            }
+            EXPECT_EQ(box.lo, n.box.lo);
+            EXPECT_EQ(box.hi, n.box.hi);
+            EXPECT_LE(n.count, uint32_t(config.max_leaf_size));
+        } else {
+            ASSERT_LT(n.first + 1, bvh.nodes.size());
+            const Aabb& l = bvh.nodes[n.first].box;
+            const Aabb& r = bvh.nodes[n.first + 1].box;
+            EXPECT_TRUE(contains(n.box, l) && contains(n.box, r));
+            Aabb u = l;
+            u.grow(r);
+            EXPECT_EQ(u.lo, n.box.lo);
+            EXPECT_EQ(u.hi, n.box.hi);
+            stack.push_back(n.first);
+            stack.push_back(n.first + 1);
+        }
+    }
+    for (size_t i = 0; i < soup.size(); ++i) ASSERT_EQ(seen[i], 1) << "triangle " << i;
+}
+
+// The brute-force answer and the traversal's must be the same hit: the same
+// triangle test runs in both, so t must match bit for bit, and the id may
+// differ only where two triangles give that very t.
+Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<Ray>& rays) {
+    const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
+    std::vector<Hit> brute(rays.size()), bvh(rays.size());
+    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+        brute[i] = trace_closest_brute_force(soup, rays[i]);
+        bvh[i] = trace_closest_cpu(flat, rays[i]);
+    });
+    Agreement a = test::compare_hits(rays, brute, bvh, 0.0);
+    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
+    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
+    EXPECT_EQ(a.t_differ, 0u) << a.summary();
+    size_t same_bits = 0, same_id = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        if (is_hit(brute[i]) && brute[i].triangle == bvh[i].triangle) {
+            ++same_id;
+            same_bits += std::memcmp(&brute[i], &bvh[i], sizeof(Hit)) == 0;
+        }
+    }
+    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
+    return a;
+}
+
+TEST(SahBuilder, WellFormedOnRandomSoup) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 1, 0);
+    for (int leaf : {1, 4, 8}) {
+        SahBuilder::Config config;
+        config.max_leaf_size = leaf;
+        Bvh bvh = SahBuilder::build(soup, config);
+        check_well_formed(bvh, soup, config);
+        EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
+    }
+}
+
+TEST(SahBuilder, SahPrefersSplitsThatSeparateClusters) {
+    // Two far-apart clusters: the root's split must put each cluster on its own
+    // side, which only a working cost sweep does.
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 500, 0.01f, 2, 0);
+    add_random_soup(soup, Aabb{glm::vec3(100, 0, 0), glm::vec3(101, 1, 1)}, 100, 0.01f, 3, 0);
+    Bvh bvh = SahBuilder::build(soup);
+    const BvhNode& root = bvh.nodes[0];
+    ASSERT_FALSE(root.is_leaf());
+    const Aabb& l = bvh.nodes[root.first].box;
+    const Aabb& r = bvh.nodes[root.first + 1].box;
+    EXPECT_TRUE((l.hi.x < 2 && r.lo.x > 99) || (r.hi.x < 2 && l.lo.x > 99));
+}
+
+TEST(SahBuilder, FlatBoundsAndIdenticalCentroids) {
+    // All triangles in the plane z = 0 (flat node boxes), plus 300 copies of one
+    // triangle (identical centroids: no SAH split exists, the median must cut).
+    TriangleSoup soup;
+    std::mt19937_64 rng(4);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int i = 0; i < 2000; ++i) {
+        glm::vec3 a(u(rng), u(rng), 0.0f);
+        soup.add(a, a + glm::vec3(0.01f, 0.0f, 0.0f), a + glm::vec3(0.0f, 0.01f, 0.0f), 0);
+    }
+    for (int i = 0; i < 300; ++i) soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
+    SahBuilder::Config config;
+    Bvh bvh = SahBuilder::build(soup, config);
+    check_well_formed(bvh, soup, config);
+    const FlatBvh flat = flatten_child_bounds(bvh, soup);
+    EXPECT_LE(flat.depth, int(gl::kStackSize));
+
+    // A ray down onto the stack of copies hits one of them at t = 1.
+    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
+    ASSERT_TRUE(is_hit(h));
+    EXPECT_GE(h.triangle, 2000u);
+    EXPECT_FLOAT_EQ(h.t, 1.0f);
+
+    std::vector<Ray> rays;
+    for (int i = 0; i < 20000; ++i)
+        rays.push_back(make_ray(glm::vec3(3.2f * u(rng), 3.2f * u(rng), 0.5f), glm::vec3(0.1f * u(rng), 0.1f * u(rng), -1)));
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_GT(a.hits, 1000u);
+}
+
+TEST(SahBuilder, DepthStaysWithinTheStackForDegenerateInput) {
+    // A geometric progression of sizes drives SAH to peel one triangle per
+    // level; the depth limit must still bound the tree.
+    TriangleSoup soup;
+    float x = 1.0f;
+    for (int i = 0; i < 4000; ++i, x *= 1.01f) soup.add(glm::vec3(x, 0, 0), glm::vec3(x, 1, 0), glm::vec3(x, 0, 1), 0);
+    const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
+    EXPECT_LE(flat.depth, int(gl::kStackSize));
+}
+
+TEST(SahBuilder, SingleTriangleIsARootLeaf) {
+    TriangleSoup soup;
+    soup.add(glm::vec3(0, 0, 0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+    const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
+    ASSERT_EQ(flat.nodes.size(), 1u);
+    EXPECT_EQ(flat.nodes[0].right_index, gl::kInvalidChild);
+    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
+    ASSERT_TRUE(is_hit(h));
+    EXPECT_EQ(h.triangle, 0u);
+    EXPECT_FLOAT_EQ(h.t, 1.0f);
+    EXPECT_FLOAT_EQ(h.u, 0.25f);
+    EXPECT_FLOAT_EQ(h.v, 0.25f);
+    EXPECT_FALSE(is_hit(trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, 1)))));
+}
+
+TEST(CpuTraversal, MatchesBruteForceOnRandomSoup) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 11, 0);
+    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 12));
+    EXPECT_GT(a.hits, 40000u) << a.summary();
+}
+
+TEST(CpuTraversal, MatchesBruteForceOnClosedSphere) {
+    TriangleSoup soup;
+    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 64, 32, 0);
+    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 13));
+    EXPECT_GT(a.hits, 50000u) << a.summary();
+    // Watertight: every ray from inside the closed sphere hits it.
+    std::vector<Ray> inside = test::rays_from_inside(Aabb{glm::vec3(0.0f, -0.5f, -0.2f), glm::vec3(0.6f, 0.1f, 0.4f)},
+                                                     20000, 14);
+    Agreement b = check_against_brute_force(soup, inside);
+    EXPECT_EQ(b.hits, inside.size()) << b.summary();
+}
+
+TEST(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
+    // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
+    TriangleSoup soup;
+    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 64, 32, 1);
+    // Rays from around the sphere: every one hits the sphere or the walls.
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_EQ(a.hits, rays.size()) << a.summary();
+    size_t sphere_hits = 0;
+    const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
+    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(flat, rays[i]).triangle >= 12;
+    EXPECT_GT(sphere_hits, 500u);
+}
+
+}  // namespace
+}  // namespace canopy

@@ -48,6 +48,19 @@ uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1
 
 }  // namespace
 
+std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
+    const size_t n = size_t(width) * size_t(height);
+    gpu::Buffer rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer");
+    gpu::ComputePipeline kernel(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
+    kernel.bind(gl::kCameraBindingRays, rays);
+    const gl::CameraParams cam = camera_params(camera, width, height);
+    ctx.submit_and_wait([&](VkCommandBuffer cmd) {
+        kernel.dispatch(cmd, &cam, groups(n));
+        gpu::stage_barrier(cmd);  // rays before the host reads them
+    });
+    return rays.download<Ray>(n);
+}
+
 const char* accel_name(Accel a) { return a == Accel::Sah ? "sah" : "embree"; }
 
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats) {

@@ -5,6 +5,7 @@
 
 #include <string>
 
+#include "accel/ray.h"
 #include "gpu/context.h"
 #include "render/image_io.h"
 #include "scene/scene.h"
@@ -29,5 +30,10 @@ struct RenderStats {
 };
 
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
+
+// The primary rays the camera kernel writes for `camera` at width x height,
+// brought back to the host, so tests and benchmarks trace exactly what
+// render() traces.
+std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height);
 
 }  // namespace canopy

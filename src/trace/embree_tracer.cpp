@@ -14,6 +14,7 @@ EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
     const auto start = std::chrono::steady_clock::now();
     scene_ = rtcNewScene(device_);
     rtcSetSceneBuildQuality(scene_, quality);
+    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
     RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     const size_t n = soup.size();
     // Unshared vertices: triangle i uses vertices 3i, 3i+1, 3i+2, so Embree sees
