@@ -261,6 +261,8 @@ TEST_F(Cli, RenderSahAndEmbreeAgree) {
     EXPECT_GT(distinct_colours(ib), 10u);
     size_t differ = 0;
     for (size_t i = 0; i < ia.pixels.size(); ++i) differ += ia.pixels[i] != ib.pixels[i];
+    RecordProperty("differing_pixels", int(differ));
+    RecordProperty("distinct_colours", int(distinct_colours(ia)));
     EXPECT_LT(differ, ia.pixels.size() / 1000) << differ << " of " << ia.pixels.size() << " pixels differ";
 }
 
@@ -491,6 +493,8 @@ void expect_same_hits(const std::vector<canopy::Hit>& a, const std::vector<canop
                 << " for ray " << i;
         }
     }
+    ::testing::Test::RecordProperty(std::string(na) + "_" + nb + "_hit_miss_disagree", int(disagree));
+    ::testing::Test::RecordProperty(std::string(na) + "_" + nb + "_ids_differ", int(ids_differ));
     EXPECT_LE(disagree * 1000, a.size()) << na << " and " << nb << " disagree on hit/miss for " << disagree << " of "
                                          << a.size() << " rays";
     EXPECT_LE(ids_differ * 100, a.size()) << ids_differ << " rays hit different triangles";

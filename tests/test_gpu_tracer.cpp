@@ -57,6 +57,19 @@ protected:
     std::unique_ptr<gpu::Context> ctx_;
 };
 
+// The harness itself: misuse must be reported, or "no messages" proves nothing.
+TEST(ValidationLayer, ReportsMisuse) {
+    gpu::Context ctx(gpu::ContextOptions{-1, true});
+    ASSERT_TRUE(ctx.validation_enabled());
+    VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+    info.size = 0;  // VUID-VkBufferCreateInfo-size-00912: size must be greater than 0
+    info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT;
+    VkBuffer buffer = VK_NULL_HANDLE;
+    if (vkCreateBuffer(ctx.device(), &info, nullptr, &buffer) == VK_SUCCESS && buffer)
+        vkDestroyBuffer(ctx.device(), buffer, nullptr);
+    EXPECT_GE(ctx.validation_messages(), 1u);
+}
+
 TEST_F(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
     const Scene scene = builtin_cornell_box();
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 400, 300);

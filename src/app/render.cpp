@@ -1,6 +1,5 @@
 // canopy render [SCENE] [--accel sah|embree] [--width W] [--height H] [--out FILE.png]
 #include <cstdio>
-#include <map>
 
 #include "app/commands.h"
 #include "render/renderer.h"
@@ -10,24 +9,25 @@ namespace canopy::app {
 
 void add_render_command(CLI::App& app) {
     struct Args {
-        std::string scene, out = "canopy.png";
+        std::string scene, out = "canopy.png", accel = "sah";
         RenderOptions render;
         GpuOptions gpu;
     };
     auto args = std::make_shared<Args>();
     CLI::App* cmd = app.add_subcommand("render", "Render a scene (glTF, or the built-in Cornell box) to a PNG");
-    cmd->add_option("scene", args->scene, "glTF 2.0 file (.gltf or .glb); omitted: the built-in Cornell box");
-    const std::map<std::string, Accel> accels{{"sah", Accel::Sah}, {"embree", Accel::Embree}};
-    cmd->add_option("--accel", args->render.accel,
+    cmd->add_option("scene", args->scene,
+                    "glTF 2.0 file (.gltf or .glb); omitted or 'builtin': the built-in Cornell box");
+    cmd->add_option("--accel", args->accel,
                     "Structure that traces the rays: sah (our SAH BVH on the GPU) or embree (Embree 3 on the CPU, "
                     "same rays, same shading)")
-        ->transform(CLI::CheckedTransformer(accels, CLI::ignore_case))
-        ->default_str("sah");
+        ->transform(CLI::IsMember({"sah", "embree"}, CLI::ignore_case))
+        ->capture_default_str();
     cmd->add_option("--width", args->render.width, "Image width in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--height", args->render.height, "Image height in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--out", args->out, "Output PNG file")->capture_default_str();
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
+        args->render.accel = args->accel == "embree" ? Accel::Embree : Accel::Sah;
         const Scene scene = load_scene(args->scene);
         gpu::Context ctx(args->gpu.context());
         std::printf("device: %s\n", ctx.description().c_str());

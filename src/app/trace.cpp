@@ -1,6 +1,5 @@
 // canopy trace SCENE --rays FILE --out FILE [--accel sah|embree|cpu] [--text]
 #include <cstdio>
-#include <map>
 #include <memory>
 
 #include "app/commands.h"
@@ -26,12 +25,12 @@ void add_trace_command(CLI::App& app) {
     cmd->add_option("--out", args->out, "Hit file: 16-byte records t, triangle_id (uint32), u, v")->required();
     cmd->add_option("--accel", args->accel,
                     "sah (our SAH BVH on the GPU), embree (Embree 3), cpu (CPU reference traversal of our SAH BVH)")
-        ->check(CLI::IsMember({"sah", "embree", "cpu"}, CLI::ignore_case))
+        ->transform(CLI::IsMember({"sah", "embree", "cpu"}, CLI::ignore_case))
         ->capture_default_str();
     cmd->add_flag("--text", args->text, "Read rays and write hits as whitespace-separated text, one record per line");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
-        const Scene scene = load_scene(args->scene == "builtin" ? "" : args->scene);
+        const Scene scene = load_scene(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);
         std::vector<Hit> hits;
         std::string timing;

@@ -21,7 +21,7 @@ Camera frame_bounds(const Aabb& bounds, float yfov) {
 }
 
 Scene load_scene(const std::string& path) {
-    return path.empty() ? builtin_cornell_box() : load_gltf(path);
+    return path.empty() || path == "builtin" ? builtin_cornell_box() : load_gltf(path);
 }
 
 }  // namespace canopy

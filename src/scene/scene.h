@@ -62,7 +62,7 @@ Scene load_gltf(const std::filesystem::path& file);
 // sphere and a point light (the light arrives with the lighting issue).
 Scene builtin_cornell_box();
 
-// Loads `path`, or returns the built-in scene when `path` is empty.
+// Loads `path`, or returns the built-in scene when `path` is empty or "builtin".
 Scene load_scene(const std::string& path);
 
 }  // namespace canopy

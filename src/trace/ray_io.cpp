@@ -46,8 +46,8 @@ std::vector<Record> read_text(const std::string& path, int fields, int uint_fiel
             char* end = nullptr;
             errno = 0;
             if (k == uint_field) {
-                unsigned long v = std::strtoul(word.c_str(), &end, 0);
-                if (*end || errno || v > 0xFFFFFFFFul)
+                unsigned long v = std::strtoul(word.c_str(), &end, 10);  // decimal, as written
+                if (word[0] == '-' || *end || errno || v > 0xFFFFFFFFul)
                     throw InputError(path + ": line " + std::to_string(number) + ": '" + word + "' is not a uint32");
                 uint32_t u = static_cast<uint32_t>(v);
                 std::memcpy(&f[k], &u, 4);
