@@ -586,3 +586,26 @@ TEST_F(Cli, TraceAccelNameIsCaseInsensitive) {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------
+// The project's own scenes
+
+TEST_F(Cli, ProjectScenesRenderAndAgreeWithEmbree) {
+    size_t scenes = 0;
+    for (const auto& entry : fs::directory_iterator(fs::path(CANOPY_SOURCE_DIR) / "scenes")) {
+        const std::string ext = entry.path().extension().string();
+        if (ext != ".gltf" && ext != ".glb") continue;
+        ++scenes;
+        const std::string sah = path("sah.png"), embree = path("embree.png"), file = entry.path().string();
+        const Result a = run({"render", file, "--width", "320", "--height", "240", "--out", sah});
+        ASSERT_EQ(a.code, 0) << a;
+        const Result b = run({"render", file, "--accel", "embree", "--width", "320", "--height", "240", "--out", embree});
+        ASSERT_EQ(b.code, 0) << b;
+        const canopy::Image ia = canopy::read_png(sah), ib = canopy::read_png(embree);
+        EXPECT_GT(distinct_colours(ia), 10u) << file;
+        size_t differ = 0;
+        for (size_t i = 0; i < ia.pixels.size(); ++i) differ += ia.pixels[i] != ib.pixels[i];
+        EXPECT_LT(differ, ia.pixels.size() / 1000) << file << ": " << differ << " pixels differ";
+    }
+    EXPECT_GE(scenes, 1u) << "scenes/ holds no glTF file";
+}
