@@ -11,8 +11,9 @@ layout(push_constant) uniform Push { CameraParams cam; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
-    if (i >= cam.width * cam.height) return;
-    uint x = i % cam.width, y = i / cam.width;
+    if (i >= cam.count) return;
+    uint pixel = cam.first_pixel + i;
+    uint x = pixel % cam.width, y = pixel / cam.width;
     float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
     float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
     rays[i].origin = cam.eye;

@@ -82,17 +82,21 @@ CANOPY_GPU_STRUCT(GpuMaterial) {
     vec4 emissive;    // rgb emission, a unused
 };
 
-// Push constants of camera.comp.
+// Push constants of camera.comp. The kernel writes the rays of pixels
+// [first_pixel, first_pixel + count) (row-major, row 0 at the top) to ray
+// buffer entries [0, count): images larger than one buffer go in tiles.
 CANOPY_GPU_STRUCT(CameraParams) {
     vec3 eye;     float tan_half_fov;
     vec3 forward; float aspect;
     vec3 right;   uint width;
     vec3 up;      uint height;
+    uint first_pixel; uint count; uint pad0; uint pad1;
 };
 
-// Push constants of the 1D kernels (trace, shade): a range of the buffers.
+// Push constants of the 1D kernels (trace, shade): entries [offset,
+// offset + count) of their buffers.
 CANOPY_GPU_STRUCT(RangeParams) {
-    uint offset; uint count; uint width; uint pad;
+    uint offset; uint count; uint pad0; uint pad1;
 };
 
 // pbrt's conservative slab test scales each slab's far distance by
@@ -128,11 +132,12 @@ static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && of
               offsetof(GpuTriangle, v2) == 32);
 static_assert(sizeof(GpuShadeTriangle) == 16 && offsetof(GpuShadeTriangle, material) == 12);
 static_assert(sizeof(GpuMaterial) == 32 && offsetof(GpuMaterial, emissive) == 16);
-static_assert(sizeof(CameraParams) == 64 && offsetof(CameraParams, tan_half_fov) == 12 &&
+static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) == 64 &&
+              offsetof(CameraParams, count) == 68 && offsetof(CameraParams, tan_half_fov) == 12 &&
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
-static_assert(sizeof(RangeParams) == 16 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, width) == 8);
+static_assert(sizeof(RangeParams) == 16 && offsetof(RangeParams, count) == 4);
 }  // namespace canopy::gl
 #undef CANOPY_GPU_STRUCT
 #undef CANOPY_CONST

@@ -134,3 +134,36 @@ TEST_F(GpuTracerTest, SharedModelsMatchEmbree) {
 
 }  // namespace
 }  // namespace canopy
+
+namespace canopy {
+namespace {
+
+// An image larger than one tile of the wave (lavapipe: 65535 * 64 pixels) is
+// rendered in several; the tiles must join seamlessly and agree with Embree.
+TEST_F(GpuTracerTest, RenderLargerThanOneTile) {
+    const Scene scene = builtin_cornell_box();
+    RenderOptions options;
+    options.width = 2100;
+    options.height = 2100;  // 4.41M pixels: two tiles on every device we know of
+    RenderStats sah_stats, embree_stats;
+    const Image sah = render(*ctx_, scene, options, &sah_stats);
+    options.accel = Accel::Embree;
+    const Image embree = render(*ctx_, scene, options, &embree_stats);
+    ASSERT_EQ(sah.pixels.size(), size_t(2100) * 2100);
+    size_t differ = 0;
+    for (size_t i = 0; i < sah.pixels.size(); ++i) differ += sah.pixels[i] != embree.pixels[i];
+    EXPECT_LT(differ, sah.pixels.size() / 1000);
+    // Every pixel was shaded (alpha 255; the host image starts zeroed), and the
+    // floor fills the bottom row, so the last tile really was traced.
+    size_t unshaded = 0;
+    for (uint32_t p : sah.pixels) unshaded += (p >> 24) != 255u;
+    EXPECT_EQ(unshaded, 0u);
+    const uint32_t background = sah.pixels[0];
+    size_t bottom_background = 0;
+    for (int x = 0; x < options.width; ++x) bottom_background += sah.pixels[sah.pixels.size() - 1 - x] == background;
+    EXPECT_LT(bottom_background, size_t(options.width) / 2);
+    EXPECT_EQ(sah_stats.primary_rays, sah.pixels.size());
+}
+
+}  // namespace
+}  // namespace canopy

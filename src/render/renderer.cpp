@@ -1,5 +1,6 @@
 #include "render/renderer.h"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -18,7 +19,17 @@ gl::CameraParams camera_params(const Camera& cam, int width, int height) {
     const glm::vec3 right = glm::normalize(glm::cross(forward, cam.up));
     const glm::vec3 up = glm::cross(right, forward);
     return gl::CameraParams{to_gl(cam.eye), std::tan(0.5f * cam.yfov), to_gl(forward), float(width) / float(height),
-                            to_gl(right),   uint32_t(width),             to_gl(up),      uint32_t(height)};
+                            to_gl(right),   uint32_t(width),             to_gl(up),      uint32_t(height),
+                            0,              0,                           0,              0};
+}
+
+// Pixels per tile: as many as the largest per-pixel buffer (the rays, 32
+// bytes each) can hold within the device's maxStorageBufferRange and one
+// dispatch can cover within maxComputeWorkGroupCount, at most 2^22.
+size_t tile_pixels(const gpu::Context& ctx) {
+    const VkPhysicalDeviceLimits& limits = ctx.properties().limits;
+    return std::min({size_t(limits.maxStorageBufferRange / sizeof(gl::GpuRay)),
+                     size_t(limits.maxComputeWorkGroupCount[0]) * gl::kGroupSize, size_t(1) << 22});
 }
 
 // What the shade kernel reads per triangle (id order) and per material.
@@ -50,15 +61,22 @@ uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1
 
 std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
     const size_t n = size_t(width) * size_t(height);
-    gpu::Buffer rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer");
+    const size_t tile = std::min(n, tile_pixels(ctx));
+    gpu::Buffer rays(ctx, tile * sizeof(gl::GpuRay), "the ray buffer");
     gpu::ComputePipeline kernel(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
     kernel.bind(gl::kCameraBindingRays, rays);
-    const gl::CameraParams cam = camera_params(camera, width, height);
-    ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-        kernel.dispatch(cmd, &cam, groups(n));
-        gpu::stage_barrier(cmd);  // rays before the host reads them
-    });
-    return rays.download<Ray>(n);
+    gl::CameraParams cam = camera_params(camera, width, height);
+    std::vector<Ray> out(n);
+    for (size_t first = 0; first < n; first += tile) {
+        cam.first_pixel = static_cast<uint32_t>(first);
+        cam.count = static_cast<uint32_t>(std::min(tile, n - first));
+        ctx.submit_and_wait([&](VkCommandBuffer cmd) {
+            kernel.dispatch(cmd, &cam, groups(cam.count));
+            gpu::stage_barrier(cmd);  // rays before the host reads them
+        });
+        rays.download(out.data() + first, cam.count * sizeof(Ray));
+    }
+    return out;
 }
 
 const char* accel_name(Accel a) { return a == Accel::Sah ? "sah" : "embree"; }
@@ -84,9 +102,12 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     gpu::Buffer materials(ctx, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer");
     shade_tris.upload(inputs.triangles);
     materials.upload(inputs.materials);
-    gpu::Buffer rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer");
-    gpu::Buffer hits(ctx, n * sizeof(gl::GpuHit), "the hit buffer");
-    gpu::Buffer image(ctx, n * sizeof(uint32_t), "the image buffer");
+    // One tile of the wave at a time, so an image of any size fits the
+    // device's buffer limit.
+    const size_t tile = std::min(n, tile_pixels(ctx));
+    gpu::Buffer rays(ctx, tile * sizeof(gl::GpuRay), "the ray buffer");
+    gpu::Buffer hits(ctx, tile * sizeof(gl::GpuHit), "the hit buffer");
+    gpu::Buffer image(ctx, tile * sizeof(uint32_t), "the image buffer");
 
     gpu::ComputePipeline camera(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
     camera.bind(gl::kCameraBindingRays, rays);
@@ -97,40 +118,44 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     shade.bind(gl::kShadeBindingMaterials, materials);
     shade.bind(gl::kShadeBindingImage, image);
 
-    const gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
-    const gl::RangeParams all{0, static_cast<uint32_t>(n), uint32_t(options.width), 0};
-    auto record_shade = [&](VkCommandBuffer cmd) {
-        shade.dispatch(cmd, &all, groups(n));
-        gpu::stage_barrier(cmd);  // the image before the host reads it
-    };
-
-    if (gpu_tracer) {
-        gpu::TimestampPair time(ctx);
-        ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-            camera.dispatch(cmd, &cam, groups(n));
-            gpu::stage_barrier(cmd);  // rays before the trace kernel reads them
-            time.begin(cmd);
-            gpu_tracer->record(cmd, rays, hits, static_cast<uint32_t>(n));
-            time.end(cmd);
-            gpu::stage_barrier(cmd);  // hits before the shade kernel reads them
-            record_shade(cmd);
-        });
-        st.trace_ms = time.ms();
-        st.gpu_timed = st.trace_ms >= 0.0;
-    } else {
-        // The same camera kernel writes the rays; Embree traces exactly those.
-        ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-            camera.dispatch(cmd, &cam, groups(n));
-            gpu::stage_barrier(cmd);  // rays before the host reads them
-        });
-        const std::vector<Ray> host_rays = rays.download<Ray>(n);
-        const std::vector<Hit> host_hits = embree->trace(host_rays);
-        st.trace_ms = embree->trace_ms();
-        hits.upload(host_hits);
-        ctx.submit_and_wait(record_shade);
+    gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
+    Image out{options.width, options.height, std::vector<uint32_t>(n)};
+    gpu::TimestampPair time(ctx);
+    st.gpu_timed = gpu_tracer && ctx.has_timestamps();
+    for (size_t first = 0; first < n; first += tile) {
+        const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
+        cam.first_pixel = static_cast<uint32_t>(first);
+        cam.count = count;
+        const gl::RangeParams range{0, count, 0, 0};
+        auto record_shade = [&](VkCommandBuffer cmd) {
+            shade.dispatch(cmd, &range, groups(count));
+            gpu::stage_barrier(cmd);  // the image before the host reads it
+        };
+        if (gpu_tracer) {
+            ctx.submit_and_wait([&](VkCommandBuffer cmd) {
+                camera.dispatch(cmd, &cam, groups(count));
+                gpu::stage_barrier(cmd);  // rays before the trace kernel reads them
+                time.begin(cmd);
+                gpu_tracer->record(cmd, rays, hits, count);
+                time.end(cmd);
+                gpu::stage_barrier(cmd);  // hits before the shade kernel reads them
+                record_shade(cmd);
+            });
+            st.trace_ms += st.gpu_timed ? time.ms() : 0.0;
+        } else {
+            // The same camera kernel writes the rays; Embree traces exactly those.
+            ctx.submit_and_wait([&](VkCommandBuffer cmd) {
+                camera.dispatch(cmd, &cam, groups(count));
+                gpu::stage_barrier(cmd);  // rays before the host reads them
+            });
+            const std::vector<Ray> host_rays = rays.download<Ray>(count);
+            const std::vector<Hit> host_hits = embree->trace(host_rays);
+            st.trace_ms += embree->trace_ms();
+            hits.upload(host_hits);
+            ctx.submit_and_wait(record_shade);
+        }
+        image.download(out.pixels.data() + first, count * sizeof(uint32_t));
     }
-
-    Image out{options.width, options.height, image.download<uint32_t>(n)};
     st.total_ms = ms_since(start);
     if (stats) *stats = st;
     return out;
