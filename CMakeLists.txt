@@ -23,7 +23,7 @@ find_program(SPIRV_VAL spirv-val REQUIRED)
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
-set(KERNELS camera trace_closest shade)
+set(KERNELS camera trace_closest trace_grid shade)
 set(EMBEDDED_SOURCES)
 foreach(kernel ${KERNELS})
   set(spv ${CMAKE_BINARY_DIR}/shaders/${kernel}.spv)
@@ -52,6 +52,9 @@ add_library(canopy_lib STATIC
   src/scene/builtin_scenes.cpp
   src/scene/generators.cpp
   src/accel/sah_builder.cpp
+  src/accel/lbvh_builder.cpp
+  src/accel/grid_builder.cpp
+  src/accel/grid_traversal.cpp
   src/accel/flatten.cpp
   src/accel/cpu_traversal.cpp
   src/gpu/context.cpp

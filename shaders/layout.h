@@ -63,6 +63,19 @@ CANOPY_GPU_STRUCT(GpuBvhNode) {
     vec3 right_hi; uint right_count;
 };
 
+// Uniform grid (src/accel/grid_builder.h), the head of the grid buffer. After
+// it, `cell_count + 1` uint offsets (cell c lists refs [offset[c],
+// offset[c+1])), then the triangle ids those ranges index ("refs"). Cells are
+// numbered x fastest: c = x + res_x * (y + res_y * z). The triangle buffer
+// holds the triangles in id order. A grid buffer is declared in GLSL as
+// `{ GpuGridHeader grid; uint grid_data[]; }`; grid_data[0] is offset[0].
+CANOPY_GPU_STRUCT(GpuGridHeader) {
+    vec3 lo;        uint res_x;
+    vec3 hi;        uint res_y;
+    vec3 cell_size; uint res_z;
+    vec3 inv_cell;  uint cell_count;
+};
+
 // A triangle as the trace kernels read it, in leaf order; `id` is its triangle
 // id in the scene (see src/scene/triangle_soup.h).
 CANOPY_GPU_STRUCT(GpuTriangle) {
@@ -110,7 +123,7 @@ CANOPY_CONST(uint, kCameraBindingRays, 0u);
 
 CANOPY_CONST(uint, kTraceBindingRays, 0u);
 CANOPY_CONST(uint, kTraceBindingHits, 1u);
-CANOPY_CONST(uint, kTraceBindingNodes, 2u);
+CANOPY_CONST(uint, kTraceBindingNodes, 2u);      // the structure: BVH nodes, or the grid buffer
 CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);
@@ -128,6 +141,10 @@ static_assert(sizeof(GpuBvhNode) == 64 && offsetof(GpuBvhNode, left_index) == 12
               offsetof(GpuBvhNode, left_hi) == 16 && offsetof(GpuBvhNode, left_count) == 28 &&
               offsetof(GpuBvhNode, right_lo) == 32 && offsetof(GpuBvhNode, right_index) == 44 &&
               offsetof(GpuBvhNode, right_hi) == 48 && offsetof(GpuBvhNode, right_count) == 60);
+static_assert(sizeof(GpuGridHeader) == 64 && offsetof(GpuGridHeader, res_x) == 12 &&
+              offsetof(GpuGridHeader, hi) == 16 && offsetof(GpuGridHeader, res_y) == 28 &&
+              offsetof(GpuGridHeader, cell_size) == 32 && offsetof(GpuGridHeader, res_z) == 44 &&
+              offsetof(GpuGridHeader, inv_cell) == 48 && offsetof(GpuGridHeader, cell_count) == 60);
 static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && offsetof(GpuTriangle, v1) == 16 &&
               offsetof(GpuTriangle, v2) == 32);
 static_assert(sizeof(GpuShadeTriangle) == 16 && offsetof(GpuShadeTriangle, material) == 12);

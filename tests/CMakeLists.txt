@@ -13,6 +13,8 @@ function(canopy_test name)
 endfunction()
 
 canopy_test(test_sah_builder)
+canopy_test(test_lbvh_builder)
+canopy_test(test_grid)
 canopy_test(test_gltf_loader)
 canopy_test(test_ray_io)
 canopy_test(test_gpu_tracer)

@@ -10,6 +10,7 @@ namespace canopy::shaders {
 
 std::span<const uint32_t> camera();
 std::span<const uint32_t> trace_closest();
+std::span<const uint32_t> trace_grid();
 std::span<const uint32_t> shade();
 
 }  // namespace canopy::shaders

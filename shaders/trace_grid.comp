@@ -1,0 +1,31 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// Closest-hit trace kernel over the uniform grid: one ray in, one hit record
+// out. Same bindings and push constants as trace_closest.comp.
+#include "layout.h"
+
+layout(local_size_x = kGroupSize) in;
+
+layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuRay rays[]; };
+layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
+layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer GridBuffer { GpuGridHeader grid; uint grid_data[]; };
+layout(std430, set = 0, binding = kTraceBindingTriangles) readonly buffer Triangles { GpuTriangle triangles[]; };
+layout(push_constant) uniform Push { RangeParams range; };
+
+#include "ray.glsl"
+#include "intersect_triangle.glsl"
+#include "traverse_grid.glsl"
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= range.count) return;
+    i += range.offset;
+    RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
+    float t, u, v;
+    uint id;
+    trace_closest_grid(r, t, id, u, v);
+    hits[i].t = t;
+    hits[i].triangle = id;
+    hits[i].u = u;
+    hits[i].v = v;
+}

@@ -1,0 +1,24 @@
+// Linear BVH after T. Karras, "Maximizing Parallelism in the Construction of
+// BVHs, Octrees, and k-d Trees", High Performance Graphics 2012: Morton codes of
+// the triangle centroids, a radix sort, the binary radix tree emitted from the
+// sorted codes in parallel, bounds bottom-up, and leaves collapsed by the SAH.
+#pragma once
+
+#include "accel/bvh.h"
+
+namespace canopy {
+
+class LbvhBuilder {
+public:
+    struct Config {
+        int max_leaf_size = 8;        // a collapsed subtree holds at most this many triangles
+        float traversal_cost = 1.0f;  // SAH C_trav, relative to...
+        float triangle_cost = 1.0f;   // ...C_tri, for the leaf-collapse decision
+        bool collapse_leaves = true;  // false: one triangle per leaf, the raw radix tree
+    };
+
+    static Bvh build(const TriangleSoup& soup, const Config& config);
+    static Bvh build(const TriangleSoup& soup) { return build(soup, Config{}); }
+};
+
+}  // namespace canopy
