@@ -57,12 +57,14 @@ add_library(canopy_lib STATIC
   src/accel/grid_traversal.cpp
   src/accel/flatten.cpp
   src/accel/cpu_traversal.cpp
+  src/accel/stats.cpp
   src/gpu/context.cpp
   src/gpu/buffer.cpp
   src/gpu/pipeline.cpp
   src/trace/tracer.cpp
   src/trace/gpu_tracer.cpp
   src/trace/embree_tracer.cpp
+  src/trace/embree_bvh.cpp
   src/trace/cpu_tracer.cpp
   src/trace/ray_io.cpp
   src/render/renderer.cpp

@@ -15,6 +15,11 @@ public:
         float traversal_cost = 1.0f;  // SAH C_trav, relative to...
         float triangle_cost = 1.0f;   // ...C_tri, for the leaf-collapse decision
         bool collapse_leaves = true;  // false: one triangle per leaf, the raw radix tree
+        // Longest root-to-leaf path, in nodes (root = 1), as flatten_child_bounds
+        // counts it. Subtrees of the radix tree that would reach deeper are rebuilt
+        // as balanced trees over their (contiguous, Morton-ordered) triangle range.
+        // Raised internally to what a balanced tree over all triangles needs.
+        int max_depth = 64;           // gl::kStackSize
     };
 
     static Bvh build(const TriangleSoup& soup, const Config& config);

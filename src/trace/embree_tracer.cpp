@@ -11,7 +11,6 @@ namespace canopy {
 EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
     device_ = rtcNewDevice(nullptr);
     if (!device_) throw std::runtime_error("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
-    const auto start = std::chrono::steady_clock::now();
     scene_ = rtcNewScene(device_);
     rtcSetSceneBuildQuality(scene_, quality);
     rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
@@ -36,6 +35,7 @@ EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
     rtcCommitGeometry(geom);
     rtcAttachGeometry(scene_, geom);
     rtcReleaseGeometry(geom);
+    const auto start = std::chrono::steady_clock::now();  // the build alone, as our builders are timed
     rtcCommitScene(scene_);
     build_ms_ = ms_since(start);
     if (rtcGetDeviceError(device_) != RTC_ERROR_NONE) throw std::runtime_error("Embree failed to build the scene");
