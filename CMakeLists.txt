@@ -58,6 +58,7 @@ add_library(canopy_lib STATIC
   src/accel/flatten.cpp
   src/accel/cpu_traversal.cpp
   src/accel/stats.cpp
+  src/accel/structure.cpp
   src/gpu/context.cpp
   src/gpu/buffer.cpp
   src/gpu/pipeline.cpp
@@ -78,7 +79,8 @@ target_compile_options(canopy_lib PUBLIC -Wall -Wextra -Wno-missing-field-initia
 add_executable(canopy
   src/app/main.cpp
   src/app/render.cpp
-  src/app/trace.cpp)
+  src/app/trace.cpp
+  src/app/stats.cpp)
 target_link_libraries(canopy PRIVATE canopy_lib CLI11::CLI11)
 
 # --- Tests ---

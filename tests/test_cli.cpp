@@ -178,9 +178,10 @@ TEST_F(Cli, RenderHelpListsEveryOption) {
 TEST_F(Cli, TraceHelpListsEveryOption) {
     const Result r = run({"trace", "--help"});
     ASSERT_EQ(r.code, 0) << r;
-    for (const char* opt : {"--rays", "--out", "--accel", "--text", "--device", "--validate"})
+    for (const char* opt : {"--rays", "--out", "--accel", "--cpu", "--text", "--grid-density", "--leaf-size", "--device",
+                            "--validate"})
         EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
-    for (const char* accel : {"sah", "embree", "cpu"}) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
+    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
 }
 
 TEST_F(Cli, NoSubcommandIsUsageError) {
@@ -500,7 +501,7 @@ void expect_same_hits(const std::vector<canopy::Hit>& a, const std::vector<canop
     EXPECT_LE(ids_differ * 100, a.size()) << ids_differ << " rays hit different triangles";
 }
 
-TEST_F(Cli, TraceSahEmbreeAndCpuAgree) {
+TEST_F(Cli, TraceEveryStructureAgrees) {
     const RaySet set = make_rays();
     const std::string rays = path("r.bin");
     canopy::write_rays(rays, set.rays, false);
@@ -508,9 +509,17 @@ TEST_F(Cli, TraceSahEmbreeAndCpuAgree) {
 
     std::vector<std::vector<canopy::Hit>> all;
     const canopy::Scene scene = canopy::builtin_cornell_box();
-    for (const char* accel : {"sah", "embree", "cpu"}) {
-        const std::string out = path(std::string("h_") + accel + ".bin");
-        const Result r = run({"trace", "builtin", "--rays", rays, "--out", out, "--accel", accel});
+    // The CPU reference of the SAH BVH first: everything else is compared with it.
+    const std::vector<std::vector<std::string>> configs{
+        {"--accel", "sah", "--cpu"}, {"--accel", "sah"},  {"--accel", "lbvh"},          {"--accel", "grid"},
+        {"--accel", "embree"},       {"--accel", "lbvh", "--cpu"}, {"--accel", "grid", "--cpu"}};
+    for (const std::vector<std::string>& config : configs) {
+        std::string accel;
+        for (const std::string& word : config) accel += word == "--accel" ? "" : (accel.empty() ? "" : " ") + word;
+        const std::string out = path("h_" + std::to_string(all.size()) + ".bin");
+        std::vector<std::string> args{"trace", "builtin", "--rays", rays, "--out", out};
+        args.insert(args.end(), config.begin(), config.end());
+        const Result r = run(args);
         ASSERT_EQ(r.code, 0) << accel << ": " << r;
         ASSERT_TRUE(fs::exists(out)) << r;
         EXPECT_EQ(fs::file_size(out), set.rays.size() * 16) << accel;
@@ -520,6 +529,7 @@ TEST_F(Cli, TraceSahEmbreeAndCpuAgree) {
         EXPECT_NE(r.err.find(std::to_string(set.rays.size()) + " rays"), std::string::npos) << r;
 
         SCOPED_TRACE(accel);
+        EXPECT_EQ(r.err.find("GPU") != std::string::npos, accel == "sah" || accel == "lbvh" || accel == "grid") << r;
         for (size_t i : set.away) {
             EXPECT_FALSE(canopy::is_hit(hits[i])) << "ray " << i << " points away but hit " << hits[i].triangle;
             EXPECT_EQ(hits[i].triangle, 0xFFFFFFFFu) << "ray " << i;
@@ -533,27 +543,27 @@ TEST_F(Cli, TraceSahEmbreeAndCpuAgree) {
         for (size_t i = 0; i < set.into_box; ++i) into += canopy::is_hit(hits[i]);
         // The box is closed but for its +z side, which the rays enter through: all hit.
         EXPECT_GE(into * 1000, set.into_box * 999) << into << " of " << set.into_box << " rays into the box hit";
-        expect_hits_on_triangles(hits, set.rays, scene.soup, accel);
+        expect_hits_on_triangles(hits, set.rays, scene.soup, accel.c_str());
+        if (!all.empty()) {
+            expect_same_hits(all[0], hits, "sah --cpu", accel.c_str());
+            // Our structures find the very same triangles as the reference.
+            size_t same_tri = 0;
+            for (size_t i = 0; i < hits.size(); ++i) same_tri += hits[i].triangle == all[0][i].triangle;
+            EXPECT_GE(same_tri * 1000, hits.size() * 999);
+        }
         all.push_back(std::move(hits));
     }
-    ASSERT_EQ(all.size(), 3u);
-    expect_same_hits(all[0], all[2], "sah", "cpu");
-    expect_same_hits(all[1], all[2], "embree", "cpu");
-    expect_same_hits(all[0], all[1], "sah", "embree");
-    // Our GPU and CPU traversals of the same BVH find the same triangles.
-    size_t same_tri = 0;
-    for (size_t i = 0; i < all[0].size(); ++i) same_tri += all[0][i].triangle == all[2][i].triangle;
-    EXPECT_GE(same_tri * 1000, all[0].size() * 999);
+    ASSERT_EQ(all.size(), configs.size());
 }
 
 TEST_F(Cli, TraceTextModeMatchesBinaryMode) {
     const RaySet set = make_rays();
     canopy::write_rays(path("r.bin"), set.rays, false);
     canopy::write_rays(path("r.txt"), set.rays, true);
-    const Result b = run({"trace", "builtin", "--rays", path("r.bin"), "--out", path("h.bin"), "--accel", "cpu"});
+    const Result b = run({"trace", "builtin", "--rays", path("r.bin"), "--out", path("h.bin"), "--accel", "sah", "--cpu"});
     ASSERT_EQ(b.code, 0) << b;
     const Result t =
-        run({"trace", "builtin", "--rays", path("r.txt"), "--out", path("h.txt"), "--accel", "cpu", "--text"});
+        run({"trace", "builtin", "--rays", path("r.txt"), "--out", path("h.txt"), "--accel", "sah", "--cpu", "--text"});
     ASSERT_EQ(t.code, 0) << t;
     const std::vector<canopy::Hit> hb = canopy::read_hits(path("h.bin"), false);
     const std::vector<canopy::Hit> ht = canopy::read_hits(path("h.txt"), true);

@@ -36,9 +36,9 @@ protected:
     // same BVH, which runs the same algorithm and so must agree as closely.
     void check(const TriangleSoup& soup, const std::vector<Ray>& rays, size_t min_hits, const std::string& what,
                double tolerance, bool grazing_aware = false) {
-        GpuBvhTracer gpu(*ctx_, soup);
+        GpuTracer gpu(*ctx_, soup, Accel::Sah);
         EmbreeTracer embree(soup);
-        CpuBvhTracer cpu(gpu.flat());
+        CpuTracer cpu(gpu.structure());
         const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
         ASSERT_EQ(g.size(), rays.size());
         test::Agreement vs_embree = test::compare_hits(rays, e, g, tolerance, &soup, grazing_aware);
@@ -104,7 +104,7 @@ TEST_F(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
     TriangleSoup soup;
     add_uv_sphere(soup, glm::vec3(10, -3, 7), 2.0f, 96, 48, 0);
     std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(9, -4, 6), glm::vec3(11, -2, 8)}, 50000, 41);
-    GpuBvhTracer gpu(*ctx_, soup);
+    GpuTracer gpu(*ctx_, soup, Accel::Sah);
     const std::vector<Hit> hits = gpu.trace(rays);
     size_t missed = 0;
     for (const Hit& h : hits) missed += !is_hit(h);

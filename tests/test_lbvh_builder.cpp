@@ -1,1 +1,554 @@
-#include <gtest/gtest.h>
+// The LBVH builder's trees are well formed, are the Karras radix tree over the
+// Morton order before collapsing, stay within the traversal stack on
+// adversarial input, and the CPU reference traversal of their flattened form
+// returns exactly the brute-force closest hit.
+#include <algorithm>
+#include <bit>
+#include <chrono>
+#include <cstring>
+#include <functional>
+#include <iostream>
+#include <numeric>
+
+#include <tbb/parallel_for.h>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "accel/cpu_traversal.h"
+#include "accel/lbvh_builder.h"
+#include "accel/sah_builder.h"
+#include "scene/generators.h"
+#include "scene/scene.h"
+#include "test_support.h"
+
+namespace canopy {
+namespace {
+
+using test::Agreement;
+
+bool contains(const Aabb& outer, const Aabb& inner) {
+    return glm::all(glm::lessThanEqual(outer.lo, inner.lo)) && glm::all(glm::greaterThanEqual(outer.hi, inner.hi));
+}
+
+struct Shape {
+    size_t leaves = 0, interior = 0;
+    int depth = 0;  // in nodes, the root at 1: as FlatBvh::depth counts it
+};
+
+// Every triangle in exactly one leaf, every box the union of its children's
+// and tight around what a leaf holds, leaves within the size limit.
+Shape check_well_formed(const Bvh& bvh, const TriangleSoup& soup, const LbvhBuilder::Config& config) {
+    Shape shape;
+    EXPECT_FALSE(bvh.nodes.empty());
+    if (bvh.nodes.empty()) return shape;
+    const uint32_t limit = config.collapse_leaves ? uint32_t(config.max_leaf_size) : 1u;
+    std::vector<int> seen(soup.size(), 0);
+    std::vector<std::pair<uint32_t, int>> stack{{0, 1}};
+    std::vector<char> visited(bvh.nodes.size(), 0);
+    while (!stack.empty()) {
+        const auto [index, depth] = stack.back();
+        stack.pop_back();
+        EXPECT_FALSE(visited[index]) << "node " << index << " reached twice";
+        visited[index] = 1;
+        const BvhNode& n = bvh.nodes[index];
+        if (n.is_leaf()) {
+            ++shape.leaves;
+            shape.depth = std::max(shape.depth, depth);
+            EXPECT_LE(n.first + n.count, bvh.prim_indices.size());
+            if (n.first + n.count > bvh.prim_indices.size()) continue;
+            Aabb box;
+            for (uint32_t i = n.first; i < n.first + n.count; ++i) {
+                ++seen[bvh.prim_indices[i]];
+                box.grow(soup.triangles[bvh.prim_indices[i]].bounds());
+            }
+            EXPECT_EQ(box.lo, n.box.lo);
+            EXPECT_EQ(box.hi, n.box.hi);
+            EXPECT_LE(n.count, limit);
+        } else {
+            ++shape.interior;
+            EXPECT_LT(n.first + 1, bvh.nodes.size());
+            if (n.first + 1 >= bvh.nodes.size()) continue;
+            const Aabb& l = bvh.nodes[n.first].box;
+            const Aabb& r = bvh.nodes[n.first + 1].box;
+            EXPECT_TRUE(contains(n.box, l) && contains(n.box, r));
+            Aabb u = l;
+            u.grow(r);
+            EXPECT_EQ(u.lo, n.box.lo);
+            EXPECT_EQ(u.hi, n.box.hi);
+            stack.push_back({n.first, depth + 1});
+            stack.push_back({n.first + 1, depth + 1});
+        }
+    }
+    EXPECT_EQ(std::count(visited.begin(), visited.end(), 1), std::ptrdiff_t(bvh.nodes.size())) << "unreachable nodes";
+    for (size_t i = 0; i < soup.size(); ++i) EXPECT_EQ(seen[i], 1) << "triangle " << i;
+    return shape;
+}
+
+// Area-weighted SAH cost of the tree, divided by the root's area.
+double sah_cost(const Bvh& bvh, double c_trav = 1.0, double c_tri = 1.0) {
+    double sum = 0.0;
+    for (const BvhNode& n : bvh.nodes) sum += n.box.area() * (n.is_leaf() ? c_tri * n.count : c_trav);
+    return sum / bvh.nodes[0].box.area();
+}
+
+// The reference Morton code, bit by bit, with the quantisation the builder
+// documents: bbox centres, 2^21 cells per axis over the centres' bounds.
+std::vector<uint64_t> reference_morton(const TriangleSoup& soup) {
+    Aabb cb;
+    for (const Triangle& t : soup.triangles) cb.grow(t.bounds().center());
+    std::vector<uint64_t> codes;
+    for (const Triangle& t : soup.triangles) {
+        const glm::vec3 c = t.bounds().center();
+        uint32_t q[3];
+        for (int a = 0; a < 3; ++a) {
+            const float extent = cb.hi[a] - cb.lo[a];
+            const float scale = extent > 0.0f ? 2097152.0f / extent : 0.0f;
+            const float f = (c[a] - cb.lo[a]) * scale;
+            q[a] = f >= 2097151.0f ? 2097151u : uint32_t(std::max(f, 0.0f));
+        }
+        uint64_t code = 0;
+        for (int b = 20; b >= 0; --b)
+            for (int a = 0; a < 3; ++a) code = code << 1 | ((q[a] >> b) & 1u);
+        codes.push_back(code);
+    }
+    return codes;
+}
+
+// Leaves' triangles, left to right.
+std::vector<uint32_t> in_order(const Bvh& bvh) {
+    std::vector<uint32_t> out, stack{0};
+    while (!stack.empty()) {
+        const BvhNode& n = bvh.nodes[stack.back()];
+        stack.pop_back();
+        if (n.is_leaf()) {
+            for (uint32_t i = n.first; i < n.first + n.count; ++i) out.push_back(bvh.prim_indices[i]);
+        } else {
+            stack.push_back(n.first + 1);
+            stack.push_back(n.first);
+        }
+    }
+    return out;
+}
+
+void expect_exact(const Agreement& a, const std::vector<Hit>& ref, const std::vector<Hit>& got) {
+    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
+    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
+    EXPECT_EQ(a.t_differ, 0u) << a.summary();
+    size_t same_bits = 0, same_id = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+        if (is_hit(ref[i]) && ref[i].triangle == got[i].triangle) {
+            ++same_id;
+            same_bits += std::memcmp(&ref[i], &got[i], sizeof(Hit)) == 0;
+        }
+    }
+    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
+}
+
+// The brute-force answer and the traversal's must be the same hit: the same
+// triangle test runs in both, so t must match bit for bit, and the id may
+// differ only where two triangles give that very t.
+Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<Ray>& rays,
+                                    const LbvhBuilder::Config& config = {}) {
+    const Bvh bvh = LbvhBuilder::build(soup, config);
+    check_well_formed(bvh, soup, config);
+    const FlatBvh flat = flatten_child_bounds(bvh, soup);
+    EXPECT_LE(flat.depth, int(gl::kStackSize));
+    std::vector<Hit> brute(rays.size()), traced(rays.size());
+    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+        brute[i] = trace_closest_brute_force(soup, rays[i]);
+        traced[i] = trace_closest_cpu(flat, rays[i]);
+    });
+    Agreement a = test::compare_hits(rays, brute, traced, 0.0);
+    expect_exact(a, brute, traced);
+    return a;
+}
+
+// Triangles 0, 1, 2, ... at x = 1, 1.01, 1.01^2, ...: the centroids' x spans
+// 17 orders of magnitude.
+TriangleSoup geometric_progression(int count, float factor) {
+    TriangleSoup soup;
+    float x = 1.0f;
+    for (int i = 0; i < count; ++i, x *= factor) soup.add(glm::vec3(x, 0, 0), glm::vec3(x, 1, 0), glm::vec3(x, 0, 1), 0);
+    return soup;
+}
+
+// One Morton code bit per level: triangles centred (bbox centre) at 2^k on
+// each axis, k = 0..20, each 2^k / 4 wide across its axis, with the grid fixed
+// to lo = 0 and extent 2^21 (cell size 1), so their codes are 1, 2, 4, ...,
+// 2^62. The radix tree peels one of them per level above a cluster of
+// `cluster` small triangles at code 0: about 63 + log2(cluster) levels.
+TriangleSoup one_bit_per_level(int cluster) {
+    TriangleSoup soup;
+    // A triangle in the plane `axis` = c[axis], its bounds centred on c.
+    auto centred = [&](glm::vec3 c, int axis, float s) {
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        glm::vec3 v[3] = {c, c, c};
+        v[0][a1] -= s, v[0][a2] -= s;
+        v[1][a1] += s, v[1][a2] -= s;
+        v[2][a2] += s;
+        soup.add(v[0], v[1], v[2], 0);
+    };
+    centred(glm::vec3(0), 2, 0.05f);                  // lo = 0 on every axis
+    centred(glm::vec3(2097152.0f), 2, 262144.0f);     // hi = 2^21 on every axis
+    // Not too small: the triangle test is ill-conditioned for triangles below
+    // about 1e-7 of their distance from the ray origin (false hits), and the
+    // brute force would be no reference.
+    std::mt19937_64 rng(99);
+    std::uniform_real_distribution<float> u(0.1f, 0.9f);
+    for (int i = 0; i < cluster; ++i) centred(glm::vec3(u(rng), u(rng), u(rng)), i % 3, 0.05f);
+    for (int k = 0; k <= 20; ++k) {
+        const float p = std::ldexp(1.0f, k);
+        for (int axis = 0; axis < 3; ++axis) {
+            glm::vec3 c(0.0f);
+            c[axis] = p;
+            centred(c, axis, p / 8);
+        }
+    }
+    return soup;
+}
+
+TEST(LbvhBuilder, WellFormedOnRandomSoup) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 1, 0);
+    for (int leaf : {1, 4, 8, 16}) {
+        LbvhBuilder::Config config;
+        config.max_leaf_size = leaf;
+        Bvh bvh = LbvhBuilder::build(soup, config);
+        Shape s = check_well_formed(bvh, soup, config);
+        EXPECT_EQ(s.leaves, s.interior + 1);
+        EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
+    }
+    LbvhBuilder::Config raw;
+    raw.collapse_leaves = false;
+    Shape s = check_well_formed(LbvhBuilder::build(soup, raw), soup, raw);
+    EXPECT_EQ(s.leaves, soup.size());
+}
+
+TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
+    // Before collapsing, the tree is Karras's: n leaves, n - 1 internal nodes,
+    // and the leaves left to right are the triangles sorted by (code, id).
+    for (size_t n : {2, 3, 5, 17, 100, 1000, 5000}) {
+        TriangleSoup soup;
+        add_random_soup(soup, Aabb{glm::vec3(-1, 0, 3), glm::vec3(2, 0.5f, 4)}, n, 0.1f, 7 + n, 0);
+        // A few exact copies: identical codes, broken by id.
+        for (size_t i = 0; i < n / 4; ++i) {
+            const Triangle t = soup.triangles[(i * 7) % n];
+            soup.add(t.v[0], t.v[1], t.v[2], 0);
+        }
+        LbvhBuilder::Config config;
+        config.collapse_leaves = false;
+        const Bvh bvh = LbvhBuilder::build(soup, config);
+        Shape s = check_well_formed(bvh, soup, config);
+        EXPECT_EQ(s.leaves, soup.size()) << n;
+        EXPECT_EQ(s.interior, soup.size() - 1) << n;
+        EXPECT_EQ(bvh.nodes.size(), 2 * soup.size() - 1) << n;
+
+        const std::vector<uint64_t> codes = reference_morton(soup);
+        std::vector<uint32_t> expected(soup.size());
+        std::iota(expected.begin(), expected.end(), 0u);
+        std::stable_sort(expected.begin(), expected.end(), [&](uint32_t a, uint32_t b) { return codes[a] < codes[b]; });
+        EXPECT_EQ(in_order(bvh), expected) << n;
+        EXPECT_EQ(bvh.prim_indices, expected) << n;
+    }
+}
+
+TEST(LbvhBuilder, RadixTreeSplitsAtTheHighestDifferingBit) {
+    // Four triangles on the x axis at cells 0, 1, 2^20, 2^20 + 1 (x is the top
+    // bit of each triple): the root separates {0, 1} from the others.
+    TriangleSoup soup;
+    for (float x : {0.0f, 1.0f, 1048576.0f, 1048577.0f, 2097152.0f})
+        soup.add(glm::vec3(x, 0, 0), glm::vec3(x, 0, 0), glm::vec3(x, 0, 0), 0);
+    LbvhBuilder::Config config;
+    config.collapse_leaves = false;
+    const Bvh bvh = LbvhBuilder::build(soup, config);
+    check_well_formed(bvh, soup, config);
+    const BvhNode& root = bvh.nodes[0];
+    ASSERT_FALSE(root.is_leaf());
+    EXPECT_EQ(bvh.nodes[root.first].box.hi.x, 1.0f);
+    EXPECT_EQ(bvh.nodes[root.first + 1].box.lo.x, 1048576.0f);
+}
+
+TEST(LbvhBuilder, CollapsingLowersTheSahCost) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 3, 0);
+    LbvhBuilder::Config raw;
+    raw.collapse_leaves = false;
+    const double raw_cost = sah_cost(LbvhBuilder::build(soup, raw));
+    LbvhBuilder::Config config;
+    const Bvh bvh = LbvhBuilder::build(soup, config);
+    const double cost = sah_cost(bvh);
+    EXPECT_LT(cost, raw_cost);
+    // Where an interior node holds few enough triangles for a leaf, keeping it
+    // must have been cheaper than the leaf (the builder's own rule, area-weighted).
+    size_t checked = 0;
+    std::function<std::pair<double, uint32_t>(uint32_t)> cost_of = [&](uint32_t i) -> std::pair<double, uint32_t> {
+        const BvhNode& n = bvh.nodes[i];
+        const double area = n.box.area();
+        if (n.is_leaf()) return {config.triangle_cost * n.count * area, n.count};
+        auto [cl, nl] = cost_of(n.first);
+        auto [cr, nr] = cost_of(n.first + 1);
+        const double split = config.traversal_cost * area + cl + cr;
+        if (nl + nr <= uint32_t(config.max_leaf_size)) {
+            ++checked;
+            EXPECT_LT(split, config.triangle_cost * (nl + nr) * area * (1 + 1e-5)) << "node " << i;
+        }
+        return {split, nl + nr};
+    };
+    cost_of(0);
+    EXPECT_GT(checked, 10u);
+    size_t multi = 0;
+    for (const BvhNode& n : bvh.nodes) multi += n.is_leaf() && n.count > 1;
+    EXPECT_GT(multi, 100u);
+    // With expensive traversal, leaves grow; with expensive triangles, they shrink.
+    LbvhBuilder::Config cheap_tri = config, dear_tri = config;
+    cheap_tri.traversal_cost = 4.0f;
+    dear_tri.triangle_cost = 4.0f;
+    auto mean_leaf = [&](const Bvh& b) {
+        size_t leaves = 0;
+        for (const BvhNode& n : b.nodes) leaves += n.is_leaf();
+        return double(soup.size()) / leaves;
+    };
+    EXPECT_GT(mean_leaf(LbvhBuilder::build(soup, cheap_tri)), mean_leaf(bvh));
+    EXPECT_LT(mean_leaf(LbvhBuilder::build(soup, dear_tri)), mean_leaf(bvh));
+}
+
+TEST(LbvhBuilder, EmptyAndSingleTriangle) {
+    TriangleSoup empty;
+    const Bvh e = LbvhBuilder::build(empty);
+    ASSERT_EQ(e.nodes.size(), 1u);
+    EXPECT_TRUE(e.prim_indices.empty());
+    EXPECT_EQ(flatten_child_bounds(e, empty).nodes.size(), 1u);
+
+    TriangleSoup soup;
+    soup.add(glm::vec3(0, 0, 0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+    const FlatBvh flat = flatten_child_bounds(LbvhBuilder::build(soup), soup);
+    ASSERT_EQ(flat.nodes.size(), 1u);
+    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
+    ASSERT_TRUE(is_hit(h));
+    EXPECT_EQ(h.triangle, 0u);
+    EXPECT_FLOAT_EQ(h.t, 1.0f);
+}
+
+TEST(LbvhBuilder, DepthStaysWithinTheStackForGeometricProgression) {
+    const TriangleSoup soup = geometric_progression(4000, 1.01f);
+    for (bool collapse : {true, false}) {
+        LbvhBuilder::Config config;
+        config.collapse_leaves = collapse;
+        const Bvh bvh = LbvhBuilder::build(soup, config);
+        EXPECT_LE(check_well_formed(bvh, soup, config).depth, int(gl::kStackSize));
+        EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
+        // Rays from a triangle's plane along the row, forward and back, to the
+        // neighbours: along the axis anywhere, slightly slanted where the row
+        // is dense. (Rays from far off would be ill-conditioned for these unit
+        // triangles at up to 10^17: the triangle test itself gives false hits
+        // there, and the brute force would be no reference.)
+        std::mt19937_64 rng(5);
+        std::uniform_real_distribution<float> u(0.0f, 1.0f);
+        std::uniform_int_distribution<size_t> pick(0, soup.size() - 1), near(0, 460);  // 1.01^460 < 100
+        std::vector<Ray> rays;
+        for (int i = 0; i < 20000; ++i) {
+            const bool slanted = i % 4 == 0;
+            const float x = soup.triangles[slanted ? near(rng) : pick(rng)].v[0].x;
+            const glm::vec3 o(x, 0.4f * u(rng), 0.4f * u(rng));
+            const glm::vec3 d(i % 2 ? 1.0f : -1.0f, slanted ? 1e-3f * u(rng) : 0.0f, slanted ? 1e-3f * u(rng) : 0.0f);
+            rays.push_back(make_ray(o, d));
+        }
+        Agreement a = check_against_brute_force(soup, rays, config);
+        EXPECT_GT(a.hits, 10000u) << a.summary();
+    }
+}
+
+TEST(LbvhBuilder, DeepMortonTreesAreRebuiltWithinTheStack) {
+    const TriangleSoup soup = one_bit_per_level(1000);
+    for (bool collapse : {true, false}) {
+        LbvhBuilder::Config config;
+        config.collapse_leaves = collapse;
+        // Unlimited, the radix tree is as deep as the input makes it...
+        LbvhBuilder::Config unlimited = config;
+        unlimited.max_depth = 1000;
+        const Shape raw = check_well_formed(LbvhBuilder::build(soup, unlimited), soup, unlimited);
+        EXPECT_GT(raw.depth, 70);
+        // ...limited (the default), no deeper than the traversal stack.
+        const Bvh bvh = LbvhBuilder::build(soup, config);
+        const Shape s = check_well_formed(bvh, soup, config);
+        EXPECT_LE(s.depth, int(gl::kStackSize));
+        EXPECT_EQ(s.leaves, s.interior + 1);
+        if (!collapse) {
+            EXPECT_EQ(s.leaves, soup.size());
+        }
+        // A tighter limit holds too.
+        LbvhBuilder::Config tight = config;
+        tight.max_depth = 30;
+        EXPECT_LE(check_well_formed(LbvhBuilder::build(soup, tight), soup, tight).depth, 30);
+
+        // Rays from around the cluster, and rays at the triangles at 2^0..2^14
+        // from about their own size away.
+        std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-0.5f), glm::vec3(1.5f)}, 50000, 22);
+        std::mt19937_64 rng(23);
+        std::uniform_real_distribution<float> u(0.0f, 1.0f);
+        std::uniform_int_distribution<size_t> pick(soup.size() - 63, soup.size() - 63 + 3 * 15 - 1);  // p <= 2^14
+        for (int i = 0; i < 50000; ++i) {
+            const Triangle& t = soup.triangles[pick(rng)];
+            float a = u(rng), b = u(rng);
+            if (a + b > 1.0f) a = 1.0f - a, b = 1.0f - b;
+            const glm::vec3 target = t.v[0] + a * (t.v[1] - t.v[0]) + b * (t.v[2] - t.v[0]);
+            const glm::vec3 o = target + test::random_unit(rng) * glm::length(t.v[1] - t.v[0]) * (0.5f + u(rng));
+            rays.push_back(make_ray(o, target - o));
+        }
+        Agreement a = check_against_brute_force(soup, rays, config);
+        EXPECT_GT(a.hits, 1000u) << a.summary();
+    }
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnRandomSoup) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 4000, 0.1f, 11, 0);
+    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 12));
+    EXPECT_GT(a.hits, 40000u) << a.summary();
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceFromInsideTheScene) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 4000, 0.1f, 31, 0);
+    LbvhBuilder::Config config;
+    config.max_leaf_size = 4;
+    Agreement a = check_against_brute_force(
+        soup, test::rays_from_inside(Aabb{glm::vec3(-0.9f), glm::vec3(0.9f)}, 100000, 32), config);
+    EXPECT_GT(a.hits, 50000u) << a.summary();
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnClosedSphere) {
+    TriangleSoup soup;
+    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 64, 32, 0);
+    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 13));
+    EXPECT_GT(a.hits, 50000u) << a.summary();
+    // Watertight: every ray from inside the closed sphere hits it.
+    std::vector<Ray> inside = test::rays_from_inside(Aabb{glm::vec3(0.0f, -0.5f, -0.2f), glm::vec3(0.6f, 0.1f, 0.4f)},
+                                                     100000, 14);
+    Agreement b = check_against_brute_force(soup, inside);
+    EXPECT_EQ(b.hits, inside.size()) << b.summary();
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
+    // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
+    TriangleSoup soup;
+    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 64, 32, 1);
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_EQ(a.hits, rays.size()) << a.summary();
+    size_t sphere_hits = 0;
+    const FlatBvh flat = flatten_child_bounds(LbvhBuilder::build(soup), soup);
+    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(flat, rays[i]).triangle >= 12;
+    EXPECT_GT(sphere_hits, 500u);
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnCoplanarTriangles) {
+    // Every triangle in the plane y = 0.5: zero centroid extent on y (no
+    // division by zero), every box flat.
+    TriangleSoup soup;
+    std::mt19937_64 rng(41);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int i = 0; i < 3000; ++i) {
+        glm::vec3 a(u(rng), 0.5f, u(rng));
+        soup.add(a, a + glm::vec3(0.02f * u(rng), 0, 0), a + glm::vec3(0, 0, 0.02f * u(rng)), 0);
+    }
+    std::vector<Ray> rays;
+    for (int i = 0; i < 100000; ++i) {
+        glm::vec3 o(1.2f * u(rng) - 0.1f, i % 2 ? 1.5f : -0.5f, 1.2f * u(rng) - 0.1f);
+        glm::vec3 target(u(rng), 0.5f, u(rng));
+        rays.push_back(i % 5 == 0 ? make_ray(o, test::random_unit(rng)) : make_ray(o, target - o));
+    }
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_GT(a.hits, 10000u) << a.summary();
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnDuplicateTriangles) {
+    // 3000 copies of one triangle (one Morton code, split by id only), next to
+    // 1000 random ones.
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 1000, 0.05f, 51, 0);
+    for (int i = 0; i < 3000; ++i) soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
+    for (int i = 0; i < 500; ++i) soup.add(glm::vec3(0.5f), glm::vec3(0.5f), glm::vec3(0.5f), 0);  // points
+    const Bvh bvh = LbvhBuilder::build(soup);
+    EXPECT_LE(check_well_formed(bvh, soup, LbvhBuilder::Config{}).depth, 30);  // ties split in half
+    const Hit h =
+        trace_closest_cpu(flatten_child_bounds(bvh, soup), make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
+    ASSERT_TRUE(is_hit(h));
+    EXPECT_GE(h.triangle, 1000u);
+    EXPECT_FLOAT_EQ(h.t, 1.0f);
+
+    std::mt19937_64 rng(52);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<Ray> rays = test::mixed_rays(soup, 50000, 53);
+    for (int i = 0; i < 50000; ++i)
+        rays.push_back(make_ray(glm::vec3(3.2f * u(rng), 3.2f * u(rng), 0.5f), glm::vec3(0.1f * u(rng), 0.1f * u(rng), -1)));
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_GT(a.hits, 20000u) << a.summary();
+}
+
+TEST(LbvhCpuTraversal, MatchesBruteForceOnGridPlanes) {
+    // Unit quads on the planes x, y, z = 0..8 of [0, 8]^3: triangles and boxes
+    // exactly on integer grid planes, many centroids on shared coordinates, and
+    // closed unit cells (every ray from inside hits).
+    TriangleSoup soup;
+    for (int axis = 0; axis < 3; ++axis) {
+        const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+        for (int p = 0; p <= 8; ++p)
+            for (int i = 0; i < 8; ++i)
+                for (int j = 0; j < 8; ++j) {
+                    glm::vec3 c[4];
+                    for (int k = 0; k < 4; ++k) {
+                        c[k][axis] = float(p);
+                        c[k][a1] = float(i + (k == 1 || k == 2));
+                        c[k][a2] = float(j + (k >= 2));
+                    }
+                    add_quad(soup, c[0], c[1], c[2], c[3], 0);
+                }
+    }
+    std::mt19937_64 rng(61);
+    std::uniform_int_distribution<int> cell(0, 7);
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(0.001f), glm::vec3(7.999f)}, 50000, 62);
+    // Axis-parallel rays from cell centres: zero direction components, hits
+    // exactly on the grid planes.
+    for (int i = 0; i < 25000; ++i) {
+        glm::vec3 o(cell(rng) + 0.5f, cell(rng) + 0.5f, cell(rng) + 0.5f), d(0.0f);
+        d[i % 3] = (i / 3) % 2 ? 1.0f : -1.0f;
+        rays.push_back(make_ray(o, d));
+    }
+    const size_t closed = rays.size();
+    const std::vector<Ray> mixed = test::mixed_rays(soup, 25000, 63);
+    rays.insert(rays.end(), mixed.begin(), mixed.end());
+    Agreement a = check_against_brute_force(soup, rays);
+    EXPECT_GE(a.hits, closed) << a.summary();
+}
+
+TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
+    const std::filesystem::path file = test::shared_scenes() / "stanford_bunny.glb";
+    if (!std::filesystem::exists(file)) GTEST_SKIP() << "shared scenes not found: " << file << " is absent";
+    const Scene scene = load_gltf(file);
+    const TriangleSoup& soup = scene.soup;
+    LbvhBuilder::Config config;
+    const Bvh lbvh = LbvhBuilder::build(soup, config);
+    const Shape s = check_well_formed(lbvh, soup, config);
+    EXPECT_LE(s.depth, int(gl::kStackSize));
+    const Bvh sah = SahBuilder::build(soup);
+    const double lbvh_cost = sah_cost(lbvh), sah_cost_ = sah_cost(sah);
+    std::cout << soup.size() << " triangles: SAH cost LBVH " << lbvh_cost << ", SahBuilder " << sah_cost_
+              << ", depth " << s.depth << "\n";
+    EXPECT_LT(lbvh_cost, 1.6 * sah_cost_);  // a Morton tree is worse than binned SAH, but not by much
+
+    const FlatBvh flat_l = flatten_child_bounds(lbvh, soup), flat_s = flatten_child_bounds(sah, soup);
+    const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 71);
+    std::vector<Hit> ref(rays.size()), got(rays.size());
+    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+        ref[i] = trace_closest_cpu(flat_s, rays[i]);
+        got[i] = trace_closest_cpu(flat_l, rays[i]);
+    });
+    Agreement a = test::compare_hits(rays, ref, got, 0.0);
+    expect_exact(a, ref, got);
+    EXPECT_GT(a.hits, 40000u) << a.summary();
+}
+
+}  // namespace
+}  // namespace canopy

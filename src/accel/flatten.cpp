@@ -3,77 +3,81 @@
 #include <stdexcept>
 #include <string>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 namespace canopy {
 namespace {
 
 gl::vec3 to_gl(const glm::vec3& v) { return {v.x, v.y, v.z}; }
 
-struct ChildRef {
-    gl::vec3 lo, hi;
-    uint32_t index, count;
-};
-
-class Flattener {
-public:
-    Flattener(const Bvh& bvh, FlatBvh& out) : bvh_(bvh), out_(out) {}
-
-    // Emits the GPU node for canonical interior node `n`; returns its index.
-    uint32_t interior(uint32_t n, int depth) {
-        const uint32_t at = static_cast<uint32_t>(out_.nodes.size());
-        out_.nodes.emplace_back();
-        const uint32_t left = bvh_.nodes[n].first;
-        ChildRef l = child(left, depth + 1);
-        ChildRef r = child(left + 1, depth + 1);
-        out_.nodes[at] = gl::GpuBvhNode{l.lo, l.index, l.hi, l.count, r.lo, r.index, r.hi, r.count};
-        return at;
-    }
-
-    ChildRef child(uint32_t n, int depth) {
-        const BvhNode& node = bvh_.nodes[n];
-        ChildRef ref{to_gl(node.box.lo), to_gl(node.box.hi), 0, 0};
-        if (node.is_leaf()) {
-            out_.depth = std::max(out_.depth, depth);
-            ref.index = node.first;
-            ref.count = node.count;
-        } else {
-            ref.index = interior(n, depth);
-        }
-        return ref;
-    }
-
-private:
-    const Bvh& bvh_;
-    FlatBvh& out_;
-};
-
 }  // namespace
 
+// Every canonical interior node becomes one GPU node, numbered in the
+// canonical order (so the root stays 0 and the builder's memory order, depth
+// first within each build task, is kept); a prefix count over the interior
+// nodes gives each its GPU index, and then every node is filled independently,
+// in parallel.
 FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
     FlatBvh out;
-    out.triangles.reserve(bvh.prim_indices.size());
-    for (uint32_t id : bvh.prim_indices) {
-        const Triangle& t = soup.triangles[id];
-        out.triangles.push_back(gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), 0, to_gl(t.v[2]), 0});
-    }
+    const size_t n_prims = bvh.prim_indices.size();
+    out.triangles.resize(n_prims);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_prims, 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const uint32_t id = bvh.prim_indices[i];
+            const Triangle& t = soup.triangles[id];
+            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), 0, to_gl(t.v[2]), 0};
+        }
+    });
     const gl::GpuBvhNode nothing{{0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0,
                                  {0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0};
-    if (bvh.prim_indices.empty()) {
+    if (n_prims == 0 || bvh.nodes.empty()) {
         out.nodes.push_back(nothing);  // an empty scene: the root has no children
         return out;
     }
-    Flattener f(bvh, out);
-    if (bvh.nodes[0].is_leaf()) {
+    const BvhNode& root = bvh.nodes[0];
+    if (root.is_leaf()) {
         // The kernels start at an interior node; a single-leaf tree becomes a
         // root whose left child is that leaf and whose right child is invalid.
-        out.nodes.push_back(nothing);
-        ChildRef leaf = f.child(0, 1);
-        out.nodes[0].left_lo = leaf.lo;
-        out.nodes[0].left_hi = leaf.hi;
-        out.nodes[0].left_index = leaf.index;
-        out.nodes[0].left_count = leaf.count;
-    } else {
-        f.interior(0, 1);
+        gl::GpuBvhNode r = nothing;
+        r.left_lo = to_gl(root.box.lo);
+        r.left_hi = to_gl(root.box.hi);
+        r.left_index = root.first;
+        r.left_count = root.count;
+        out.nodes.push_back(r);
+        out.depth = 1;
+        return out;
     }
+
+    const size_t n = bvh.nodes.size();
+    std::vector<uint32_t> gpu_index(n, gl::kInvalidChild);
+    std::vector<int> depth(n, 0);
+    uint32_t interior = 0;
+    depth[0] = 1;
+    for (size_t i = 0; i < n; ++i) {
+        const BvhNode& node = bvh.nodes[i];
+        if (node.is_leaf()) {
+            out.depth = std::max(out.depth, depth[i]);
+            continue;
+        }
+        gpu_index[i] = interior++;
+        // Builders allocate children after their parent, so one forward pass
+        // sees every parent's depth before its children's.
+        if (node.first <= i || node.first + 1 >= n) throw std::runtime_error("BVH children precede their parent");
+        depth[node.first] = depth[node.first + 1] = depth[i] + 1;
+    }
+    out.nodes.resize(interior);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 2048), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const BvhNode& node = bvh.nodes[i];
+            if (node.is_leaf()) continue;
+            const BvhNode& l = bvh.nodes[node.first];
+            const BvhNode& rt = bvh.nodes[node.first + 1];
+            out.nodes[gpu_index[i]] = gl::GpuBvhNode{
+                to_gl(l.box.lo),  l.is_leaf() ? l.first : gpu_index[node.first],       to_gl(l.box.hi),  l.count,
+                to_gl(rt.box.lo), rt.is_leaf() ? rt.first : gpu_index[node.first + 1], to_gl(rt.box.hi), rt.count};
+        }
+    });
     // Near-first traversal pushes at most one entry per level below the root.
     if (out.depth > static_cast<int>(gl::kStackSize)) {
         throw std::runtime_error("BVH depth " + std::to_string(out.depth) + " exceeds the traversal stack (" +

@@ -8,8 +8,8 @@
 
 namespace canopy {
 
-// The child-bounds BVH as the trace kernels read it: interior nodes in
-// depth-first order (root first), triangles copied in leaf order.
+// The child-bounds BVH as the trace kernels read it: interior nodes in the
+// builder's order (root first), triangles copied in leaf order.
 struct FlatBvh {
     std::vector<gl::GpuBvhNode> nodes;
     std::vector<gl::GpuTriangle> triangles;

@@ -1,8 +1,103 @@
-// PLACEHOLDER: being written (3D-DDA).
-#include <stdexcept>
+// 3D-DDA closest hit over the flattened uniform grid (J. Amanatides and A. Woo,
+// "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987).
+// Mirrors trace_closest_grid in shaders/traverse_grid.glsl operation by
+// operation; see there for the algorithm's comments.
+#include <cmath>
 
 #include "accel/grid_builder.h"
+#include "accel/intersect.h"
 
 namespace canopy {
-Hit trace_closest_cpu(const FlatGrid&, const Ray&) { throw std::runtime_error("grid: not built yet"); }
+namespace {
+
+glm::vec3 v3(const gl::vec3& v) { return {v.x, v.y, v.z}; }
+
+constexpr int kMailboxSize = 8;  // power of two
+
+// Plane i of an axis: lo + i * cell_size, and hi itself for i == res (the
+// formula of CellPlanes in grid_builder.cpp).
+float cell_plane(float lo, float hi, float cell_size, int res, int i) {
+    return i == res ? hi : lo + float(i) * cell_size;
+}
+
+}  // namespace
+
+Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
+    const RayPrep r(ray);
+    Hit hit = miss();
+    float best = r.tmax;
+    const gl::GpuGridHeader& h = grid.header;
+    const glm::vec3 lo = v3(h.lo), hi = v3(h.hi), cs = v3(h.cell_size), inv_cell = v3(h.inv_cell);
+    const int res[3] = {int(h.res_x), int(h.res_y), int(h.res_z)};
+    const uint32_t ref_base = h.cell_count + 1u;
+
+    // Clip to the grid box. An axis the ray does not move along (|dir| below
+    // RayPrep's 1e-20) bounds nothing if the origin lies in its slab.
+    float t_enter = r.tmin, t_leave = r.tmax;
+    bool frozen[3];
+    for (int a = 0; a < 3; ++a) {
+        frozen[a] = std::fabs(r.dir[a]) < 1e-20f;
+        if (frozen[a]) {
+            if (r.org[a] < lo[a] || r.org[a] > hi[a]) return hit;
+        } else {
+            const float t0 = (lo[a] - r.org[a]) * r.inv_dir[a];
+            const float t1 = (hi[a] - r.org[a]) * r.inv_dir[a];
+            t_enter = std::max(t_enter, std::min(t0, t1));
+            t_leave = std::min(t_leave, std::max(t0, t1) * gl::kBoxFarScale);
+        }
+    }
+    if (!(t_enter <= t_leave)) return hit;
+
+    // Starting cell from the entry point, clamped at the faces (NaN to 0); the
+    // next plane crossing per axis.
+    int cell[3], step[3];
+    float t_next[3];
+    for (int a = 0; a < 3; ++a) {
+        const float p = r.org[a] + t_enter * r.dir[a];
+        float f = std::floor((p - lo[a]) * inv_cell[a]);
+        if (!(f >= 0.0f)) f = 0.0f;
+        if (f > float(res[a] - 1)) f = float(res[a] - 1);
+        cell[a] = int(f);
+        if (frozen[a]) {
+            step[a] = 0;
+            t_next[a] = INFINITY;
+        } else {
+            step[a] = r.dir[a] > 0.0f ? 1 : -1;
+            const int plane = r.dir[a] > 0.0f ? cell[a] + 1 : cell[a];
+            t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * r.inv_dir[a];
+        }
+    }
+
+    uint32_t mailbox[kMailboxSize];
+    for (int m = 0; m < kMailboxSize; ++m) mailbox[m] = gl::kNoHit;
+    uint32_t mail_head = 0;
+    const int max_steps = res[0] + res[1] + res[2] + 3;
+    for (int s = 0; s < max_steps; ++s) {
+        const float t_exit = std::min(t_next[0], std::min(t_next[1], t_next[2]));
+        const uint32_t c = uint32_t(cell[0]) + uint32_t(res[0]) * (uint32_t(cell[1]) + uint32_t(res[1]) * uint32_t(cell[2]));
+        const uint32_t begin = grid.data[c], end = grid.data[c + 1u];
+        for (uint32_t k = begin; k < end; ++k) {
+            const uint32_t id = grid.data[ref_base + k];
+            bool seen = false;
+            for (int m = 0; m < kMailboxSize; ++m) seen = seen || mailbox[m] == id;
+            if (seen) continue;
+            mailbox[mail_head & uint32_t(kMailboxSize - 1)] = id;
+            ++mail_head;
+            const gl::GpuTriangle& tri = grid.triangles[id];
+            float t, u, v;
+            if (intersect_triangle(r, v3(tri.v0), v3(tri.v1), v3(tri.v2), best, t, u, v)) {
+                best = t;
+                hit = Hit{t, tri.id, u, v};
+            }
+        }
+        if (best <= t_exit) break;
+        const int a = t_next[0] <= t_next[1] && t_next[0] <= t_next[2] ? 0 : (t_next[1] <= t_next[2] ? 1 : 2);
+        cell[a] += step[a];
+        if (cell[a] < 0 || cell[a] >= res[a]) break;
+        const int plane = step[a] > 0 ? cell[a] + 1 : cell[a];
+        t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * r.inv_dir[a];
+    }
+    return hit;
+}
+
 }  // namespace canopy

@@ -1,8 +1,510 @@
-// PLACEHOLDER: being written (Karras 2012 LBVH).
+// Linear BVH after T. Karras, "Maximizing Parallelism in the Construction of
+// BVHs, Octrees, and k-d Trees", High Performance Graphics 2012.
+//
+// 1. Per triangle, in parallel: the centre of its bounds. The centres'
+//    bounds give the quantisation grid: 2^21 cells per axis, cell
+//    q = min(2^21 - 1, floor((c - lo) * (2^21 / extent))) in float; an axis of
+//    zero (or non-finite) centroid extent quantises to 0 instead of dividing.
+//    The three 21-bit cells interleave (x highest) into a 63-bit Morton code.
+// 2. An LSD radix sort of (code, id) pairs, 11-bit digits (6 passes over 63
+//    bits); a pass whose digit is the same for every key is skipped. Each pass
+//    is stable, and ids start in order, so equal codes end up ordered by id.
+//    Above kParallelSort keys, the histograms and scatters run per chunk in
+//    parallel (chunk-major offsets keep the scatter stable). Keys and ids are
+//    separate arrays; the sorted ids are Bvh::prim_indices.
+// 3. The binary radix tree over the sorted keys, every internal node i in
+//    [0, n-2] independently (tbb::parallel_for): direction from delta(i, i+1)
+//    vs delta(i, i-1), range end by exponential then binary search, split by
+//    binary search. delta is the common-prefix length of the codes, or of the
+//    sorted positions (64 + clz(i ^ j)) where the codes are equal, so keys are
+//    unique and identical codes still give a well-formed tree.
+// 4. Bottom-up in parallel, one thread per leaf climbing parent pointers, an
+//    atomic visit counter per internal node (the second arrival proceeds):
+//    bounds, and the area-weighted SAH cost of the subtree,
+//      cost(node) = min(C_tri * n * A       if n <= max_leaf_size,
+//                       C_trav * A + cost(left) + cost(right)),
+//    a single triangle costing C_tri * A. Where the leaf term wins (ties
+//    included) the subtree is collapsed into one leaf: Karras subtrees are
+//    contiguous ranges of the sorted order, so the leaf is that range and
+//    Bvh::prim_indices is simply the sorted order.
+// 5. Emission of the canonical Bvh top-down (large subtrees in parallel), each
+//    node's place computed from the subtree node counts of step 4, so
+//    children pairs are contiguous and the root is node 0.
+//
+// Depth. A Morton tree can be up to 63 + log2(n) levels deep (one code bit per
+// level, e.g. positions in geometric progression), beyond the 64-entry
+// traversal stack. During emission a subtree whose deepest leaf would lie below
+// Config::max_depth is kept as long as a balanced tree could still replace each
+// of its children within the limit; where that is no longer so, the subtree is
+// replaced by a balanced tree over its contiguous Morton range (median splits
+// of the range, leaves of up to max_leaf_size, or 1 without collapse). The
+// balanced part is thus a Morton-order split, spatially coherent; only the
+// subtrees that were too deep change, and trees that fit are emitted as built.
+//
+// Speed. Fresh pages are costly (a page fault per 4 KiB, every build), so the
+// builder touches little memory: no per-triangle bounds array (a triangle's
+// box is recomputed from the soup where needed, which is cheaper than storing
+// it), one 64-byte record per internal node holding all it needs (children,
+// range, parent, bounds, cost, counters), sorted codes kept in the sort's
+// buffer, sorted ids sorted straight into prim_indices.
 #include "accel/lbvh_builder.h"
 
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <memory>
 #include <stdexcept>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
+#include <tbb/parallel_reduce.h>
+#include <tbb/task_arena.h>
+
 namespace canopy {
-Bvh LbvhBuilder::build(const TriangleSoup&, const Config&) { throw std::runtime_error("LBVH: not built yet"); }
+namespace {
+
+constexpr uint32_t kNone = 0xffffffffu;
+constexpr uint32_t kLeafBit = 0x80000000u;  // child reference to a sorted triangle, not an internal node
+constexpr size_t kGrain = 4096;              // parallel_for grain for per-element passes
+constexpr size_t kParallelSort = size_t(1) << 15;
+constexpr uint32_t kParallelEmit = 4096;    // subtrees with more triangles emit their children in parallel
+
+constexpr int kDigitBits = 11;
+constexpr int kBuckets = 1 << kDigitBits;
+constexpr int kDigits = (63 + kDigitBits - 1) / kDigitBits;  // 6
+
+// Trivially constructible box: written before read.
+struct Box {
+    glm::vec3 lo, hi;
+    float area() const {
+        const glm::vec3 e = hi - lo;
+        return 2.0f * (e.x * e.y + e.y * e.z + e.z * e.x);
+    }
+};
+
+Box join(const Box& a, const Box& b) { return Box{glm::min(a.lo, b.lo), glm::max(a.hi, b.hi)}; }
+Aabb to_aabb(const Box& b) { return Aabb{b.lo, b.hi}; }
+
+Box bounds(const Triangle& t) {
+    return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
+}
+
+template <class T>
+std::unique_ptr<T[]> uninitialised(size_t n) {
+    return std::unique_ptr<T[]>(new T[n]);
+}
+
+// 21 low bits of x spread to every third bit.
+uint64_t spread_bits(uint64_t x) {
+    x &= 0x1fffff;
+    x = (x | x << 32) & 0x1f00000000ffffull;
+    x = (x | x << 16) & 0x1f0000ff0000ffull;
+    x = (x | x << 8) & 0x100f00f00f00f00full;
+    x = (x | x << 4) & 0x10c30c30c30c30c3ull;
+    x = (x | x << 2) & 0x1249249249249249ull;
+    return x;
+}
+
+// Stable LSD radix sort of n (63-bit key, id) pairs held in keys[0], ids[0];
+// keys[1], ids[1] are scratch of the same size. Returns which of the two
+// buffers holds the result.
+int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
+    const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
+    const size_t chunks = n < kParallelSort ? 1 : std::min<size_t>(size_t(2) * threads, n / 8192);
+    auto chunk_begin = [&](size_t c) { return n * c / chunks; };
+    // hist[(c * kDigits + d) * kBuckets + b]: chunk c's count of digit d == b.
+    std::vector<uint32_t> hist(chunks * kDigits * kBuckets, 0);
+    auto per_chunk = [&](auto&& f) {
+        if (chunks == 1) {
+            f(size_t(0));
+        } else {
+            tbb::parallel_for(size_t(0), chunks, [&](size_t c) { f(c); }, tbb::simple_partitioner());
+        }
+    };
+    // All digits' histograms in one read; they serve the skip test and the first pass.
+    per_chunk([&](size_t c) {
+        uint32_t* h = hist.data() + c * kDigits * kBuckets;
+        const uint64_t* k = keys[0];
+        for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i)
+            for (int d = 0; d < kDigits; ++d) ++h[d * kBuckets + ((k[i] >> (d * kDigitBits)) & (kBuckets - 1))];
+    });
+
+    int src = 0;
+    bool first_pass = true;
+    std::vector<uint32_t> offsets(chunks * kBuckets);
+    for (int d = 0; d < kDigits; ++d) {
+        // A digit equal for all keys orders nothing: skip its pass.
+        bool all_same = false;
+        for (int b = 0; b < kBuckets; ++b) {
+            size_t total = 0;
+            for (size_t c = 0; c < chunks; ++c) total += hist[(c * kDigits + d) * kBuckets + b];
+            if (total != 0) {
+                all_same = total == n;
+                break;
+            }
+        }
+        if (all_same) continue;
+        const int shift = d * kDigitBits;
+        const uint64_t* sk = keys[src];
+        const uint32_t* sv = ids[src];
+        uint64_t* dk = keys[1 - src];
+        uint32_t* dv = ids[1 - src];
+        if (!first_pass) {
+            per_chunk([&](size_t c) {
+                uint32_t* h = hist.data() + (c * kDigits + d) * kBuckets;
+                std::fill(h, h + kBuckets, 0u);
+                for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i) ++h[(sk[i] >> shift) & (kBuckets - 1)];
+            });
+        }
+        first_pass = false;
+        uint32_t sum = 0;
+        for (int b = 0; b < kBuckets; ++b) {
+            for (size_t c = 0; c < chunks; ++c) {
+                offsets[c * kBuckets + b] = sum;
+                sum += hist[(c * kDigits + d) * kBuckets + b];
+            }
+        }
+        per_chunk([&](size_t c) {
+            uint32_t* off = offsets.data() + c * kBuckets;
+            for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i) {
+                const uint32_t at = off[(sk[i] >> shift) & (kBuckets - 1)]++;
+                dk[at] = sk[i];
+                dv[at] = sv[i];
+            }
+        });
+        src = 1 - src;
+    }
+    return src;
+}
+
+// Internal node i of the binary radix tree (node 0 is the root), with all
+// that the bottom-up pass computes for it: one cache line.
+struct alignas(64) Node {
+    Box box;
+    uint32_t child[2];     // internal node index, or sorted position | kLeafBit
+    uint32_t first, last;  // the sorted range it covers, inclusive
+    uint32_t parent;       // kNone for the root
+    float cost;            // area-weighted SAH cost of the subtree
+    uint32_t nodes;        // canonical nodes its subtree emits as built (1 if collapsed)
+    uint16_t height;       // longest path to a leaf, in nodes, after collapsing (1 if collapsed)
+    uint8_t collapsed;     // emitted as one leaf over [first, last]
+    std::atomic<uint32_t> visits;  // value-initialised to 0
+    uint32_t count() const { return last - first + 1; }
+};
+
+class Build {
+public:
+    Build(const TriangleSoup& soup, const LbvhBuilder::Config& config)
+        : soup_(soup), n_(static_cast<uint32_t>(soup.size())), config_(config) {
+        leaf_size_ = config.collapse_leaves ? static_cast<uint32_t>(std::max(1, config.max_leaf_size)) : 1u;
+        max_depth_ = std::max(config.max_depth, balanced_height(n_));
+    }
+
+    Bvh run() {
+        Bvh bvh;
+        if (n_ == 0) {
+            bvh.nodes.emplace_back();  // no triangles: an empty root, as SahBuilder gives
+            return bvh;
+        }
+        if (n_ == 1) {
+            bvh.prim_indices = {0};
+            bvh.nodes.push_back(BvhNode{to_aabb(bounds(soup_.triangles[0])), 0, 1});
+            return bvh;
+        }
+        sort(bvh.prim_indices);
+        order_ = bvh.prim_indices.data();
+        radix_tree();
+        bottom_up();
+        bvh.nodes.resize(node_count(0, 1));
+        out_ = bvh.nodes.data();
+        emit(0, 0, 1, 1);
+        return bvh;
+    }
+
+private:
+    Box leaf_box(uint32_t sorted) const { return bounds(soup_.triangles[order_[sorted]]); }
+
+    // Steps 1 and 2: Morton codes, sorted into codes_; `order` receives the
+    // sorted ids.
+    void sort(std::vector<uint32_t>& order) {
+        const size_t n = n_;
+        struct Bounds {
+            glm::vec3 lo{INFINITY}, hi{-INFINITY};
+        };
+        const Bounds cb = tbb::parallel_reduce(
+            tbb::blocked_range<size_t>(0, n, kGrain), Bounds{},
+            [&](const tbb::blocked_range<size_t>& r, Bounds acc) {
+                for (size_t i = r.begin(); i != r.end(); ++i) {
+                    const Box b = bounds(soup_.triangles[i]);
+                    const glm::vec3 c = 0.5f * (b.lo + b.hi);  // Aabb::center()
+                    acc.lo = glm::min(acc.lo, c);
+                    acc.hi = glm::max(acc.hi, c);
+                }
+                return acc;
+            },
+            [](Bounds a, const Bounds& b) {
+                a.lo = glm::min(a.lo, b.lo);
+                a.hi = glm::max(a.hi, b.hi);
+                return a;
+            });
+        glm::vec3 scale;
+        for (int a = 0; a < 3; ++a) {
+            const float extent = cb.hi[a] - cb.lo[a];
+            const float s = 2097152.0f / extent;  // 2^21 cells
+            scale[a] = (extent > 0.0f && std::isfinite(s)) ? s : 0.0f;
+        }
+        key_buf_[0] = uninitialised<uint64_t>(n);
+        key_buf_[1] = uninitialised<uint64_t>(n);
+        auto id_tmp = uninitialised<uint32_t>(n);
+        order.resize(n);
+        uint64_t* keys[2] = {key_buf_[0].get(), key_buf_[1].get()};
+        uint32_t* ids[2] = {order.data(), id_tmp.get()};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const Box b = bounds(soup_.triangles[i]);
+                const glm::vec3 c = 0.5f * (b.lo + b.hi);
+                uint64_t q[3];
+                for (int a = 0; a < 3; ++a) {
+                    const float f = (c[a] - cb.lo[a]) * scale[a];
+                    q[a] = f >= 2097151.0f ? 2097151u : static_cast<uint64_t>(std::max(f, 0.0f));
+                }
+                keys[0][i] = spread_bits(q[0]) << 2 | spread_bits(q[1]) << 1 | spread_bits(q[2]);
+                ids[0][i] = static_cast<uint32_t>(i);
+            }
+        });
+        const int result = radix_sort(keys, ids, n);
+        if (result == 1) {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<size_t>& r) {
+                std::memcpy(ids[0] + r.begin(), ids[1] + r.begin(), r.size() * sizeof(uint32_t));
+            });
+        }
+        codes_ = keys[result];
+        key_buf_[1 - result].reset();
+    }
+
+    // Common-prefix length of sorted keys i and j (-1 outside the array); the
+    // position breaks equal codes.
+    int delta(int64_t i, int64_t j) const {
+        if (j < 0 || j >= static_cast<int64_t>(n_)) return -1;
+        const uint64_t a = codes_[i], b = codes_[j];
+        if (a == b) return 64 + std::countl_zero(static_cast<uint32_t>(i ^ j));
+        return std::countl_zero(a ^ b);
+    }
+
+    // Step 3: Karras's construction, every internal node on its own.
+    void radix_tree() {
+        const size_t m = n_ - 1;
+        nodes_.reset(new Node[m]);
+        leaf_parent_ = uninitialised<uint32_t>(n_);
+        nodes_[0].parent = kNone;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t ui = r.begin(); ui != r.end(); ++ui) {
+                const int64_t i = static_cast<int64_t>(ui);
+                const int64_t d = delta(i, i + 1) > delta(i, i - 1) ? 1 : -1;
+                const int dmin = delta(i, i - d);
+                int64_t lmax = 2;
+                while (delta(i, i + lmax * d) > dmin) lmax *= 2;
+                int64_t l = 0;
+                for (int64_t t = lmax / 2; t >= 1; t /= 2)
+                    if (delta(i, i + (l + t) * d) > dmin) l += t;
+                const int64_t j = i + l * d;
+                const int dnode = delta(i, j);
+                int64_t s = 0;
+                for (int64_t t = l;;) {
+                    t = (t + 1) / 2;
+                    if (delta(i, i + (s + t) * d) > dnode) s += t;
+                    if (t == 1) break;
+                }
+                const uint32_t g = static_cast<uint32_t>(i + s * d + std::min<int64_t>(d, 0));
+                Node& node = nodes_[i];
+                node.first = static_cast<uint32_t>(std::min(i, j));
+                node.last = static_cast<uint32_t>(std::max(i, j));
+                if (node.first == g) {
+                    node.child[0] = g | kLeafBit;
+                    leaf_parent_[g] = static_cast<uint32_t>(i);
+                } else {
+                    node.child[0] = g;
+                    nodes_[g].parent = static_cast<uint32_t>(i);
+                }
+                if (node.last == g + 1) {
+                    node.child[1] = (g + 1) | kLeafBit;
+                    leaf_parent_[g + 1] = static_cast<uint32_t>(i);
+                } else {
+                    node.child[1] = g + 1;
+                    nodes_[g + 1].parent = static_cast<uint32_t>(i);
+                }
+            }
+        });
+    }
+
+    // Step 4: bounds, SAH costs, collapse decisions and emitted sizes, from
+    // the leaves up; the second thread to reach a node does it.
+    void bottom_up() {
+        const float c_tri = config_.triangle_cost, c_trav = config_.traversal_cost;
+        const bool collapse = config_.collapse_leaves;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t leaf = r.begin(); leaf != r.end(); ++leaf) {
+                for (uint32_t p = leaf_parent_[leaf]; p != kNone; p = nodes_[p].parent) {
+                    Node& node = nodes_[p];
+                    if (node.visits.fetch_add(1, std::memory_order_acq_rel) == 0) break;  // sibling not done yet
+                    Box box[2];
+                    float cost[2];
+                    uint32_t nodes[2];
+                    int height[2];
+                    for (int k = 0; k < 2; ++k) {
+                        const uint32_t c = node.child[k];
+                        if (c & kLeafBit) {
+                            box[k] = leaf_box(c & ~kLeafBit);
+                            cost[k] = c_tri * box[k].area();
+                            nodes[k] = 1;
+                            height[k] = 1;
+                        } else {
+                            const Node& child = nodes_[c];
+                            box[k] = child.box;
+                            cost[k] = child.cost;
+                            nodes[k] = child.nodes;
+                            height[k] = child.height;
+                        }
+                    }
+                    node.box = join(box[0], box[1]);
+                    const float area = node.box.area();
+                    const float split = c_trav * area + cost[0] + cost[1];
+                    const uint32_t count = node.count();
+                    const float leaf_cost = c_tri * count * area;
+                    if (collapse && count <= leaf_size_ && leaf_cost <= split) {
+                        node.cost = leaf_cost;
+                        node.nodes = 1;
+                        node.height = 1;
+                        node.collapsed = 1;
+                    } else {
+                        node.cost = split;
+                        node.nodes = 1 + nodes[0] + nodes[1];
+                        node.height = static_cast<uint16_t>(1 + std::max(height[0], height[1]));
+                        node.collapsed = 0;
+                    }
+                }
+            }
+        });
+    }
+
+    // Height and node count of the balanced tree emit_balanced builds over
+    // `count` triangles.
+    int balanced_height(uint32_t count) const {
+        int h = 1;
+        for (; count > leaf_size_; count = count - count / 2) ++h;
+        return h;
+    }
+    uint32_t balanced_nodes(uint32_t count) const {
+        if (count <= leaf_size_) return 1;
+        return 1 + balanced_nodes(count - count / 2) + balanced_nodes(count / 2);
+    }
+
+    uint32_t triangles(uint32_t ref) const { return (ref & kLeafBit) ? 1u : nodes_[ref].count(); }
+
+    enum class Plan { Leaf, AsBuilt, Descend, Balanced };
+
+    // How the subtree `ref` at `depth` is emitted. Invariant: a balanced tree
+    // over its triangles fits below `depth`.
+    Plan plan(uint32_t ref, int depth) const {
+        if (ref & kLeafBit) return Plan::Leaf;
+        const Node& node = nodes_[ref];
+        if (node.collapsed) return Plan::Leaf;
+        if (depth + node.height - 1 <= max_depth_) return Plan::AsBuilt;
+        for (uint32_t c : node.child)
+            if (depth + 1 + balanced_height(triangles(c)) - 1 > max_depth_) return Plan::Balanced;
+        return Plan::Descend;
+    }
+
+    uint32_t node_count(uint32_t ref, int depth) const {
+        switch (plan(ref, depth)) {
+            case Plan::Leaf: return 1;
+            case Plan::AsBuilt: return nodes_[ref].nodes;
+            case Plan::Balanced: return balanced_nodes(triangles(ref));
+            case Plan::Descend: break;
+        }
+        return 1 + node_count(nodes_[ref].child[0], depth + 1) + node_count(nodes_[ref].child[1], depth + 1);
+    }
+
+    // Step 5: subtree `ref` as canonical node `at`; its descendants take the
+    // nodes from `next` on (children pair first, then the left subtree's, then
+    // the right's).
+    void emit(uint32_t ref, uint32_t at, uint32_t next, int depth) {
+        switch (plan(ref, depth)) {
+            case Plan::Leaf:
+            case Plan::AsBuilt: return emit_as_built(ref, at, next);
+            case Plan::Balanced: emit_balanced(nodes_[ref].first, nodes_[ref].count(), at, next); return;
+            case Plan::Descend: break;
+        }
+        const Node& node = nodes_[ref];
+        out_[at] = BvhNode{to_aabb(node.box), next, 0};
+        const uint32_t l = node.child[0], r = node.child[1];
+        const uint32_t right_next = next + 1 + node_count(l, depth + 1);
+        emit(l, next, next + 2, depth + 1);
+        emit(r, next + 1, right_next, depth + 1);
+    }
+
+    // The subtree as the radix tree and the collapse decisions have it.
+    void emit_as_built(uint32_t ref, uint32_t at, uint32_t next) {
+        if (ref & kLeafBit) {
+            const uint32_t i = ref & ~kLeafBit;
+            out_[at] = BvhNode{to_aabb(leaf_box(i)), i, 1};
+            return;
+        }
+        const Node& node = nodes_[ref];
+        if (node.collapsed) {
+            out_[at] = BvhNode{to_aabb(node.box), node.first, node.count()};
+            return;
+        }
+        out_[at] = BvhNode{to_aabb(node.box), next, 0};
+        const uint32_t l = node.child[0], r = node.child[1];
+        const uint32_t right_next = next + 1 + ((l & kLeafBit) ? 1u : nodes_[l].nodes);
+        if (node.count() > kParallelEmit) {
+            tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2); },
+                                 [&] { emit_as_built(r, next + 1, right_next); });
+        } else {
+            emit_as_built(l, next, next + 2);
+            emit_as_built(r, next + 1, right_next);
+        }
+    }
+
+    // A balanced tree over sorted triangles [first, first + count): median
+    // splits of the Morton order. Returns its bounds.
+    Box emit_balanced(uint32_t first, uint32_t count, uint32_t at, uint32_t next) {
+        Box box;
+        if (count <= leaf_size_) {
+            box = leaf_box(first);
+            for (uint32_t i = first + 1; i < first + count; ++i) box = join(box, leaf_box(i));
+            out_[at] = BvhNode{to_aabb(box), first, count};
+            return box;
+        }
+        const uint32_t left = count - count / 2;
+        box = emit_balanced(first, left, next, next + 2);
+        box = join(box, emit_balanced(first + left, count / 2, next + 1, next + 1 + balanced_nodes(left)));
+        out_[at] = BvhNode{to_aabb(box), next, 0};
+        return box;
+    }
+
+    const TriangleSoup& soup_;
+    const uint32_t n_;
+    const LbvhBuilder::Config& config_;
+    uint32_t leaf_size_ = 1;
+    int max_depth_ = 64;
+    std::unique_ptr<uint64_t[]> key_buf_[2];
+    const uint64_t* codes_ = nullptr;        // sorted Morton codes
+    const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
+    std::unique_ptr<Node[]> nodes_;          // n - 1 internal nodes
+    std::unique_ptr<uint32_t[]> leaf_parent_;
+    BvhNode* out_ = nullptr;
+};
+
+}  // namespace
+
+Bvh LbvhBuilder::build(const TriangleSoup& soup, const Config& config) {
+    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
+    return Build(soup, config).run();
+}
+
 }  // namespace canopy

@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -27,21 +28,25 @@ namespace canopy {
 namespace {
 
 constexpr int kMaxBins = 32;
-constexpr uint32_t kParallelBinning = 1u << 14;  // primitives above which a node bins in parallel
-constexpr uint32_t kParallelChildren = 1u << 12; // primitives above which children are separate tasks
+constexpr uint32_t kParallelBinning = 1u << 15;  // primitives above which a node bins in parallel
+constexpr uint32_t kParallelChildren = 1u << 10; // primitives above which children are separate tasks
 
-struct PrimRef {
-    glm::vec4 lo;  // w unused
-    glm::vec4 hi;  // w unused
-    uint32_t id() const { return id_; }
+// A primitive reference in 32 aligned bytes: the box, with the triangle id in
+// the bits of lo.w (ids < 2^28 are never NaN patterns, and w never takes part
+// in a decision).
+struct alignas(32) PrimRef {
+    glm::vec4 lo;
+    glm::vec4 hi;
+    PrimRef() = default;
+    PrimRef(const Aabb& b, uint32_t id) : lo(b.lo, std::bit_cast<float>(id)), hi(b.hi, 0.0f) {}
+    uint32_t id() const { return std::bit_cast<uint32_t>(lo.w); }
     glm::vec3 center2() const { return glm::vec3(lo) + glm::vec3(hi); }  // twice the centroid: no halving
-    uint32_t id_;
 };
 
 // Plain data, cleared explicitly: a node touches only the bins it uses, so
 // small nodes do not pay for initialising kMaxBins of them. Four-wide bounds,
 // so the compiler can keep each min/max in one SIMD register.
-struct Bin {
+struct alignas(16) Bin {
     glm::vec4 lo, hi;
     uint32_t count;
     void clear() {
@@ -86,6 +91,9 @@ struct Binner {
     int bin(const glm::vec3& c, int axis) const {
         return std::clamp(static_cast<int>((c[axis] - lo[axis]) * scale[axis]), 0, bins - 1);
     }
+    glm::ivec3 bins3(const glm::vec3& c) const {
+        return glm::clamp(glm::ivec3((c - lo) * scale), glm::ivec3(0), glm::ivec3(bins - 1));
+    }
 };
 
 struct Task {
@@ -104,7 +112,7 @@ public:
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 Aabb b = soup.triangles[i].bounds();
-                refs_[i] = PrimRef{glm::vec4(b.lo, 0.0f), glm::vec4(b.hi, 0.0f), static_cast<uint32_t>(i)};
+                refs_[i] = PrimRef(b, static_cast<uint32_t>(i));
             }
         });
         nodes_.resize(n > 0 ? 2 * n - 1 : 1);
@@ -152,7 +160,8 @@ private:
         for (uint32_t i = begin; i < end; ++i) {
             const PrimRef& p = refs_[i];
             const glm::vec3 c = p.center2();
-            for (int a = 0; a < 3; ++a) bins.b[a][binner.bin(c, a)].add(p.lo, p.hi);
+            const glm::ivec3 k = binner.bins3(c);
+            for (int a = 0; a < 3; ++a) bins.b[a][k[a]].add(p.lo, p.hi);
         }
     }
 
@@ -182,27 +191,41 @@ private:
         } else {
             bin_range(bins, binner, t.begin, t.end);
         }
+        // Sweep each axis from the right storing only the cost share, then from
+        // the left evaluating every boundary; the chosen split's two boxes are
+        // merged from its bins afterwards.
         Split best;
         const float area = t.box.area();
-        Bin right[kMaxBins];
+        float right_cost[kMaxBins];
+        uint32_t right_count[kMaxBins];
         for (int axis = 0; axis < 3; ++axis) {
             if (binner.scale[axis] == 0.0f) continue;  // all centroids on one plane: no split on this axis
             const Bin* b = bins.b[axis];
-            right[nb - 1] = b[nb - 1];
-            for (int k = nb - 2; k > 0; --k) {
-                right[k] = right[k + 1];
-                right[k].merge(b[k]);
+            Bin acc;
+            acc.clear();
+            for (int k = nb - 1; k > 0; --k) {
+                acc.merge(b[k]);
+                right_cost[k] = acc.area() * acc.count;
+                right_count[k] = acc.count;
             }
-            Bin left;
-            left.clear();
+            acc.clear();
             for (int k = 0; k < nb - 1; ++k) {
-                left.merge(b[k]);
-                const Bin& r = right[k + 1];
-                if (left.count == 0 || r.count == 0) continue;
+                acc.merge(b[k]);
+                if (acc.count == 0 || right_count[k + 1] == 0) continue;
                 const float cost = config_.traversal_cost * area +
-                                   config_.triangle_cost * (left.area() * left.count + r.area() * r.count);
-                if (best.axis < 0 || cost < best.cost) best = Split{axis, k, nb, cost, left, r};
+                                   config_.triangle_cost * (acc.area() * acc.count + right_cost[k + 1]);
+                if (best.axis < 0 || cost < best.cost) {
+                    best.axis = axis;
+                    best.bin = k;
+                    best.cost = cost;
+                }
             }
+        }
+        if (best.axis >= 0) {
+            best.bins = nb;
+            best.left.clear();
+            best.right.clear();
+            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).merge(bins.b[best.axis][k]);
         }
         return best;
     }

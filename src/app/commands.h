@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "accel/structure.h"
 #include "gpu/context.h"
 
 namespace canopy::app {
@@ -16,10 +17,21 @@ struct GpuOptions {
     gpu::ContextOptions context() const { return {device, validate}; }
 };
 
+// Which structure traces the rays, and the builders' knobs.
+struct StructureOptions {
+    std::string accel = "sah";
+    float grid_density = GridBuilder::Config{}.density;
+    int leaf_size = SahBuilder::Config{}.max_leaf_size;
+    void add_to(CLI::App& cmd);
+    Accel accel_enum() const { return parse_accel(accel); }
+    BuildOptions build() const;
+};
+
 // Fails the command (exit 4) when the validation layer reported anything.
 int finish(const gpu::Context& ctx);
 
 void add_render_command(CLI::App& app);
 void add_trace_command(CLI::App& app);
+void add_stats_command(CLI::App& app);
 
 }  // namespace canopy::app

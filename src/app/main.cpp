@@ -17,6 +17,29 @@ void GpuOptions::add_to(CLI::App& cmd) {
                  "Also enabled by CANOPY_VALIDATION=1");
 }
 
+void StructureOptions::add_to(CLI::App& cmd) {
+    cmd.add_option("--accel", accel,
+                   "Structure that traces the rays: sah (binned SAH BVH), lbvh (Karras LBVH), grid (uniform grid), "
+                   "embree (Embree 3 on the CPU, same rays)")
+        ->transform(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
+        ->capture_default_str();
+    cmd.add_option("--grid-density", grid_density,
+                   "Grid cells along the longest axis = density * N^(1/3) for N triangles")
+        ->check(CLI::Range(0.01f, 100.0f))
+        ->capture_default_str();
+    cmd.add_option("--leaf-size", leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
+        ->check(CLI::Range(1, 32))
+        ->capture_default_str();
+}
+
+BuildOptions StructureOptions::build() const {
+    BuildOptions b;
+    b.grid.density = grid_density;
+    b.sah.max_leaf_size = leaf_size;
+    b.lbvh.max_leaf_size = leaf_size;
+    return b;
+}
+
 int finish(const gpu::Context& ctx) {
     if (ctx.validation_messages() == 0) return 0;
     std::fprintf(stderr, "canopy: error: %zu validation message(s)\n", ctx.validation_messages());
@@ -26,11 +49,12 @@ int finish(const gpu::Context& ctx) {
 }  // namespace canopy::app
 
 int main(int argc, char** argv) {
-    CLI::App app{"canopy: trace SAH BVHs in Vulkan compute shaders, checked against Embree"};
+    CLI::App app{"canopy: SAH BVH, LBVH and uniform grid traced in Vulkan compute shaders, checked against Embree"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "canopy 0.1");
     canopy::app::add_render_command(app);
     canopy::app::add_trace_command(app);
+    canopy::app::add_stats_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

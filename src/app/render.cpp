@@ -1,4 +1,4 @@
-// canopy render [SCENE] [--accel sah|embree] [--width W] [--height H] [--out FILE.png]
+// canopy render [SCENE] [--accel sah|lbvh|grid|embree] [--width W] [--height H] [--out FILE.png]
 #include <cstdio>
 
 #include "app/commands.h"
@@ -9,25 +9,23 @@ namespace canopy::app {
 
 void add_render_command(CLI::App& app) {
     struct Args {
-        std::string scene, out = "canopy.png", accel = "sah";
+        std::string scene, out = "canopy.png";
         RenderOptions render;
+        StructureOptions structure;
         GpuOptions gpu;
     };
     auto args = std::make_shared<Args>();
     CLI::App* cmd = app.add_subcommand("render", "Render a scene (glTF, or the built-in Cornell box) to a PNG");
     cmd->add_option("scene", args->scene,
                     "glTF 2.0 file (.gltf or .glb); omitted or 'builtin': the built-in Cornell box");
-    cmd->add_option("--accel", args->accel,
-                    "Structure that traces the rays: sah (our SAH BVH on the GPU) or embree (Embree 3 on the CPU, "
-                    "same rays, same shading)")
-        ->transform(CLI::IsMember({"sah", "embree"}, CLI::ignore_case))
-        ->capture_default_str();
+    args->structure.add_to(*cmd);
     cmd->add_option("--width", args->render.width, "Image width in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--height", args->render.height, "Image height in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--out", args->out, "Output PNG file")->capture_default_str();
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
-        args->render.accel = args->accel == "embree" ? Accel::Embree : Accel::Sah;
+        args->render.accel = args->structure.accel_enum();
+        args->render.build = args->structure.build();
         const Scene scene = load_scene(args->scene);
         gpu::Context ctx(args->gpu.context());
         std::printf("device: %s\n", ctx.description().c_str());
@@ -36,9 +34,10 @@ void add_render_command(CLI::App& app) {
         const Image image = render(ctx, scene, args->render, &st);
         write_png(args->out, image);
         const char* accel = accel_name(args->render.accel);
+        const bool embree = args->render.accel == Accel::Embree;
         std::printf("build: %.2f ms (%s)\n", st.build_ms, accel);
         std::printf("trace: %.2f ms (%s, %s)\n", st.trace_ms, accel,
-                    st.gpu_timed ? "GPU timestamps" : args->render.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock");
+                    st.gpu_timed ? "GPU timestamps" : embree ? "CPU wall clock, all cores" : "host clock");
         std::printf("total: %.2f ms\n", st.total_ms);
         std::printf("primary rays: %zu, %.3f Mrays/s (%s)\n", st.primary_rays,
                     st.trace_ms > 0 ? st.primary_rays / (st.trace_ms * 1e3) : 0.0, accel);

@@ -79,22 +79,20 @@ std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width,
     return out;
 }
 
-const char* accel_name(Accel a) { return a == Accel::Sah ? "sah" : "embree"; }
-
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats) {
     const auto start = std::chrono::steady_clock::now();
     RenderStats st;
     const size_t n = size_t(options.width) * size_t(options.height);
     st.primary_rays = n;
 
-    std::unique_ptr<GpuBvhTracer> gpu_tracer;
+    std::unique_ptr<GpuTracer> gpu_tracer;
     std::unique_ptr<EmbreeTracer> embree;
-    if (options.accel == Accel::Sah) {
-        gpu_tracer = std::make_unique<GpuBvhTracer>(ctx, scene.soup);
-        st.build_ms = gpu_tracer->build_ms();
-    } else {
+    if (options.accel == Accel::Embree) {
         embree = std::make_unique<EmbreeTracer>(scene.soup);
         st.build_ms = embree->build_ms();
+    } else {
+        gpu_tracer = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build);
+        st.build_ms = gpu_tracer->build_ms();
     }
 
     const ShadeInputs inputs = shade_inputs(scene);

@@ -1,28 +1,27 @@
-// The wavefront renderer: camera kernel -> ray buffer -> trace (our SAH BVH on
-// the GPU, or Embree on the CPU on the very same rays) -> hit buffer -> shade
+// The wavefront renderer: camera kernel -> ray buffer -> trace (one of our
+// structures on the GPU, or Embree on the CPU on the very same rays) -> hit buffer -> shade
 // kernel -> image. Later issues add the shadow and reflection waves here.
 #pragma once
 
 #include <string>
 
 #include "accel/ray.h"
+#include "accel/structure.h"
 #include "gpu/context.h"
 #include "render/image_io.h"
 #include "scene/scene.h"
 
 namespace canopy {
 
-enum class Accel { Sah, Embree };
-const char* accel_name(Accel a);
-
 struct RenderOptions {
     int width = 800;
     int height = 600;
-    Accel accel = Accel::Sah;
+    Accel accel = Accel::Sah;  // Embree: traced on the CPU, shaded by the same kernel
+    BuildOptions build;
 };
 
 struct RenderStats {
-    double build_ms = 0.0;    // structure build (SAH build + flatten, or Embree commit)
+    double build_ms = 0.0;    // structure build (our build + flatten, or Embree's commit)
     double trace_ms = 0.0;    // primary trace: GPU timestamps, or Embree's wall clock
     double total_ms = 0.0;    // the whole render(), uploads and downloads included
     size_t primary_rays = 0;

@@ -3,15 +3,13 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include "accel/cpu_traversal.h"
-
 namespace canopy {
 
-std::vector<Hit> CpuBvhTracer::trace(std::span<const Ray> rays) {
+std::vector<Hit> CpuTracer::trace(std::span<const Ray> rays) {
     std::vector<Hit> hits(rays.size());
     const auto start = std::chrono::steady_clock::now();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size(), 256), [&](const tbb::blocked_range<size_t>& range) {
-        for (size_t i = range.begin(); i != range.end(); ++i) hits[i] = trace_closest_cpu(bvh_, rays[i]);
+        for (size_t i = range.begin(); i != range.end(); ++i) hits[i] = trace_closest_cpu(structure_, rays[i]);
     });
     trace_ms_ = ms_since(start);
     return hits;

@@ -1,20 +1,20 @@
-// The CPU reference traversal of our own flattened BVH behind the Tracer
+// The CPU reference traversal of any of our structures behind the Tracer
 // interface, on all cores via TBB.
 #pragma once
 
-#include "accel/flatten.h"
+#include "accel/structure.h"
 #include "trace/tracer.h"
 
 namespace canopy {
 
-class CpuBvhTracer : public Tracer {
+class CpuTracer : public Tracer {
 public:
-    explicit CpuBvhTracer(const FlatBvh& bvh, double build_ms = 0.0) : bvh_(bvh) { build_ms_ = build_ms; }
-    std::string name() const override { return "cpu-sah"; }
+    explicit CpuTracer(const Structure& structure) : structure_(structure) { build_ms_ = structure.stats.build_ms; }
+    std::string name() const override { return std::string("cpu-") + accel_name(structure_.accel); }
     std::vector<Hit> trace(std::span<const Ray> rays) override;
 
 private:
-    const FlatBvh& bvh_;
+    const Structure& structure_;
 };
 
 }  // namespace canopy

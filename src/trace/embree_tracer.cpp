@@ -15,6 +15,7 @@ EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
     rtcSetSceneBuildQuality(scene_, quality);
     rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
     RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetGeometryBuildQuality(geom, quality);
     const size_t n = soup.size();
     // Unshared vertices: triangle i uses vertices 3i, 3i+1, 3i+2, so Embree sees
     // exactly our world-space floats and its primID is our triangle id.

@@ -6,33 +6,46 @@
 
 namespace canopy {
 
-GpuBvhTracer::GpuBvhTracer(gpu::Context& ctx, const TriangleSoup& soup, const SahBuilder::Config& config)
-    : ctx_(ctx), pipeline_(ctx, shaders::trace_closest(), 4, sizeof(gl::RangeParams)) {
-    const auto start = std::chrono::steady_clock::now();
-    flat_ = flatten_child_bounds(SahBuilder::build(soup, config), soup);
-    build_ms_ = ms_since(start);
-    nodes_ = std::make_unique<gpu::Buffer>(ctx, flat_.nodes.size() * sizeof(gl::GpuBvhNode), "the BVH node buffer");
-    triangles_ = std::make_unique<gpu::Buffer>(ctx, flat_.triangles.size() * sizeof(gl::GpuTriangle),
-                                               "the triangle buffer");
-    nodes_->upload(flat_.nodes);
-    triangles_->upload(flat_.triangles);
-}
+GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options)
+    : GpuTracer(ctx, build_structure(soup, accel, options)) {}
 
-void GpuBvhTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count) {
-    pipeline_.bind(gl::kTraceBindingRays, rays);
-    pipeline_.bind(gl::kTraceBindingHits, hits);
-    pipeline_.bind(gl::kTraceBindingNodes, *nodes_);
-    pipeline_.bind(gl::kTraceBindingTriangles, *triangles_);
-    // Split so no dispatch exceeds the device's workgroup count limit.
-    const uint32_t max_groups = ctx_.properties().limits.maxComputeWorkGroupCount[0];
-    const uint32_t per_dispatch = std::min<uint64_t>(uint64_t(max_groups) * gl::kGroupSize, 1u << 30);
-    for (uint32_t offset = 0; offset < count; offset += per_dispatch) {
-        gl::RangeParams range{offset, std::min(per_dispatch, count - offset), 0, 0};
-        pipeline_.dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
+GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure) : ctx_(ctx), structure_(std::move(structure)) {
+    build_ms_ = structure_.stats.build_ms;
+    if (const FlatBvh* bvh = structure_.bvh()) {
+        pipeline_ = std::make_unique<gpu::ComputePipeline>(ctx, shaders::trace_closest(), 4, sizeof(gl::RangeParams));
+        nodes_ = std::make_unique<gpu::Buffer>(ctx, bvh->nodes.size() * sizeof(gl::GpuBvhNode), "the BVH node buffer");
+        nodes_->upload(bvh->nodes);
+        triangles_ = std::make_unique<gpu::Buffer>(ctx, bvh->triangles.size() * sizeof(gl::GpuTriangle),
+                                                   "the triangle buffer");
+        triangles_->upload(bvh->triangles);
+    } else {
+        const FlatGrid& grid = *structure_.grid();
+        pipeline_ = std::make_unique<gpu::ComputePipeline>(ctx, shaders::trace_grid(), 4, sizeof(gl::RangeParams));
+        const size_t data_bytes = grid.data.size() * sizeof(uint32_t);
+        nodes_ = std::make_unique<gpu::Buffer>(ctx, sizeof(grid.header) + data_bytes, "the grid buffer");
+        nodes_->upload(&grid.header, sizeof(grid.header));
+        nodes_->upload(grid.data.data(), data_bytes, sizeof(grid.header));
+        triangles_ = std::make_unique<gpu::Buffer>(ctx, grid.triangles.size() * sizeof(gl::GpuTriangle),
+                                                   "the triangle buffer");
+        triangles_->upload(grid.triangles);
     }
 }
 
-std::vector<Hit> GpuBvhTracer::trace(std::span<const Ray> rays) {
+void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count) {
+    pipeline_->bind(gl::kTraceBindingRays, rays);
+    pipeline_->bind(gl::kTraceBindingHits, hits);
+    pipeline_->bind(gl::kTraceBindingNodes, *nodes_);
+    pipeline_->bind(gl::kTraceBindingTriangles, *triangles_);
+    // Split so no dispatch exceeds the device's workgroup count limit.
+    const uint32_t max_groups = ctx_.properties().limits.maxComputeWorkGroupCount[0];
+    const uint32_t per_dispatch = static_cast<uint32_t>(std::min<uint64_t>(uint64_t(max_groups) * gl::kGroupSize, 1u << 30));
+    for (uint32_t offset = 0; offset < count; offset += per_dispatch) {
+        gl::RangeParams range{offset, std::min(per_dispatch, count - offset), 0, 0};
+        pipeline_->dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
+    }
+}
+
+std::vector<Hit> GpuTracer::trace(std::span<const Ray> rays) {
     std::vector<Hit> hits(rays.size());
     const size_t limit = ctx_.properties().limits.maxStorageBufferRange / sizeof(Ray);
     const size_t chunk = std::min<size_t>({rays.size(), limit, size_t(1) << 22});

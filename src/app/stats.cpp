@@ -1,0 +1,129 @@
+// canopy stats SCENE [--accel ...] [--json FILE]: what each structure costs to
+// build and hold, and how good it is, beside Embree's builds in the same run.
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+#include "app/commands.h"
+#include "scene/scene.h"
+#include "trace/embree_bvh.h"
+
+namespace canopy::app {
+namespace {
+
+std::string json_string(const std::string& s) {
+    std::string out = "\"";
+    for (char c : s) {
+        if (c == '"' || c == '\\') out += '\\', out += c;
+        else if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\u%04x", c);
+            out += buf;
+        } else out += c;
+    }
+    return out + "\"";
+}
+
+std::string to_json(const std::string& scene, size_t triangles, const std::vector<StructureStats>& rows) {
+    std::ostringstream o;
+    o.precision(9);
+    o << "{\"scene\": " << json_string(scene) << ", \"triangles\": " << triangles << ", \"structures\": [";
+    for (size_t i = 0; i < rows.size(); ++i) {
+        const StructureStats& s = rows[i];
+        o << (i ? ", " : "") << "{\"name\": " << json_string(s.name) << ", \"build_ms\": " << s.build_ms;
+        if (s.sah_cost) o << ", \"sah_cost\": " << *s.sah_cost;
+        o << ", \"bytes\": " << s.bytes << ", \"nodes\": " << s.nodes << ", \"leaves\": " << s.leaves
+          << ", \"max_depth\": " << s.max_depth << ", \"mean_leaf_triangles\": " << s.mean_leaf_tris
+          << ", \"references\": " << s.references << "}";
+    }
+    o << "]}\n";
+    return o.str();
+}
+
+// The best of `repeat` builds: the machine is shared, the minimum is the
+// figure least disturbed by others.
+template <class F>
+StructureStats best_of(int repeat, F build) {
+    StructureStats best = build();
+    for (int i = 1; i < repeat; ++i) {
+        StructureStats s = build();
+        if (s.build_ms < best.build_ms) best = s;
+    }
+    return best;
+}
+
+}  // namespace
+
+void add_stats_command(CLI::App& app) {
+    struct Args {
+        std::string scene, json;
+        bool only = false;
+        int repeat = 3;
+        StructureOptions structure;
+    };
+    auto args = std::make_shared<Args>();
+    CLI::App* cmd = app.add_subcommand(
+        "stats", "Build every structure and print its build time, size, depth, leaves and SAH cost beside Embree's");
+    cmd->add_option("scene", args->scene, "glTF 2.0 file (.gltf or .glb), or 'builtin'")->required();
+    CLI::Option* accel = nullptr;
+    args->structure.add_to(*cmd);
+    accel = cmd->get_option("--accel");
+    accel->description("Only this structure (sah, lbvh, grid) beside Embree's rows; embree: only Embree's rows. "
+                       "Default: all");
+    cmd->add_option("--json", args->json, "Also write the table as JSON to this file");
+    cmd->add_option("--repeat", args->repeat, "Builds per structure; the fastest is reported")
+        ->check(CLI::Range(1, 100))
+        ->capture_default_str();
+    cmd->callback([args, accel] {
+        const Scene scene = load_scene(args->scene);
+        const TriangleSoup& soup = scene.soup;
+        const BuildOptions options = args->structure.build();
+        std::vector<Accel> ours{Accel::Sah, Accel::Lbvh, Accel::Grid};
+        if (accel->count() > 0) {
+            const Accel a = args->structure.accel_enum();
+            ours = a == Accel::Embree ? std::vector<Accel>{} : std::vector<Accel>{a};
+        }
+        std::vector<StructureStats> rows;
+        for (Accel a : ours)
+            rows.push_back(best_of(args->repeat, [&] { return build_structure(soup, a, options).stats; }));
+        for (auto [q, name] : {std::pair{RTC_BUILD_QUALITY_LOW, "embree-low"}, std::pair{RTC_BUILD_QUALITY_MEDIUM, "embree-medium"},
+                               std::pair{RTC_BUILD_QUALITY_HIGH, "embree-high"}})
+            rows.push_back(best_of(args->repeat, [&] { return embree_scene_stats(soup, q, name); }));
+        rows.push_back(best_of(args->repeat, [&] {
+            return embree_bvh2_stats(soup, RTC_BUILD_QUALITY_MEDIUM, options.sah.max_leaf_size);
+        }));
+        const StructureStats* medium = nullptr;
+        const StructureStats* bvh2 = nullptr;
+        for (const StructureStats& s : rows) {
+            if (s.name == "embree-medium") medium = &s;
+            if (s.name == "embree-bvh2") bvh2 = &s;
+        }
+
+        std::printf("scene: %s, %zu triangles; builds on all cores, best of %d\n", scene.name.c_str(), soup.size(),
+                    args->repeat);
+        std::printf("%-14s %10s %8s %10s %10s %6s %9s %10s %12s %9s %9s\n", "structure", "build ms", "vs emb-M",
+                    "nodes", "leaves", "depth", "tris/leaf", "refs", "GPU bytes", "SAH cost", "vs bvh2");
+        for (const StructureStats& s : rows) {
+            char sah[32] = "-", sah_ratio[32] = "-", build_ratio[32] = "-";
+            if (s.sah_cost) std::snprintf(sah, sizeof sah, "%.3f", *s.sah_cost);
+            if (s.sah_cost && bvh2 && bvh2->sah_cost && *bvh2->sah_cost > 0)
+                std::snprintf(sah_ratio, sizeof sah_ratio, "%.4f", *s.sah_cost / *bvh2->sah_cost);
+            if (medium && medium->build_ms > 0)
+                std::snprintf(build_ratio, sizeof build_ratio, "%.2f", s.build_ms / medium->build_ms);
+            const bool embree = s.name.rfind("embree", 0) == 0;
+            std::printf("%-14s %10.2f %8s %10zu %10zu %6d %9.2f %10zu %12s %9s %9s\n", s.name.c_str(), s.build_ms,
+                        build_ratio, s.nodes, s.leaves, s.max_depth, s.mean_leaf_tris, s.references,
+                        embree ? "-" : std::to_string(s.bytes).c_str(), sah, sah_ratio);
+        }
+        std::printf("grid: 'nodes' are cells, 'leaves' non-empty cells; 'vs emb-M' is build time over Embree MEDIUM's; "
+                    "'vs bvh2' is SAH cost over Embree's binary BVH's (rtcBuildBVH, MEDIUM)\n");
+        if (!args->json.empty()) {
+            std::ofstream out(args->json);
+            out << to_json(scene.name, soup.size(), rows);
+            if (!out) throw InputError(args->json + ": cannot write");
+            std::printf("wrote %s\n", args->json.c_str());
+        }
+    });
+}
+
+}  // namespace canopy::app
