@@ -24,7 +24,9 @@ constexpr double kHitMissAgreement = 0.9999;  // of rays where GPU and Embree ag
 constexpr double kPrimaryTolerance = 1e-5;
 constexpr double kIncoherentTolerance = 1e-5;
 
-class GpuTracerTest : public ::testing::Test {
+// Every test runs for each of our structures; Embree and the CPU reference
+// traversal of the same structure are the references.
+class GpuTracerTest : public ::testing::TestWithParam<Accel> {
 protected:
     void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
     void TearDown() override {
@@ -33,10 +35,11 @@ protected:
     }
 
     // GPU vs Embree by the project's rule, and GPU vs the CPU reference of the
-    // same BVH, which runs the same algorithm and so must agree as closely.
-    void check(const TriangleSoup& soup, const std::vector<Ray>& rays, size_t min_hits, const std::string& what,
+    // same structure, which runs the same algorithm and so must agree as closely.
+    void check(const TriangleSoup& soup, const std::vector<Ray>& rays, size_t min_hits, const std::string& name,
                double tolerance, bool grazing_aware = false) {
-        GpuTracer gpu(*ctx_, soup, Accel::Sah);
+        const std::string what = std::string(accel_name(GetParam())) + ", " + name;
+        GpuTracer gpu(*ctx_, soup, GetParam());
         EmbreeTracer embree(soup);
         CpuTracer cpu(gpu.structure());
         const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
@@ -48,7 +51,8 @@ protected:
         EXPECT_GE(vs_embree.hit_miss_agreement(), kHitMissAgreement) << what << ": " << vs_embree.summary();
         EXPECT_EQ(vs_embree.id_differ_not_tie, 0u) << what << ": " << vs_embree.summary();
         EXPECT_EQ(vs_embree.t_differ, 0u) << what << ": " << vs_embree.summary();
-        EXPECT_GE(vs_cpu.hit_miss_agreement(), kHitMissAgreement) << what << ": " << vs_cpu.summary();
+        // The CPU reference runs the kernel's own algorithm: no ray may differ.
+        EXPECT_EQ(vs_cpu.hit_miss_differ + vs_cpu.edge_ambiguous, 0u) << what << ": " << vs_cpu.summary();
         EXPECT_EQ(vs_cpu.id_differ_not_tie, 0u) << what << ": " << vs_cpu.summary();
         EXPECT_EQ(vs_cpu.t_differ, 0u) << what << ": " << vs_cpu.summary();
         EXPECT_GE(vs_embree.hits, min_hits) << what << ": too few hits for the comparison to mean much";
@@ -70,13 +74,13 @@ TEST(ValidationLayer, ReportsMisuse) {
     EXPECT_GE(ctx.validation_messages(), 1u);
 }
 
-TEST_F(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
+TEST_P(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
     const Scene scene = builtin_cornell_box();
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 400, 300);
     check(scene.soup, rays, rays.size() * 9 / 10, "cornell primary", kPrimaryTolerance);
 }
 
-TEST_F(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
+TEST_P(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
     TriangleSoup soup;
     add_terrain(soup, 224, 0);  // 100,352 triangles
     ASSERT_GE(soup.size(), 100000u);
@@ -90,7 +94,7 @@ TEST_F(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
     check(soup, test::mixed_rays(soup, 100000, 21), 40000, "terrain 100k incoherent", kIncoherentTolerance, true);
 }
 
-TEST_F(GpuTracerTest, RandomSoupAndSingleLeafTree) {
+TEST_P(GpuTracerTest, RandomSoupAndSingleLeafTree) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.1f, 31, 0);
     check(soup, test::mixed_rays(soup, 50000, 32), 20000, "random soup", kIncoherentTolerance, true);
@@ -100,11 +104,11 @@ TEST_F(GpuTracerTest, RandomSoupAndSingleLeafTree) {
     check(tiny, test::mixed_rays(tiny, 2000, 33), 500, "single leaf", kIncoherentTolerance, true);
 }
 
-TEST_F(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
+TEST_P(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
     TriangleSoup soup;
     add_uv_sphere(soup, glm::vec3(10, -3, 7), 2.0f, 96, 48, 0);
     std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(9, -4, 6), glm::vec3(11, -2, 8)}, 50000, 41);
-    GpuTracer gpu(*ctx_, soup, Accel::Sah);
+    GpuTracer gpu(*ctx_, soup, GetParam());
     const std::vector<Hit> hits = gpu.trace(rays);
     size_t missed = 0;
     for (const Hit& h : hits) missed += !is_hit(h);
@@ -112,7 +116,7 @@ TEST_F(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
     check(soup, rays, rays.size(), "inside sphere", kPrimaryTolerance);
 }
 
-TEST_F(GpuTracerTest, SharedModelsMatchEmbree) {
+TEST_P(GpuTracerTest, SharedModelsMatchEmbree) {
     const std::filesystem::path dir = test::shared_scenes();
     if (!std::filesystem::is_directory(dir)) GTEST_SKIP() << "shared scenes folder " << dir << " is absent";
     size_t checked = 0;
@@ -140,13 +144,14 @@ namespace {
 
 // An image larger than one tile of the wave (lavapipe: 65535 * 64 pixels) is
 // rendered in several; the tiles must join seamlessly and agree with Embree.
-TEST_F(GpuTracerTest, RenderLargerThanOneTile) {
+TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
     const Scene scene = builtin_cornell_box();
     RenderOptions options;
+    options.accel = GetParam();
     options.width = 2100;
     options.height = 2100;  // 4.41M pixels: two tiles on every device we know of
     RenderStats sah_stats, embree_stats;
-    const Image sah = render(*ctx_, scene, options, &sah_stats);
+    const Image sah = render(*ctx_, scene, options, &sah_stats);  // "sah" stands for the structure under test
     options.accel = Accel::Embree;
     const Image embree = render(*ctx_, scene, options, &embree_stats);
     ASSERT_EQ(sah.pixels.size(), size_t(2100) * 2100);
@@ -164,6 +169,62 @@ TEST_F(GpuTracerTest, RenderLargerThanOneTile) {
     EXPECT_LT(bottom_background, size_t(options.width) / 2);
     EXPECT_EQ(sah_stats.primary_rays, sah.pixels.size());
 }
+
+
+// The hard cases of the structures issue, 100,000 rays each: triangles lying
+// exactly on the planes where grid cells (and Morton cells) meet, all
+// triangles in one axis plane (flat bounds), thousands of duplicates
+// (identical Morton codes), a tiny dense mesh in a huge sparse box; the mixed
+// rays start both inside the scene and outside its box.
+TEST_P(GpuTracerTest, TrianglesOnCellPlanes) {
+    TriangleSoup soup;
+    std::mt19937_64 rng(61);
+    std::uniform_int_distribution<int> cell(0, 15), axis(0, 2);
+    for (int i = 0; i < 3000; ++i) {
+        const int a = axis(rng);
+        glm::vec3 p(cell(rng), cell(rng), cell(rng));
+        glm::vec3 e1(0.0f), e2(0.0f);
+        e1[(a + 1) % 3] = 1.0f;
+        e2[(a + 2) % 3] = 1.0f;
+        add_quad(soup, p, p + e1, p + e1 + e2, p + e2, 0);  // a unit face on the integer lattice
+    }
+    check(soup, test::mixed_rays(soup, 100000, 62), 40000, "lattice faces", kIncoherentTolerance, true);
+}
+
+TEST_P(GpuTracerTest, AllTrianglesInOneAxisPlane) {
+    TriangleSoup soup;
+    std::mt19937_64 rng(63);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (int i = 0; i < 5000; ++i) {
+        glm::vec3 a(u(rng), 0.25f, u(rng));
+        soup.add(a, a + glm::vec3(0.05f * u(rng), 0.0f, 0.05f), a + glm::vec3(0.05f, 0.0f, 0.05f * u(rng)), 0);
+    }
+    check(soup, test::mixed_rays(soup, 100000, 64), 20000, "flat y = 0.25", kIncoherentTolerance, true);
+}
+
+TEST_P(GpuTracerTest, ThousandsOfDuplicateTriangles) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 2000, 0.1f, 65, 0);
+    for (int i = 0; i < 4000; ++i) soup.add(glm::vec3(0.1f, 0.1f, 0.1f), glm::vec3(0.4f, 0.1f, 0.1f), glm::vec3(0.1f, 0.4f, 0.1f), 0);
+    check(soup, test::mixed_rays(soup, 100000, 66), 30000, "duplicates", kIncoherentTolerance, true);
+}
+
+TEST_P(GpuTracerTest, TeapotInAStadium) {
+    TriangleSoup soup;
+    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 128, 64, 1);
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 67);
+    check(soup, rays, rays.size(), "teapot in a stadium", kPrimaryTolerance);
+}
+
+TEST_P(GpuTracerTest, RandomSoupMixedRays) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 30000, 0.05f, 68, 0);
+    check(soup, test::mixed_rays(soup, 100000, 69), 40000, "uniform random soup", kIncoherentTolerance, true);
+}
+
+INSTANTIATE_TEST_SUITE_P(Structures, GpuTracerTest, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
+                         [](const ::testing::TestParamInfo<Accel>& info) { return std::string(accel_name(info.param)); });
 
 }  // namespace
 }  // namespace canopy

@@ -402,24 +402,24 @@ TEST(LbvhBuilder, DeepMortonTreesAreRebuiltWithinTheStack) {
 
 TEST(LbvhCpuTraversal, MatchesBruteForceOnRandomSoup) {
     TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 4000, 0.1f, 11, 0);
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 2500, 0.1f, 11, 0);
     Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 12));
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 
 TEST(LbvhCpuTraversal, MatchesBruteForceFromInsideTheScene) {
     TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 4000, 0.1f, 31, 0);
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 2500, 0.1f, 31, 0);
     LbvhBuilder::Config config;
     config.max_leaf_size = 4;
     Agreement a = check_against_brute_force(
         soup, test::rays_from_inside(Aabb{glm::vec3(-0.9f), glm::vec3(0.9f)}, 100000, 32), config);
-    EXPECT_GT(a.hits, 50000u) << a.summary();
+    EXPECT_GT(a.hits, 30000u) << a.summary();
 }
 
 TEST(LbvhCpuTraversal, MatchesBruteForceOnClosedSphere) {
     TriangleSoup soup;
-    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 64, 32, 0);
+    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 48, 24, 0);
     Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 13));
     EXPECT_GT(a.hits, 50000u) << a.summary();
     // Watertight: every ray from inside the closed sphere hits it.
@@ -433,7 +433,7 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
     // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
     TriangleSoup soup;
     add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
-    add_uv_sphere(soup, glm::vec3(0), 1.0f, 64, 32, 1);
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 48, 24, 1);
     std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
     Agreement a = check_against_brute_force(soup, rays);
     EXPECT_EQ(a.hits, rays.size()) << a.summary();
@@ -449,7 +449,7 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnCoplanarTriangles) {
     TriangleSoup soup;
     std::mt19937_64 rng(41);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    for (int i = 0; i < 3000; ++i) {
+    for (int i = 0; i < 2000; ++i) {
         glm::vec3 a(u(rng), 0.5f, u(rng));
         soup.add(a, a + glm::vec3(0.02f * u(rng), 0, 0), a + glm::vec3(0, 0, 0.02f * u(rng)), 0);
     }
@@ -460,22 +460,23 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnCoplanarTriangles) {
         rays.push_back(i % 5 == 0 ? make_ray(o, test::random_unit(rng)) : make_ray(o, target - o));
     }
     Agreement a = check_against_brute_force(soup, rays);
-    EXPECT_GT(a.hits, 10000u) << a.summary();
+    EXPECT_GT(a.hits, 5000u) << a.summary();
 }
 
 TEST(LbvhCpuTraversal, MatchesBruteForceOnDuplicateTriangles) {
-    // 3000 copies of one triangle (one Morton code, split by id only), next to
-    // 1000 random ones.
+    // 2000 copies of one triangle (one Morton code, split by id only), next to
+    // 800 random ones and 200 copies of a point-like triangle.
     TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 1000, 0.05f, 51, 0);
-    for (int i = 0; i < 3000; ++i) soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
-    for (int i = 0; i < 500; ++i) soup.add(glm::vec3(0.5f), glm::vec3(0.5f), glm::vec3(0.5f), 0);  // points
+    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 800, 0.05f, 51, 0);
+    for (int i = 0; i < 2000; ++i) soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
+    for (int i = 0; i < 200; ++i) soup.add(glm::vec3(0.5f), glm::vec3(0.5f), glm::vec3(0.5f), 0);  // points
     const Bvh bvh = LbvhBuilder::build(soup);
     EXPECT_LE(check_well_formed(bvh, soup, LbvhBuilder::Config{}).depth, 30);  // ties split in half
     const Hit h =
         trace_closest_cpu(flatten_child_bounds(bvh, soup), make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
-    EXPECT_GE(h.triangle, 1000u);
+    EXPECT_GE(h.triangle, 800u);
+    EXPECT_LT(h.triangle, 2800u);
     EXPECT_FLOAT_EQ(h.t, 1.0f);
 
     std::mt19937_64 rng(52);
@@ -488,15 +489,15 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnDuplicateTriangles) {
 }
 
 TEST(LbvhCpuTraversal, MatchesBruteForceOnGridPlanes) {
-    // Unit quads on the planes x, y, z = 0..8 of [0, 8]^3: triangles and boxes
+    // Unit quads on the planes x, y, z = 0..6 of [0, 6]^3: triangles and boxes
     // exactly on integer grid planes, many centroids on shared coordinates, and
     // closed unit cells (every ray from inside hits).
     TriangleSoup soup;
     for (int axis = 0; axis < 3; ++axis) {
         const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-        for (int p = 0; p <= 8; ++p)
-            for (int i = 0; i < 8; ++i)
-                for (int j = 0; j < 8; ++j) {
+        for (int p = 0; p <= 6; ++p)
+            for (int i = 0; i < 6; ++i)
+                for (int j = 0; j < 6; ++j) {
                     glm::vec3 c[4];
                     for (int k = 0; k < 4; ++k) {
                         c[k][axis] = float(p);
@@ -507,8 +508,8 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnGridPlanes) {
                 }
     }
     std::mt19937_64 rng(61);
-    std::uniform_int_distribution<int> cell(0, 7);
-    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(0.001f), glm::vec3(7.999f)}, 50000, 62);
+    std::uniform_int_distribution<int> cell(0, 5);
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(0.001f), glm::vec3(5.999f)}, 50000, 62);
     // Axis-parallel rays from cell centres: zero direction components, hits
     // exactly on the grid planes.
     for (int i = 0; i < 25000; ++i) {

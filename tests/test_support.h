@@ -4,6 +4,7 @@
 
 #define GLM_ENABLE_EXPERIMENTAL
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -35,8 +36,12 @@ inline glm::vec3 random_in(std::mt19937_64& rng, const Aabb& b) {
     return b.lo + glm::vec3(u(rng), u(rng), u(rng)) * b.extent();
 }
 
+// `b` scaled about its centre; every axis at least a quarter of the longest,
+// so rays from a flat scene's box do not all start in its plane.
 inline Aabb grown(const Aabb& b, float factor) {
-    glm::vec3 c = b.center(), h = 0.5f * factor * b.extent();
+    const glm::vec3 e = b.extent();
+    const float longest = std::max({e.x, e.y, e.z});
+    glm::vec3 c = b.center(), h = 0.5f * factor * glm::max(e, glm::vec3(0.25f * longest));
     return Aabb{c - h, c + h};
 }
 

@@ -28,12 +28,12 @@
 #include <cmath>
 #include <chrono>
 #include <cstdio>
-#include <functional>
+#include <optional>
+#include <stdexcept>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
-#include <tbb/parallel_scan.h>
 
 namespace canopy {
 namespace {
@@ -118,85 +118,72 @@ double cell_epsilon(const Aabb& b) {
     return 1e-5 * std::max(e.x, std::max(e.y, e.z)) + 2e-6 * std::max(m.x, std::max(m.y, m.z));
 }
 
-// The triangle's part of the separating-axis test, in double precision (the
-// float inputs convert exactly, and the products keep well below the margin
-// the cell epsilon gives). Of the 13 axes, the 3 box normals are the bounding
-// box test; the triangle normal and the 9 edge x box-axis cross products depend
-// on the triangle only, so the triangle's interval [lo, hi] on each is computed
-// once and each box costs one projection of its centre and its radius per axis.
-// A degenerate (zero-area) triangle has zero vectors among these axes: there
-// the interval is [0, 0] and the box radius 0, which never separates, leaving
-// the axes that do exist for its segment or point.
-struct TriangleAxes {
-    glm::dvec3 axis[10];
-    double lo[10], hi[10];
-    glm::dvec3 bmin, bmax;
+// The separating-axis test of Akenine-Moeller (2001) in double precision (the
+// float inputs convert exactly, and the rounding stays far below the margin
+// the cell epsilon gives). Of its 13 axes, the 3 box normals are the bounding
+// box test, done by the caller; the triangle normal and the 9 cross products
+// edge x box axis depend on the triangle only, so the triangle's interval on
+// each is computed once, and so is the box radius, as all cells of a grid have
+// one size (the last cell of an axis differs by rounding, far below the
+// epsilon). The projection of a cell's centre is linear in the cell index:
+// base + x * sx + y * sy + z * sz. A degenerate (zero-area) triangle has zero
+// vectors among these axes: their interval is [0, 0], the radius 0, and they
+// never separate, leaving the axes its segment or point does have.
+struct TriangleSat {
+    static constexpr int kAxes = 10;
+    double tlo[kAxes], thi[kAxes], radius[kAxes], base[kAxes], sx[kAxes], sy[kAxes], sz[kAxes];
 
-    explicit TriangleAxes(const Triangle& t) {
-        const glm::dvec3 v0(t.v[0]), v1(t.v[1]), v2(t.v[2]);
-        bmin = glm::min(v0, glm::min(v1, v2));
-        bmax = glm::max(v0, glm::max(v1, v2));
-        const glm::dvec3 e[3] = {v1 - v0, v2 - v1, v0 - v2};
-        int k = 0;
+    int axes = 0;
+
+    // Boxes of half size h centred at c0 + (x, y, z) * step. With `only` an
+    // axis (0, 1, 2) the test is 2D: the boxes contain the triangle's extent
+    // along that axis, so only the projections on the other two axes matter,
+    // and the 3 axes edge x unit(only) decide.
+    TriangleSat(const Triangle& t, const glm::dvec3& c0, const glm::dvec3& step, const glm::dvec3& h, int only = -1) {
+        const glm::dvec3 v[3] = {glm::dvec3(t.v[0]), glm::dvec3(t.v[1]), glm::dvec3(t.v[2])};
+        if (only < 0) {
+            // The triangle normal first: it separates most often.
+            const glm::dvec3 n = glm::cross(v[1] - v[0], v[2] - v[0]);
+            set(n, glm::dot(n, v[0]), glm::dot(n, v[1]), glm::dot(n, v[2]), c0, step, h);
+        }
         for (int i = 0; i < 3; ++i) {
-            axis[k++] = glm::dvec3(0.0, -e[i].z, e[i].y);  // e_i x (1, 0, 0)
-            axis[k++] = glm::dvec3(e[i].z, 0.0, -e[i].x);  // e_i x (0, 1, 0)
-            axis[k++] = glm::dvec3(-e[i].y, e[i].x, 0.0);  // e_i x (0, 0, 1)
-        }
-        axis[9] = glm::cross(e[0], e[1]);
-        for (int a = 0; a < 10; ++a) {
-            const double p0 = glm::dot(axis[a], v0), p1 = glm::dot(axis[a], v1), p2 = glm::dot(axis[a], v2);
-            lo[a] = std::min(p0, std::min(p1, p2));
-            hi[a] = std::max(p0, std::max(p1, p2));
+            // Edge i runs from v[i] to v[i + 1], so both project alike: v[i]
+            // and the opposite vertex give the interval.
+            const glm::dvec3 e = v[(i + 1) % 3] - v[i];
+            const glm::dvec3& p = v[i];
+            const glm::dvec3& q = v[(i + 2) % 3];
+            if (only < 0 || only == 0) {
+                const glm::dvec3 a(0.0, e.z, -e.y);  // e x X
+                set(a, a.y * p.y + a.z * p.z, a.y * q.y + a.z * q.z, a.y * q.y + a.z * q.z, c0, step, h);
+            }
+            if (only < 0 || only == 1) {
+                const glm::dvec3 a(-e.z, 0.0, e.x);  // e x Y
+                set(a, a.x * p.x + a.z * p.z, a.x * q.x + a.z * q.z, a.x * q.x + a.z * q.z, c0, step, h);
+            }
+            if (only < 0 || only == 2) {
+                const glm::dvec3 a(e.y, -e.x, 0.0);  // e x Z
+                set(a, a.x * p.x + a.y * p.y, a.x * q.x + a.y * q.y, a.x * q.x + a.y * q.y, c0, step, h);
+            }
         }
     }
 
-    // The box [blo, bhi] (any box; touching counts as overlap).
-    bool overlaps(const glm::dvec3& blo, const glm::dvec3& bhi) const {
-        if (bmin.x > bhi.x || bmin.y > bhi.y || bmin.z > bhi.z) return false;
-        if (bmax.x < blo.x || bmax.y < blo.y || bmax.z < blo.z) return false;
-        return overlaps_cross_axes(0.5 * (blo + bhi), 0.5 * (bhi - blo));
-    }
-
-    // The 10 non-box axes only, for a box of centre c and half size h.
-    bool overlaps_cross_axes(const glm::dvec3& c, const glm::dvec3& h) const {
-        for (int a = 0; a < 10; ++a) {
-            const double m = glm::dot(axis[a], c);
-            const double r = std::fabs(axis[a].x) * h.x + std::fabs(axis[a].y) * h.y + std::fabs(axis[a].z) * h.z;
-            if (lo[a] > m + r || hi[a] < m - r) return false;
-        }
-        return true;
-    }
-};
-
-// The separating-axis test of one triangle against the cells of a grid, all
-// of the same size (the last cell of an axis differs from it by rounding, far
-// less than the epsilon the half size includes): per axis, the triangle's
-// interval, the cell's radius, and the cell centre's projection as a linear
-// function of the cell index.
-struct CellSat {
-    double tlo[10], thi[10], radius[10], base[10], sx[10], sy[10], sz[10];
-
-    void prepare(const TriangleAxes& t, const CellPlanes& planes, const glm::dvec3& h) {
-        const glm::dvec3 lo(planes.lo), cs(planes.cell_size);
-        const glm::dvec3 c0 = lo + 0.5 * cs;
-        for (int a = 0; a < 10; ++a) {
-            const glm::dvec3& ax = t.axis[a];
-            tlo[a] = t.lo[a];
-            thi[a] = t.hi[a];
-            radius[a] = std::fabs(ax.x) * h.x + std::fabs(ax.y) * h.y + std::fabs(ax.z) * h.z;
-            base[a] = glm::dot(ax, c0);
-            sx[a] = ax.x * cs.x;
-            sy[a] = ax.y * cs.y;
-            sz[a] = ax.z * cs.z;
-        }
+    void set(const glm::dvec3& a, double p0, double p1, double p2, const glm::dvec3& c0, const glm::dvec3& step,
+             const glm::dvec3& h) {
+        const int k = axes++;
+        tlo[k] = std::min(p0, std::min(p1, p2));
+        thi[k] = std::max(p0, std::max(p1, p2));
+        radius[k] = std::fabs(a.x) * h.x + std::fabs(a.y) * h.y + std::fabs(a.z) * h.z;
+        base[k] = glm::dot(a, c0);
+        sx[k] = a.x * step.x;
+        sy[k] = a.y * step.y;
+        sz[k] = a.z * step.z;
     }
 
     bool overlaps(int x, int y, int z) const {
         const double fx = x, fy = y, fz = z;
-        for (int a = 0; a < 10; ++a) {
-            const double m = base[a] + fx * sx[a] + fy * sy[a] + fz * sz[a];
-            if (tlo[a] > m + radius[a] || thi[a] < m - radius[a]) return false;
+        for (int k = 0; k < axes; ++k) {
+            const double m = base[k] + fx * sx[k] + fy * sy[k] + fz * sz[k];
+            if (tlo[k] > m + radius[k] || thi[k] < m - radius[k]) return false;
         }
         return true;
     }
@@ -212,7 +199,13 @@ struct Pair {
 }  // namespace
 
 bool triangle_overlaps_box(const Triangle& t, const Aabb& box) {
-    return TriangleAxes(t).overlaps(glm::dvec3(box.lo), glm::dvec3(box.hi));
+    const glm::dvec3 lo(box.lo), hi(box.hi);
+    for (int a = 0; a < 3; ++a) {
+        const double tlo = std::min(t.v[0][a], std::min(t.v[1][a], t.v[2][a]));
+        const double thi = std::max(t.v[0][a], std::max(t.v[1][a], t.v[2][a]));
+        if (!(tlo <= hi[a] && thi >= lo[a])) return false;
+    }
+    return TriangleSat(t, 0.5 * (lo + hi), glm::dvec3(0.0), 0.5 * (hi - lo)).overlaps(0, 0, 0);
 }
 
 Aabb Grid::cell_bounds(int x, int y, int z) const {
@@ -227,7 +220,6 @@ Aabb Grid::cell_bounds(int x, int y, int z) const {
 }
 
 #define TICK(name) do { auto _n = std::chrono::steady_clock::now(); if (getenv("GRID_PROF")) fprintf(stderr, "%s %.2f  ", name, std::chrono::duration<double, std::milli>(_n - _t).count()); _t = _n; } while (0)
-static std::atomic<long> g_tris, g_cand, g_sat, g_prep;
 Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     auto _t = std::chrono::steady_clock::now();
     Grid grid;
@@ -267,104 +259,127 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const size_t cells = grid.cell_count();
     const double eps = cell_epsilon(grid.bounds);
 
-    std::vector<uint32_t> count(cells, 0);
     TICK("alloc");
-    // Pass 1: accepted (cell, triangle) pairs per triangle range, counted per cell.
+    // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
+    // triangle order.
     const size_t chunk = 2048;
     const size_t chunks = (n + chunk - 1) / chunk;
     std::vector<std::vector<Pair>> pairs(chunks);
-    const glm::dvec3 half_cell = 0.5 * glm::dvec3(planes.cell_size) + eps;
+    int bits = 0;
+    while ((size_t(1) << bits) < cells) ++bits;
+    const int low_bits = std::min(bits, 11);
+    const uint32_t high_buckets = uint32_t(((cells - 1) >> low_bits) + 1);
+    std::vector<std::vector<uint32_t>> histograms(chunks);
+    const glm::dvec3 cs(planes.cell_size);
+    const glm::dvec3 c0 = glm::dvec3(planes.lo) + 0.5 * cs;
+    const glm::dvec3 half_cell = 0.5 * cs + eps;
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
         std::vector<Pair>& out = pairs[ci];
-        out.reserve(4 * chunk);
+        out.reserve(5 * chunk);
+        std::vector<uint32_t>& hist = histograms[ci];
+        hist.assign(high_buckets, 0);
         const size_t end = std::min(n, (ci + 1) * chunk);
         for (size_t id = ci * chunk; id < end; ++id) {
             const Triangle& t = soup.triangles[id];
-            glm::ivec3 c0, c1;
+            glm::ivec3 lo, hi;
             bool inside = true;
             for (int a = 0; a < 3 && inside; ++a) {
                 const float blo = std::min(t.v[0][a], std::min(t.v[1][a], t.v[2][a]));
                 const float bhi = std::max(t.v[0][a], std::max(t.v[1][a], t.v[2][a]));
-                inside = planes.cell_range(a, blo, bhi, eps, c0[a], c1[a]);
+                inside = planes.cell_range(a, blo, bhi, eps, lo[a], hi[a]);
             }
             if (!inside) continue;  // only NaN vertices: the scene box holds every triangle
-            auto emit = [&](int x, int y, int z) {
-                const uint32_t cell = uint32_t(grid.cell_index(x, y, z));
-                out.push_back(Pair{cell, uint32_t(id)});
-                std::atomic_ref<uint32_t>(count[cell]).fetch_add(1, std::memory_order_relaxed);
-            };
-            // The box test passed (cell_range): a triangle whose box lies in
-            // one cell overlaps it.
-            g_tris++; g_cand += (c1.x-c0.x+1)*(c1.y-c0.y+1)*(c1.z-c0.z+1);
-            if (c0 == c1) {
-                emit(c0.x, c0.y, c0.z);
+            // The box test passed (cell_range). Where the box spans one cell
+            // in two axes, the triangle's projection on the third covers every
+            // cell of the range: all overlap.
+            const int spans = (lo.x < hi.x) + (lo.y < hi.y) + (lo.z < hi.z);
+            if (spans <= 1) {
+                for (int z = lo.z; z <= hi.z; ++z)
+                    for (int y = lo.y; y <= hi.y; ++y)
+                        for (int x = lo.x; x <= hi.x; ++x)
+                            out.push_back(Pair{uint32_t(grid.cell_index(x, y, z)), uint32_t(id)});
                 continue;
             }
-            // A cell holding a vertex (within rounding, far less than the
-            // epsilon) overlaps too; the others take the separating-axis test.
+            // A cell holding a vertex (by the float estimate, off by far less
+            // than the epsilon) overlaps too; the others take the test, in 2D
+            // where one axis spans one cell (that cell's slab holds the whole
+            // triangle).
             glm::ivec3 vc[3];
             for (int k = 0; k < 3; ++k) vc[k] = planes.cell_of(t.v[k]);
-            CellSat sat;
-            bool prepared = false;
-            for (int z = c0.z; z <= c1.z; ++z) {
-                for (int y = c0.y; y <= c1.y; ++y) {
-                    for (int x = c0.x; x <= c1.x; ++x) {
+            const int only = spans == 3 ? -1 : (lo.x == hi.x ? 0 : (lo.y == hi.y ? 1 : 2));
+            std::optional<TriangleSat> sat;
+            for (int z = lo.z; z <= hi.z; ++z) {
+                for (int y = lo.y; y <= hi.y; ++y) {
+                    for (int x = lo.x; x <= hi.x; ++x) {
                         const glm::ivec3 c(x, y, z);
                         if (c != vc[0] && c != vc[1] && c != vc[2]) {
-                            if (!prepared) {
-                                sat.prepare(TriangleAxes(t), planes, half_cell);
-                                prepared = true; g_prep++;
-                            }
-                            g_sat++;
-                            if (!sat.overlaps(x, y, z)) continue;
+                            if (!sat) sat.emplace(t, c0, cs, half_cell, only);
+                            if (!sat->overlaps(x, y, z)) continue;
                         }
-                        emit(x, y, z);
+                        out.push_back(Pair{uint32_t(grid.cell_index(x, y, z)), uint32_t(id)});
                     }
                 }
             }
         }
     });
-
     TICK("pass1");
-    // Exclusive prefix sum: cell_start.
-    grid.cell_start.resize(cells + 1);
-    const uint32_t total = tbb::parallel_scan(
-        tbb::blocked_range<size_t>(0, cells, 1 << 16), uint32_t(0),
-        [&](const tbb::blocked_range<size_t>& r, uint32_t sum, bool final) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                if (final) grid.cell_start[i] = sum;
-                sum += count[i];
-            }
-            return sum;
-        },
-        [](uint32_t a, uint32_t b) { return a + b; });
-    grid.cell_start[cells] = total;
-
-    TICK("scan");
-    // Pass 2: scatter through per-cell cursors (count counts down to 0).
-    grid.refs.resize(total);
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
-        for (const Pair& p : pairs[ci]) {
-            const uint32_t k = std::atomic_ref<uint32_t>(count[p.cell]).fetch_sub(1, std::memory_order_relaxed) - 1;
-            grid.refs[grid.cell_start[p.cell] + k] = p.tri;
-        }
+        for (const Pair& p : pairs[ci]) ++histograms[ci][p.cell >> low_bits];
     });
-    TICK("pass2");
-    // Pass 3: within a cell the ids came in descending order from each range,
-    // ranges interleaved by the threads; sort the lists that need it.
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, cells, 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t c = r.begin(); c != r.end(); ++c) {
-            uint32_t* b = grid.refs.data() + grid.cell_start[c];
-            uint32_t* e = grid.refs.data() + grid.cell_start[c + 1];
-            if (e - b < 2) continue;
-            if (std::is_sorted(b, e, std::greater<uint32_t>())) {
-                std::reverse(b, e);
-            } else if (!std::is_sorted(b, e)) {
-                std::sort(b, e);
+    TICK("hist");
+
+    // Two-level counting sort of the pairs by cell, stable, so refs stay
+    // ascending by id within a cell. Level 1 scatters the ranges' pairs by the
+    // cell's high bits (their histograms were counted in pass 1) into buckets
+    // of 2^low_bits consecutive cells; level 2 sorts each bucket by the low bits
+    // with counters that stay in cache, and writes its cells' cell_start and
+    // refs directly.
+    std::vector<uint32_t> offsets(chunks * high_buckets);
+    for (size_t ci = 0; ci < chunks; ++ci)
+        std::copy(histograms[ci].begin(), histograms[ci].end(), offsets.begin() + std::ptrdiff_t(ci * high_buckets));
+    std::vector<uint32_t> bucket_start(high_buckets + 1);
+    size_t total = 0;
+    for (uint32_t d = 0; d < high_buckets; ++d) {
+        bucket_start[d] = uint32_t(total);
+        for (size_t ci = 0; ci < chunks; ++ci) {
+            const uint32_t c = offsets[ci * high_buckets + d];
+            offsets[ci * high_buckets + d] = uint32_t(total);
+            total += c;
+        }
+        if (total > size_t(UINT32_MAX)) throw std::runtime_error("grid: more than 2^32 references");
+    }
+    bucket_start[high_buckets] = uint32_t(total);
+    std::vector<Pair> bucketed(total);
+    tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
+        uint32_t* o = offsets.data() + ci * high_buckets;
+        for (const Pair& p : pairs[ci]) bucketed[o[p.cell >> low_bits]++] = p;
+        std::vector<Pair>().swap(pairs[ci]);
+    });
+    TICK("sort");
+    grid.refs.resize(total);
+    grid.cell_start.resize(cells + 1);
+    grid.cell_start[cells] = uint32_t(total);
+    const uint32_t low_mask = (1u << low_bits) - 1u;
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, high_buckets, 1), [&](const tbb::blocked_range<uint32_t>& r) {
+        std::vector<uint32_t> local(size_t(1) << low_bits);
+        for (uint32_t d = r.begin(); d != r.end(); ++d) {
+            const size_t first_cell = size_t(d) << low_bits;
+            const size_t cell_end = std::min(cells, first_cell + local.size());
+            std::fill(local.begin(), local.end(), 0u);
+            const Pair* b = bucketed.data() + bucket_start[d];
+            const Pair* e = bucketed.data() + bucket_start[d + 1];
+            for (const Pair* p = b; p != e; ++p) ++local[p->cell & low_mask];
+            uint32_t sum = bucket_start[d];
+            for (size_t c = first_cell; c < cell_end; ++c) {
+                const uint32_t k = local[c - first_cell];
+                local[c - first_cell] = sum;
+                grid.cell_start[c] = sum;
+                sum += k;
             }
+            for (const Pair* p = b; p != e; ++p) grid.refs[local[p->cell & low_mask]++] = p->tri;
         }
     });
-    TICK("pass3"); if (getenv("GRID_PROF")) fprintf(stderr, "tris %ld cand %ld sat %ld prep %ld ", g_tris.load(), g_cand.load(), g_sat.load(), g_prep.load()); g_tris=g_cand=g_sat=g_prep=0;
+    TICK("fill");
     if (getenv("GRID_PROF")) fprintf(stderr, "\n");
     return grid;
 }

@@ -285,37 +285,37 @@ private:
         key_buf_[1 - result].reset();
     }
 
-    // Common-prefix length of sorted keys i and j (-1 outside the array); the
-    // position breaks equal codes.
-    int delta(int64_t i, int64_t j) const {
-        if (j < 0 || j >= static_cast<int64_t>(n_)) return -1;
-        const uint64_t a = codes_[i], b = codes_[j];
-        if (a == b) return 64 + std::countl_zero(static_cast<uint32_t>(i ^ j));
-        return std::countl_zero(a ^ b);
-    }
-
     // Step 3: Karras's construction, every internal node on its own.
     void radix_tree() {
         const size_t m = n_ - 1;
         nodes_.reset(new Node[m]);
         leaf_parent_ = uninitialised<uint32_t>(n_);
         nodes_[0].parent = kNone;
+        const int64_t last = n_;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t ui = r.begin(); ui != r.end(); ++ui) {
                 const int64_t i = static_cast<int64_t>(ui);
-                const int64_t d = delta(i, i + 1) > delta(i, i - 1) ? 1 : -1;
-                const int dmin = delta(i, i - d);
+                const uint64_t code = codes_[i];
+                // Common-prefix length of sorted keys i and j (-1 outside the
+                // array); the position breaks equal codes.
+                auto delta = [&](int64_t j) -> int {
+                    if (j < 0 || j >= last) return -1;
+                    const uint64_t x = code ^ codes_[j];
+                    return x ? std::countl_zero(x) : 64 + std::countl_zero(static_cast<uint32_t>(i ^ j));
+                };
+                const int64_t d = delta(i + 1) > delta(i - 1) ? 1 : -1;
+                const int dmin = delta(i - d);
                 int64_t lmax = 2;
-                while (delta(i, i + lmax * d) > dmin) lmax *= 2;
+                while (delta(i + lmax * d) > dmin) lmax *= 2;
                 int64_t l = 0;
                 for (int64_t t = lmax / 2; t >= 1; t /= 2)
-                    if (delta(i, i + (l + t) * d) > dmin) l += t;
+                    if (delta(i + (l + t) * d) > dmin) l += t;
                 const int64_t j = i + l * d;
-                const int dnode = delta(i, j);
+                const int dnode = delta(j);
                 int64_t s = 0;
                 for (int64_t t = l;;) {
                     t = (t + 1) / 2;
-                    if (delta(i, i + (s + t) * d) > dnode) s += t;
+                    if (delta(i + (s + t) * d) > dnode) s += t;
                     if (t == 1) break;
                 }
                 const uint32_t g = static_cast<uint32_t>(i + s * d + std::min<int64_t>(d, 0));
