@@ -253,8 +253,9 @@ TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
 }
 
 TEST(LbvhBuilder, RadixTreeSplitsAtTheHighestDifferingBit) {
-    // Four triangles on the x axis at cells 0, 1, 2^20, 2^20 + 1 (x is the top
-    // bit of each triple): the root separates {0, 1} from the others.
+    // Point-like triangles on the x axis at cells 0, 1, 2^20, 2^20 + 1 and 2^21 - 1
+    // (the last one fixes the grid: cell size 1; x is the top bit of each
+    // triple): the root separates {0, 1} from the others.
     TriangleSoup soup;
     for (float x : {0.0f, 1.0f, 1048576.0f, 1048577.0f, 2097152.0f})
         soup.add(glm::vec3(x, 0, 0), glm::vec3(x, 0, 0), glm::vec3(x, 0, 0), 0);

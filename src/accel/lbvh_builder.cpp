@@ -43,19 +43,27 @@
 //
 // Speed. Fresh pages are costly (a page fault per 4 KiB, every build), so the
 // builder touches little memory: no per-triangle bounds array (a triangle's
-// box is recomputed from the soup where needed, which is cheaper than storing
-// it), one 64-byte record per internal node holding all it needs (children,
-// range, parent, bounds, cost, counters), sorted codes kept in the sort's
-// buffer, sorted ids sorted straight into prim_indices.
+// box is recomputed from the soup where needed: cheaper, measured, than the
+// page faults of storing it), one 64-byte record per internal node holding
+// all it needs (children, range, parent, bounds, cost, counters), sorted codes
+// kept in the sort's buffer, sorted ids sorted straight into prim_indices; and
+// the large scratch arrays ask for transparent huge pages (Linux, madvise
+// mode), one fault per 2 MiB.
 #include "accel/lbvh_builder.h"
 
 #include <algorithm>
 #include <atomic>
 #include <bit>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <stdexcept>
+#include <type_traits>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -92,9 +100,31 @@ Box bounds(const Triangle& t) {
     return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
 }
 
+// Large scratch arrays: 2 MiB aligned and, on Linux, backed by transparent
+// huge pages where the system allows it on request, so that first touching
+// them costs one page fault per 2 MiB rather than per 4 KiB.
+struct FreeDeleter {
+    void operator()(void* p) const { std::free(p); }
+};
 template <class T>
-std::unique_ptr<T[]> uninitialised(size_t n) {
-    return std::unique_ptr<T[]>(new T[n]);
+using Buffer = std::unique_ptr<T[], FreeDeleter>;
+
+template <class T>
+Buffer<T> uninitialised(size_t n) {
+    static_assert(std::is_trivially_default_constructible_v<T> && std::is_trivially_destructible_v<T>);
+    constexpr size_t kHuge = size_t(2) << 20;
+    const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
+    void* p = nullptr;
+    if (bytes >= kHuge) {
+        p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
+#ifdef MADV_HUGEPAGE
+        if (p) madvise(p, bytes, MADV_HUGEPAGE);
+#endif
+    } else {
+        p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
+    }
+    if (!p) throw std::bad_alloc();
+    return Buffer<T>(static_cast<T*>(p));
 }
 
 // 21 low bits of x spread to every third bit.
@@ -191,7 +221,7 @@ struct alignas(64) Node {
     uint32_t nodes;        // canonical nodes its subtree emits as built (1 if collapsed)
     uint16_t height;       // longest path to a leaf, in nodes, after collapsing (1 if collapsed)
     uint8_t collapsed;     // emitted as one leaf over [first, last]
-    std::atomic<uint32_t> visits;  // value-initialised to 0
+    uint32_t visits;       // zeroed before the bottom-up pass, then only touched through std::atomic_ref
     uint32_t count() const { return last - first + 1; }
 };
 
@@ -288,7 +318,7 @@ private:
     // Step 3: Karras's construction, every internal node on its own.
     void radix_tree() {
         const size_t m = n_ - 1;
-        nodes_.reset(new Node[m]);
+        nodes_ = uninitialised<Node>(m);
         leaf_parent_ = uninitialised<uint32_t>(n_);
         nodes_[0].parent = kNone;
         const int64_t last = n_;
@@ -320,6 +350,7 @@ private:
                 }
                 const uint32_t g = static_cast<uint32_t>(i + s * d + std::min<int64_t>(d, 0));
                 Node& node = nodes_[i];
+                node.visits = 0;
                 node.first = static_cast<uint32_t>(std::min(i, j));
                 node.last = static_cast<uint32_t>(std::max(i, j));
                 if (node.first == g) {
@@ -349,7 +380,8 @@ private:
             for (size_t leaf = r.begin(); leaf != r.end(); ++leaf) {
                 for (uint32_t p = leaf_parent_[leaf]; p != kNone; p = nodes_[p].parent) {
                     Node& node = nodes_[p];
-                    if (node.visits.fetch_add(1, std::memory_order_acq_rel) == 0) break;  // sibling not done yet
+                    if (std::atomic_ref<uint32_t>(node.visits).fetch_add(1, std::memory_order_acq_rel) == 0)
+                        break;  // the sibling is not done yet
                     Box box[2];
                     float cost[2];
                     uint32_t nodes[2];
@@ -492,11 +524,11 @@ private:
     const LbvhBuilder::Config& config_;
     uint32_t leaf_size_ = 1;
     int max_depth_ = 64;
-    std::unique_ptr<uint64_t[]> key_buf_[2];
+    Buffer<uint64_t> key_buf_[2];
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
-    std::unique_ptr<Node[]> nodes_;          // n - 1 internal nodes
-    std::unique_ptr<uint32_t[]> leaf_parent_;
+    Buffer<Node> nodes_;                     // n - 1 internal nodes
+    Buffer<uint32_t> leaf_parent_;
     BvhNode* out_ = nullptr;
 };
 
