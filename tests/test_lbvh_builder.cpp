@@ -248,7 +248,7 @@ TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
         std::iota(expected.begin(), expected.end(), 0u);
         std::stable_sort(expected.begin(), expected.end(), [&](uint32_t a, uint32_t b) { return codes[a] < codes[b]; });
         EXPECT_EQ(in_order(bvh), expected) << n;
-        EXPECT_EQ(bvh.prim_indices, expected) << n;
+        EXPECT_EQ(std::vector<uint32_t>(bvh.prim_indices.begin(), bvh.prim_indices.end()), expected) << n;
     }
 }
 

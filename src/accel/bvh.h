@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "accel/large_alloc.h"
 #include "scene/triangle_soup.h"
 
 namespace canopy {
@@ -17,8 +18,8 @@ struct BvhNode {
 };
 
 struct Bvh {
-    std::vector<BvhNode> nodes;           // nodes[0] is the root
-    std::vector<uint32_t> prim_indices;   // triangle ids, grouped by leaf
+    LargeVector<BvhNode> nodes;           // nodes[0] is the root
+    LargeVector<uint32_t> prim_indices;   // triangle ids, grouped by leaf
 };
 
 }  // namespace canopy

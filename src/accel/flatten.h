@@ -11,8 +11,8 @@ namespace canopy {
 // The child-bounds BVH as the trace kernels read it: interior nodes in the
 // builder's order (root first), triangles copied in leaf order.
 struct FlatBvh {
-    std::vector<gl::GpuBvhNode> nodes;
-    std::vector<gl::GpuTriangle> triangles;
+    LargeVector<gl::GpuBvhNode> nodes;
+    LargeVector<gl::GpuTriangle> triangles;
     int depth = 0;  // longest root-to-leaf path, in nodes (a single-leaf tree has depth 1)
 
     size_t bytes() const { return nodes.size() * sizeof(nodes[0]) + triangles.size() * sizeof(triangles[0]); }

@@ -51,6 +51,8 @@
 // mode), one fault per 2 MiB.
 #include "accel/lbvh_builder.h"
 
+#include "accel/large_alloc.h"
+
 #include <algorithm>
 #include <atomic>
 #include <bit>
@@ -61,9 +63,6 @@
 #include <stdexcept>
 #include <type_traits>
 
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -100,9 +99,7 @@ Box bounds(const Triangle& t) {
     return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
 }
 
-// Large scratch arrays: 2 MiB aligned and, on Linux, backed by transparent
-// huge pages where the system allows it on request, so that first touching
-// them costs one page fault per 2 MiB rather than per 4 KiB.
+// Large scratch arrays (accel/large_alloc.h: huge pages where allowed).
 struct FreeDeleter {
     void operator()(void* p) const { std::free(p); }
 };
@@ -112,19 +109,7 @@ using Buffer = std::unique_ptr<T[], FreeDeleter>;
 template <class T>
 Buffer<T> uninitialised(size_t n) {
     static_assert(std::is_trivially_default_constructible_v<T> && std::is_trivially_destructible_v<T>);
-    constexpr size_t kHuge = size_t(2) << 20;
-    const size_t bytes = std::max<size_t>(n * sizeof(T), 1);
-    void* p = nullptr;
-    if (bytes >= kHuge) {
-        p = std::aligned_alloc(kHuge, (bytes + kHuge - 1) / kHuge * kHuge);
-#ifdef MADV_HUGEPAGE
-        if (p) madvise(p, bytes, MADV_HUGEPAGE);
-#endif
-    } else {
-        p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
-    }
-    if (!p) throw std::bad_alloc();
-    return Buffer<T>(static_cast<T*>(p));
+    return Buffer<T>(static_cast<T*>(allocate_large(n * sizeof(T))));
 }
 
 // 21 low bits of x spread to every third bit.
@@ -259,7 +244,7 @@ private:
 
     // Steps 1 and 2: Morton codes, sorted into codes_; `order` receives the
     // sorted ids.
-    void sort(std::vector<uint32_t>& order) {
+    void sort(LargeVector<uint32_t>& order) {
         const size_t n = n_;
         struct Bounds {
             glm::vec3 lo{INFINITY}, hi{-INFINITY};

@@ -310,8 +310,8 @@ private:
     }
 
     SahBuilder::Config config_;
-    std::vector<PrimRef> refs_;
-    std::vector<BvhNode> nodes_;
+    LargeVector<PrimRef> refs_;
+    LargeVector<BvhNode> nodes_;
     std::atomic<uint32_t> next_node_{1};
 };
 

@@ -26,8 +26,8 @@ public:
     void upload(const void* data, VkDeviceSize bytes, VkDeviceSize offset = 0);
     void download(void* data, VkDeviceSize bytes, VkDeviceSize offset = 0) const;
 
-    template <class T>
-    void upload(const std::vector<T>& v) { upload(v.data(), v.size() * sizeof(T)); }
+    template <class T, class A>
+    void upload(const std::vector<T, A>& v) { upload(v.data(), v.size() * sizeof(T)); }
     template <class T>
     std::vector<T> download(size_t count) const {
         std::vector<T> v(count);
