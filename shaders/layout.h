@@ -31,6 +31,9 @@ CANOPY_CONST(uint, kGroupSize, 64u);
 CANOPY_CONST(uint, kStackSize, 64u);
 // Triangle id of a miss; a miss also has t = +inf.
 CANOPY_CONST(uint, kNoHit, 0xFFFFFFFFu);
+// Triangle id a trace kernel writes for a ray it could not finish (the driver
+// cut its loops short); the host traces such rays with the CPU reference.
+CANOPY_CONST(uint, kIncomplete, 0xFFFFFFFEu);
 // A child reference that points nowhere (only the right child of a root that is
 // a single leaf).
 CANOPY_CONST(uint, kInvalidChild, 0xFFFFFFFFu);
@@ -125,6 +128,7 @@ CANOPY_CONST(uint, kTraceBindingRays, 0u);
 CANOPY_CONST(uint, kTraceBindingHits, 1u);
 CANOPY_CONST(uint, kTraceBindingNodes, 2u);      // the structure: BVH nodes, or the grid buffer
 CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
+CANOPY_CONST(uint, kTraceBindingStatus, 4u);     // uint[1]: rays written as kIncomplete (atomic count)
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);
 CANOPY_CONST(uint, kShadeBindingHits, 1u);

@@ -10,6 +10,7 @@ layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuR
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
 layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer GridBuffer { GpuGridHeader grid; uint grid_data[]; };
 layout(std430, set = 0, binding = kTraceBindingTriangles) readonly buffer Triangles { GpuTriangle triangles[]; };
+layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(push_constant) uniform Push { RangeParams range; };
 
 #include "ray.glsl"
@@ -23,7 +24,10 @@ void main() {
     RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
     float t, u, v;
     uint id;
-    trace_closest_grid(r, t, id, u, v);
+    if (!trace_closest_grid(r, t, id, u, v)) {
+        id = kIncomplete;
+        atomicAdd(incomplete, 1u);
+    }
     hits[i].t = t;
     hits[i].triangle = id;
     hits[i].u = u;

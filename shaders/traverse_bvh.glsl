@@ -7,7 +7,11 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
     return intersect_triangle(r, triangles[i].v0, triangles[i].v1, triangles[i].v2, tmax, t, u, v);
 }
 
-void trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+// Returns false when the walk did not end by itself: llvmpipe ends every loop
+// of a shader once one SIMD packet's loops have iterated 65,535 times in all
+// (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
+// elsewhere.
+bool trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
     float best = r.tmax;
     uint stack_index[kStackSize];
@@ -55,6 +59,7 @@ void trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u,
                 break;
             }
         }
-        if (!found) return;
+        if (!found) return true;
     }
+    return false;
 }

@@ -23,90 +23,94 @@
 // miss as best only shrinks), and every tested triangle goes into the mailbox,
 // a ring of the last kGridMailbox ids, to skip repeats in adjacent cells.
 //
-// An axis along which the ray does not move (|dir| < 1e-20, RayPrep's
-// threshold) never steps (t_next = inf). The walk takes at most
+// An axis along which the ray does not move (|dir| at most 1e-20 of the
+// largest component) never steps (t_next = inf). The walk takes at most
 // res_x + res_y + res_z + 3 steps, so it ends even for NaN rays.
+//
+// Loop iterations are scarce on lavapipe: llvmpipe ends every loop of a shader
+// once the loops of one SIMD packet (8 rays) have iterated 65,535 times in
+// all (LP_MAX_TGSI_LOOP_ITERATIONS, "shared between every loop"), silently.
+// So the mailbox is tested without a loop (two uvec4 compares; the ids shift
+// by one per entry, holding the same last 8 ids as the CPU's ring, and only
+// membership counts), and the walk reports whether it ended by itself: false
+// means the driver cut it short, and the caller finishes the ray elsewhere.
 
-#define kGridMailbox 8
-
-float grid_cell_plane(float lo, float hi, float cell_size, uint res, uint i) {
-    precise float p = lo + float(i) * cell_size;
-    return i == res ? hi : p;
+// The distance along the ray to each axis' cell plane `plane` (the builder's
+// cell bounds: lo + i * cell_size, hi for the last plane).
+vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, vec3 inv) {
+    precise vec3 pos = lo + vec3(plane) * cs;
+    pos = mix(pos, hi, equal(plane, res));
+    precise vec3 t = (pos - r.org) * inv;
+    return t;
 }
 
-void trace_closest_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+bool trace_closest_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
     float best = r.tmax;
     vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
-    uint res[3] = uint[3](grid.res_x, grid.res_y, grid.res_z);
+    ivec3 res = ivec3(grid.res_x, grid.res_y, grid.res_z);
     uint ref_base = grid.cell_count + 1u;
 
-    // Clip to the grid box. An axis the ray does not move along bounds nothing
-    // if the origin lies in its slab.
-    float t_enter = r.tmin, t_leave = r.tmax;
-    bool frozen[3];
-    for (int a = 0; a < 3; ++a) {
-        frozen[a] = abs(r.dir[a]) < 1e-20;
-        if (frozen[a]) {
-            if (r.org[a] < lo[a] || r.org[a] > hi[a]) return;
-        } else {
-            precise float t0 = (lo[a] - r.org[a]) * r.inv_dir[a];
-            precise float t1 = (hi[a] - r.org[a]) * r.inv_dir[a];
-            t_enter = max(t_enter, min(t0, t1));
-            t_leave = min(t_leave, max(t0, t1) * kBoxFarScale);
-        }
-    }
-    if (!(t_enter <= t_leave)) return;
+    // Clip to the grid box. An axis the ray does not move along (|dir| at most
+    // 1e-20 of its largest component) bounds nothing if the origin lies in its
+    // slab. The others use 1 / dir itself, not RayPrep's clamped inverse.
+    float dmax = max(abs(r.dir.x), max(abs(r.dir.y), abs(r.dir.z)));
+    bvec3 frozen = lessThanEqual(abs(r.dir), vec3(1e-20 * dmax));
+    vec3 inv = mix(1.0 / mix(r.dir, vec3(1.0), frozen), vec3(0.0), frozen);
+    precise vec3 t0 = (lo - r.org) * inv;
+    precise vec3 t1 = (hi - r.org) * inv;
+    vec3 enter3 = mix(min(t0, t1), vec3(-kInfinity), frozen);
+    vec3 leave3 = mix(max(t0, t1) * kBoxFarScale, vec3(kInfinity), frozen);
+    float t_enter = max(max(max(r.tmin, enter3.x), enter3.y), enter3.z);
+    float t_leave = min(min(min(r.tmax, leave3.x), leave3.y), leave3.z);
+    bvec3 outside = bvec3(frozen.x && (r.org.x < lo.x || r.org.x > hi.x), frozen.y && (r.org.y < lo.y || r.org.y > hi.y),
+                          frozen.z && (r.org.z < lo.z || r.org.z > hi.z));
+    bool walking = !any(outside) && t_enter <= t_leave;
 
     // Starting cell from the entry point, clamped at the faces (NaN to 0); the
     // next plane crossing per axis.
-    int cell[3];
-    int step[3];
-    float t_next[3];
-    for (int a = 0; a < 3; ++a) {
-        precise float p = r.org[a] + t_enter * r.dir[a];
-        precise float f = floor((p - lo[a]) * inv_cell[a]);
-        if (!(f >= 0.0)) f = 0.0;
-        if (f > float(res[a] - 1u)) f = float(res[a] - 1u);
-        cell[a] = int(f);
-        if (frozen[a]) {
-            step[a] = 0;
-            t_next[a] = kInfinity;
-        } else {
-            step[a] = r.dir[a] > 0.0 ? 1 : -1;
-            int plane = r.dir[a] > 0.0 ? cell[a] + 1 : cell[a];
-            precise float tn = (grid_cell_plane(lo[a], hi[a], cs[a], res[a], uint(plane)) - r.org[a]) * r.inv_dir[a];
-            t_next[a] = tn;
-        }
-    }
+    precise vec3 p = r.org + t_enter * r.dir;
+    precise vec3 f = floor((p - lo) * inv_cell);
+    f = mix(vec3(0.0), f, greaterThanEqual(f, vec3(0.0)));
+    f = min(f, vec3(res - ivec3(1)));
+    ivec3 cell = ivec3(f);
+    ivec3 step_dir = ivec3(mix(mix(vec3(-1.0), vec3(1.0), greaterThan(r.dir, vec3(0.0))), vec3(0.0), frozen));
+    vec3 t_next = mix(grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
+                      vec3(kInfinity), frozen);
 
-    uint mailbox[kGridMailbox];
-    for (int m = 0; m < kGridMailbox; ++m) mailbox[m] = kNoHit;
-    uint mail_head = 0u;
-    int max_steps = int(res[0] + res[1] + res[2]) + 3;
-    for (int s = 0; s < max_steps; ++s) {
-        float t_exit = min(t_next[0], min(t_next[1], t_next[2]));
-        uint c = uint(cell[0]) + res[0] * (uint(cell[1]) + res[1] * uint(cell[2]));
+    uvec4 mail_a = uvec4(kNoHit), mail_b = uvec4(kNoHit);
+    int max_steps = res.x + res.y + res.z + 3;
+    int s = 0;
+    for (; s < max_steps && walking; ++s) {
+        float t_exit = min(t_next.x, min(t_next.y, t_next.z));
+        uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
         uint begin = grid_data[c], end = grid_data[c + 1u];
         for (uint k = begin; k < end; ++k) {
             uint id = grid_data[ref_base + k];
-            bool seen = false;
-            for (int m = 0; m < kGridMailbox; ++m) seen = seen || mailbox[m] == id;
-            if (seen) continue;
-            mailbox[mail_head & uint(kGridMailbox - 1)] = id;
-            ++mail_head;
-            float t, u, v;
-            if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
-                best = t;
-                hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v;
+            if (!any(equal(mail_a, uvec4(id))) && !any(equal(mail_b, uvec4(id)))) {
+                mail_b = uvec4(mail_a.w, mail_b.xyz);
+                mail_a = uvec4(id, mail_a.xyz);
+                float t, u, v;
+                if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
+                    best = t;
+                    hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v;
+                }
             }
         }
-        if (best <= t_exit) break;
-        int a = t_next[0] <= t_next[1] && t_next[0] <= t_next[2] ? 0 : (t_next[1] <= t_next[2] ? 1 : 2);
-        cell[a] += step[a];
-        if (cell[a] < 0 || cell[a] >= int(res[a])) break;
-        int plane = step[a] > 0 ? cell[a] + 1 : cell[a];
-        precise float tn = (grid_cell_plane(lo[a], hi[a], cs[a], res[a], uint(plane)) - r.org[a]) * r.inv_dir[a];
-        t_next[a] = tn;
+        if (best <= t_exit) {
+            walking = false;
+        } else {
+            int a = t_next.x <= t_next.y && t_next.x <= t_next.z ? 0 : (t_next.y <= t_next.z ? 1 : 2);
+            bvec3 pick = bvec3(a == 0, a == 1, a == 2);
+            cell += ivec3(pick) * step_dir;
+            if (any(lessThan(cell, ivec3(0))) || any(greaterThanEqual(cell, res))) {
+                walking = false;
+            } else {
+                t_next = mix(t_next, grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
+                             pick);
+            }
+        }
     }
+    // The loop ends by itself only with walking false or all steps taken.
+    return !walking || s >= max_steps;
 }

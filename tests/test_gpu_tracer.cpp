@@ -47,7 +47,11 @@ protected:
         test::Agreement vs_embree = test::compare_hits(rays, e, g, tolerance, &soup, grazing_aware);
         test::Agreement vs_cpu = test::compare_hits(rays, c, g, tolerance, &soup, grazing_aware);
         std::printf("[ %s ] %zu triangles; GPU vs Embree: %s\n", what.c_str(), soup.size(), vs_embree.summary().c_str());
-        std::printf("[ %s ] GPU vs CPU reference: %s\n", what.c_str(), vs_cpu.summary().c_str());
+        std::printf("[ %s ] GPU vs CPU reference: %s; %zu rays finished on the CPU\n", what.c_str(),
+                    vs_cpu.summary().c_str(), gpu.finished_on_cpu());
+        // Rays the driver cut short are finished by the CPU reference; they must
+        // stay rare, or the GPU kernel is not what is being tested.
+        EXPECT_LE(gpu.finished_on_cpu() * 1000, rays.size()) << what;
         EXPECT_GE(vs_embree.hit_miss_agreement(), kHitMissAgreement) << what << ": " << vs_embree.summary();
         EXPECT_EQ(vs_embree.id_differ_not_tie, 0u) << what << ": " << vs_embree.summary();
         EXPECT_EQ(vs_embree.t_differ, 0u) << what << ": " << vs_embree.summary();

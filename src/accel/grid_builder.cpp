@@ -10,25 +10,26 @@
 // Insertion: a triangle goes into every cell it really overlaps, by the
 // separating-axis test of T. Akenine-Moeller, "Fast 3D Triangle-Box Overlap
 // Testing", JGT 6(1), 2001, run on the cells of the triangle's bounding box.
-// Each cell box is first enlarged by kCellEpsilon (relative to the grid), so
+// Each cell box is first enlarged by cell_epsilon (relative to the grid), so
 // that no rounding, here or in the traversal's cell intervals, can leave a
 // triangle out of a cell a ray meets it in: conservative insertion only adds
 // references. A triangle on a cell plane is thus in both neighbouring cells.
 //
-// Layout: a count and a fill pass in compressed (CSR) form, in parallel with
-// TBB: pass 1 (over triangle ranges) tests each candidate cell once, keeps the
-// (cell, triangle) pairs it accepts per range and counts them per cell with
-// atomic increments; an exclusive prefix sum gives cell_start; pass 2 (over the
-// same ranges) scatters triangle ids through atomic per-cell cursors, and pass
-// 3 sorts the (short) lists that came out of order, so refs ascend by id.
+// Layout: compressed (cell_start offsets + refs), built in parallel with TBB on
+// all cores. Pass 1, over ranges of 2048 triangles, tests each candidate cell
+// once and keeps the accepted (cell, triangle) pairs of its range, in
+// triangle order, with a histogram of their cells' high bits. A stable
+// two-level counting sort by cell follows: the ranges scatter their pairs into
+// buckets of 2^low_bits consecutive cells (offsets from the histograms' prefix
+// sums), then each bucket is counted and scattered by the low bits in cache,
+// writing its cells' cell_start and their refs, ascending by triangle id.
+// Most triangles need no full test: one whose box spans a single cell in two
+// axes overlaps every cell of its range, a cell holding a vertex overlaps, and
+// where one axis spans a single cell the test is 2D (3 edge axes).
 #include "accel/grid_builder.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <chrono>
-#include <cstdio>
-#include <optional>
 #include <stdexcept>
 
 #include <tbb/blocked_range.h>
@@ -50,45 +51,12 @@ struct CellPlanes {
 
     float plane(int a, int i) const { return i == res[a] ? hi[a] : lo[a] + float(i) * cell_size[a]; }
 
-    // The cells [i0, i1] of axis a whose span, enlarged by eps, meets [blo, bhi];
-    // false if none does.
-    bool cell_range(int a, float blo, float bhi, double eps, int& i0, int& i1) const {
-        const int r = res[a];
-        if (!(double(bhi) >= double(lo[a]) - eps && double(blo) <= double(hi[a]) + eps)) return false;
-        auto estimate = [&](float p) {
-            float f = (p - lo[a]) * inv_cell[a];
-            if (!(f >= 0.0f)) f = 0.0f;
-            if (f > float(r - 1)) f = float(r - 1);
-            return int(f);
-        };
-        // The float estimate may be a cell off; the exact planes decide.
-        i0 = estimate(blo);
-        while (i0 > 0 && double(plane(a, i0)) + eps >= double(blo)) --i0;
-        while (i0 < r - 1 && double(plane(a, i0 + 1)) + eps < double(blo)) ++i0;
-        i1 = estimate(bhi);
-        while (i1 < r - 1 && double(plane(a, i1 + 1)) - eps <= double(bhi)) ++i1;
-        while (i1 > 0 && double(plane(a, i1)) - eps > double(bhi)) --i1;
-        return i0 <= i1;
-    }
-
-    // The cell a point lies in (by the float estimate; clamped).
-    glm::ivec3 cell_of(const glm::vec3& p) const {
-        glm::ivec3 c;
-        for (int a = 0; a < 3; ++a) {
-            float f = (p[a] - lo[a]) * inv_cell[a];
-            if (!(f >= 0.0f)) f = 0.0f;
-            if (f > float(res[a] - 1)) f = float(res[a] - 1);
-            c[a] = int(f);
-        }
-        return c;
-    }
-
-    void cell_box(int x, int y, int z, double eps, glm::dvec3& blo, glm::dvec3& bhi) const {
-        const int c[3] = {x, y, z};
-        for (int a = 0; a < 3; ++a) {
-            blo[a] = double(plane(a, c[a])) - eps;
-            bhi[a] = double(plane(a, c[a] + 1)) + eps;
-        }
+    // The cell of axis a that coordinate p falls in, clamped (NaN to 0).
+    int index(int a, float p) const {
+        float f = (p - lo[a]) * inv_cell[a];
+        if (!(f >= 0.0f)) f = 0.0f;
+        if (f > float(res[a] - 1)) f = float(res[a] - 1);
+        return int(f);
     }
 };
 
@@ -129,23 +97,32 @@ double cell_epsilon(const Aabb& b) {
 // base + x * sx + y * sy + z * sz. A degenerate (zero-area) triangle has zero
 // vectors among these axes: their interval is [0, 0], the radius 0, and they
 // never separate, leaving the axes its segment or point does have.
-struct TriangleSat {
-    static constexpr int kAxes = 10;
-    double tlo[kAxes], thi[kAxes], radius[kAxes], base[kAxes], sx[kAxes], sy[kAxes], sz[kAxes];
+struct BoxFrame {
+    glm::dvec3 c0, step, h;  // boxes of half size h centred at c0 + (x, y, z) * step
+};
 
-    int axes = 0;
+struct SatAxes {
+    int count = 0;
+    double tlo[10], thi[10], radius[10], base[10], sx[10], sy[10], sz[10];
 
-    // Boxes of half size h centred at c0 + (x, y, z) * step. With `only` an
-    // axis (0, 1, 2) the test is 2D: the boxes contain the triangle's extent
-    // along that axis, so only the projections on the other two axes matter,
-    // and the 3 axes edge x unit(only) decide.
-    TriangleSat(const Triangle& t, const glm::dvec3& c0, const glm::dvec3& step, const glm::dvec3& h, int only = -1) {
-        const glm::dvec3 v[3] = {glm::dvec3(t.v[0]), glm::dvec3(t.v[1]), glm::dvec3(t.v[2])};
-        if (only < 0) {
-            // The triangle normal first: it separates most often.
-            const glm::dvec3 n = glm::cross(v[1] - v[0], v[2] - v[0]);
-            set(n, glm::dot(n, v[0]), glm::dot(n, v[1]), glm::dot(n, v[2]), c0, step, h);
-        }
+    void add(const glm::dvec3& a, double p0, double p1, double p2, const BoxFrame& f) {
+        const int k = count++;
+        tlo[k] = std::min(p0, std::min(p1, p2));
+        thi[k] = std::max(p0, std::max(p1, p2));
+        radius[k] = std::fabs(a.x) * f.h.x + std::fabs(a.y) * f.h.y + std::fabs(a.z) * f.h.z;
+        base[k] = glm::dot(a, f.c0);
+        sx[k] = a.x * f.step.x;
+        sy[k] = a.y * f.step.y;
+        sz[k] = a.z * f.step.z;
+    }
+
+    void add_normal(const glm::dvec3 v[3], const BoxFrame& f) {
+        const glm::dvec3 n = glm::cross(v[1] - v[0], v[2] - v[0]);
+        add(n, glm::dot(n, v[0]), glm::dot(n, v[1]), glm::dot(n, v[2]), f);
+    }
+
+    // The 9 axes edge x box axis, or with `only` a box axis (0, 1, 2) its 3.
+    void add_edges(const glm::dvec3 v[3], const BoxFrame& f, int only) {
         for (int i = 0; i < 3; ++i) {
             // Edge i runs from v[i] to v[i + 1], so both project alike: v[i]
             // and the opposite vertex give the interval.
@@ -154,38 +131,30 @@ struct TriangleSat {
             const glm::dvec3& q = v[(i + 2) % 3];
             if (only < 0 || only == 0) {
                 const glm::dvec3 a(0.0, e.z, -e.y);  // e x X
-                set(a, a.y * p.y + a.z * p.z, a.y * q.y + a.z * q.z, a.y * q.y + a.z * q.z, c0, step, h);
+                const double qa = a.y * q.y + a.z * q.z;
+                add(a, a.y * p.y + a.z * p.z, qa, qa, f);
             }
             if (only < 0 || only == 1) {
                 const glm::dvec3 a(-e.z, 0.0, e.x);  // e x Y
-                set(a, a.x * p.x + a.z * p.z, a.x * q.x + a.z * q.z, a.x * q.x + a.z * q.z, c0, step, h);
+                const double qa = a.x * q.x + a.z * q.z;
+                add(a, a.x * p.x + a.z * p.z, qa, qa, f);
             }
             if (only < 0 || only == 2) {
                 const glm::dvec3 a(e.y, -e.x, 0.0);  // e x Z
-                set(a, a.x * p.x + a.y * p.y, a.x * q.x + a.y * q.y, a.x * q.x + a.y * q.y, c0, step, h);
+                const double qa = a.x * q.x + a.y * q.y;
+                add(a, a.x * p.x + a.y * p.y, qa, qa, f);
             }
         }
     }
 
-    void set(const glm::dvec3& a, double p0, double p1, double p2, const glm::dvec3& c0, const glm::dvec3& step,
-             const glm::dvec3& h) {
-        const int k = axes++;
-        tlo[k] = std::min(p0, std::min(p1, p2));
-        thi[k] = std::max(p0, std::max(p1, p2));
-        radius[k] = std::fabs(a.x) * h.x + std::fabs(a.y) * h.y + std::fabs(a.z) * h.z;
-        base[k] = glm::dot(a, c0);
-        sx[k] = a.x * step.x;
-        sy[k] = a.y * step.y;
-        sz[k] = a.z * step.z;
-    }
-
-    bool overlaps(int x, int y, int z) const {
+    // Whether one of axes [from, to) separates the triangle from box (x, y, z).
+    bool separates(int from, int to, int x, int y, int z) const {
         const double fx = x, fy = y, fz = z;
-        for (int k = 0; k < axes; ++k) {
+        for (int k = from; k < to; ++k) {
             const double m = base[k] + fx * sx[k] + fy * sy[k] + fz * sz[k];
-            if (tlo[k] > m + radius[k] || thi[k] < m - radius[k]) return false;
+            if (tlo[k] > m + radius[k] || thi[k] < m - radius[k]) return true;
         }
-        return true;
+        return false;
     }
 };
 
@@ -205,7 +174,12 @@ bool triangle_overlaps_box(const Triangle& t, const Aabb& box) {
         const double thi = std::max(t.v[0][a], std::max(t.v[1][a], t.v[2][a]));
         if (!(tlo <= hi[a] && thi >= lo[a])) return false;
     }
-    return TriangleSat(t, 0.5 * (lo + hi), glm::dvec3(0.0), 0.5 * (hi - lo)).overlaps(0, 0, 0);
+    const glm::dvec3 v[3] = {glm::dvec3(t.v[0]), glm::dvec3(t.v[1]), glm::dvec3(t.v[2])};
+    const BoxFrame frame{0.5 * (lo + hi), glm::dvec3(0.0), 0.5 * (hi - lo)};
+    SatAxes sat;
+    sat.add_normal(v, frame);
+    sat.add_edges(v, frame, -1);
+    return !sat.separates(0, sat.count, 0, 0, 0);
 }
 
 Aabb Grid::cell_bounds(int x, int y, int z) const {
@@ -219,33 +193,48 @@ Aabb Grid::cell_bounds(int x, int y, int z) const {
     return b;
 }
 
-#define TICK(name) do { auto _n = std::chrono::steady_clock::now(); if (getenv("GRID_PROF")) fprintf(stderr, "%s %.2f  ", name, std::chrono::duration<double, std::milli>(_n - _t).count()); _t = _n; } while (0)
 Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
-    auto _t = std::chrono::steady_clock::now();
     Grid grid;
     const size_t n = soup.size();
 
     // Bounds (in parallel: a 200k-triangle soup is several MB).
-    Aabb bounds = tbb::parallel_reduce(
-        tbb::blocked_range<size_t>(0, n, 4096), Aabb{},
-        [&](const tbb::blocked_range<size_t>& r, Aabb b) {
-            for (size_t i = r.begin(); i != r.end(); ++i)
-                for (const glm::vec3& v : soup.triangles[i].v) b.grow(v);
+    struct Box {
+        float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+    };
+    const Box box = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, n, 8192), Box{},
+        [&](const tbb::blocked_range<size_t>& r, Box b) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const glm::vec3* v = soup.triangles[i].v;
+                for (int a = 0; a < 3; ++a) {
+                    const float l = std::min(v[0][a], std::min(v[1][a], v[2][a]));
+                    const float h = std::max(v[0][a], std::max(v[1][a], v[2][a]));
+                    b.lo[a] = std::min(b.lo[a], l);
+                    b.hi[a] = std::max(b.hi[a], h);
+                }
+            }
             return b;
         },
-        [](Aabb a, const Aabb& b) { a.grow(b); return a; });
+        [](Box a, const Box& b) {
+            for (int k = 0; k < 3; ++k) {
+                a.lo[k] = std::min(a.lo[k], b.lo[k]);
+                a.hi[k] = std::max(a.hi[k], b.hi[k]);
+            }
+            return a;
+        });
+    Aabb bounds{glm::vec3(box.lo[0], box.lo[1], box.lo[2]), glm::vec3(box.hi[0], box.hi[1], box.hi[2])};
     if (bounds.empty()) bounds = Aabb{glm::vec3(0.0f), glm::vec3(1.0f)};
     grid.bounds = padded_bounds(bounds);
     const glm::vec3 ext = grid.bounds.hi - grid.bounds.lo;
 
-    TICK("bounds");
     // Resolution (pbrt-v2).
     const int axis = grid.bounds.longest_axis();
     const double cells_per_unit =
         double(config.density) * std::cbrt(double(std::max<size_t>(n, 1))) / double(ext[axis]);
     const int max_res = std::max(config.max_resolution, 1);
-    for (int a = 0; a < 3; ++a) grid.res[a] = std::clamp(round_to_int(double(ext[a]) * cells_per_unit), 1, max_res);
-    const size_t max_cells = std::max<size_t>(config.max_cells, 1);
+    for (int a = 0; a < 3 && n > 0; ++a) grid.res[a] = std::clamp(round_to_int(double(ext[a]) * cells_per_unit), 1, max_res);
+    // Cell ids are 32-bit (layout.h), so 2^30 cells at most whatever the config says.
+    const size_t max_cells = std::clamp<size_t>(config.max_cells, 1, size_t(1) << 30);
     if (grid.cell_count() > max_cells) {
         const double s = std::cbrt(double(max_cells) / double(grid.cell_count()));
         for (int a = 0; a < 3; ++a) grid.res[a] = std::max(1, int(double(grid.res[a]) * s));
@@ -259,7 +248,6 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const size_t cells = grid.cell_count();
     const double eps = cell_epsilon(grid.bounds);
 
-    TICK("alloc");
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
     // triangle order.
     const size_t chunk = 2048;
@@ -267,66 +255,87 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     std::vector<std::vector<Pair>> pairs(chunks);
     int bits = 0;
     while ((size_t(1) << bits) < cells) ++bits;
-    const int low_bits = std::min(bits, 11);
+    const int low_bits = bits <= 11 ? bits : std::max(11, bits - 8);  // at most 256 buckets for level 1
     const uint32_t high_buckets = uint32_t(((cells - 1) >> low_bits) + 1);
     std::vector<std::vector<uint32_t>> histograms(chunks);
     const glm::dvec3 cs(planes.cell_size);
-    const glm::dvec3 c0 = glm::dvec3(planes.lo) + 0.5 * cs;
-    const glm::dvec3 half_cell = 0.5 * cs + eps;
+    const BoxFrame frame{glm::dvec3(planes.lo) + 0.5 * cs, cs, 0.5 * cs + eps};
+    const float feps = float(eps);
+    const uint32_t rx = uint32_t(grid.res.x), ry = uint32_t(grid.res.y);
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
         std::vector<Pair>& out = pairs[ci];
         out.reserve(5 * chunk);
         std::vector<uint32_t>& hist = histograms[ci];
         hist.assign(high_buckets, 0);
+        auto emit = [&](uint32_t cell, size_t id) {
+            out.push_back(Pair{cell, uint32_t(id)});
+            ++hist[cell >> low_bits];
+        };
         const size_t end = std::min(n, (ci + 1) * chunk);
         for (size_t id = ci * chunk; id < end; ++id) {
             const Triangle& t = soup.triangles[id];
-            glm::ivec3 lo, hi;
-            bool inside = true;
-            for (int a = 0; a < 3 && inside; ++a) {
+            // The cells of the triangle's box grown by the epsilon (the float
+            // rounding here is far below the epsilon).
+            int lo[3], hi[3];
+            for (int a = 0; a < 3; ++a) {
                 const float blo = std::min(t.v[0][a], std::min(t.v[1][a], t.v[2][a]));
                 const float bhi = std::max(t.v[0][a], std::max(t.v[1][a], t.v[2][a]));
-                inside = planes.cell_range(a, blo, bhi, eps, lo[a], hi[a]);
+                lo[a] = planes.index(a, blo - feps);
+                hi[a] = planes.index(a, bhi + feps);
             }
-            if (!inside) continue;  // only NaN vertices: the scene box holds every triangle
-            // The box test passed (cell_range). Where the box spans one cell
-            // in two axes, the triangle's projection on the third covers every
-            // cell of the range: all overlap.
-            const int spans = (lo.x < hi.x) + (lo.y < hi.y) + (lo.z < hi.z);
+            const int spans = (lo[0] < hi[0]) + (lo[1] < hi[1]) + (lo[2] < hi[2]);
+            // Where the box spans one cell in two axes, the triangle's
+            // projection on the third covers every cell of the range: all
+            // overlap (a single cell included).
             if (spans <= 1) {
-                for (int z = lo.z; z <= hi.z; ++z)
-                    for (int y = lo.y; y <= hi.y; ++y)
-                        for (int x = lo.x; x <= hi.x; ++x)
-                            out.push_back(Pair{uint32_t(grid.cell_index(x, y, z)), uint32_t(id)});
+                for (int z = lo[2]; z <= hi[2]; ++z)
+                    for (int y = lo[1]; y <= hi[1]; ++y)
+                        for (int x = lo[0]; x <= hi[0]; ++x) emit(uint32_t(x) + rx * (uint32_t(y) + ry * uint32_t(z)), id);
                 continue;
             }
-            // A cell holding a vertex (by the float estimate, off by far less
-            // than the epsilon) overlaps too; the others take the test, in 2D
-            // where one axis spans one cell (that cell's slab holds the whole
-            // triangle).
-            glm::ivec3 vc[3];
-            for (int k = 0; k < 3; ++k) vc[k] = planes.cell_of(t.v[k]);
-            const int only = spans == 3 ? -1 : (lo.x == hi.x ? 0 : (lo.y == hi.y ? 1 : 2));
-            std::optional<TriangleSat> sat;
-            for (int z = lo.z; z <= hi.z; ++z) {
-                for (int y = lo.y; y <= hi.y; ++y) {
-                    for (int x = lo.x; x <= hi.x; ++x) {
-                        const glm::ivec3 c(x, y, z);
-                        if (c != vc[0] && c != vc[1] && c != vc[2]) {
-                            if (!sat) sat.emplace(t, c0, cs, half_cell, only);
-                            if (!sat->overlaps(x, y, z)) continue;
-                        }
-                        out.push_back(Pair{uint32_t(grid.cell_index(x, y, z)), uint32_t(id)});
+            // A cell holding a vertex overlaps too; the others take the
+            // separating-axis test: in 2D (3 edge axes) where one axis spans
+            // one cell, as that cell's slab holds the whole triangle; else the
+            // normal first, then the 9 edge axes.
+            uint32_t vc[3];
+            for (int k = 0; k < 3; ++k) {
+                int c[3];
+                for (int a = 0; a < 3; ++a) c[a] = lo[a] == hi[a] ? lo[a] : planes.index(a, t.v[k][a]);
+                vc[k] = uint32_t(c[0]) + rx * (uint32_t(c[1]) + ry * uint32_t(c[2]));
+            }
+            const int only = spans == 3 ? -1 : (lo[0] == hi[0] ? 0 : (lo[1] == hi[1] ? 1 : 2));
+            glm::dvec3 v[3];
+            SatAxes sat;
+            bool edges = false;
+            auto overlaps = [&](int x, int y, int z) {
+                if (sat.count == 0) {
+                    for (int k = 0; k < 3; ++k) v[k] = glm::dvec3(t.v[k]);
+                    if (only < 0) {
+                        sat.add_normal(v, frame);
+                    } else {
+                        sat.add_edges(v, frame, only);
+                        edges = true;
+                    }
+                }
+                if (!edges) {
+                    if (sat.separates(0, 1, x, y, z)) return false;
+                    sat.add_edges(v, frame, -1);
+                    edges = true;
+                }
+                return !sat.separates(0, sat.count, x, y, z);
+            };
+            for (int z = lo[2]; z <= hi[2]; ++z) {
+                for (int y = lo[1]; y <= hi[1]; ++y) {
+                    const uint32_t row = rx * (uint32_t(y) + ry * uint32_t(z));
+                    for (int x = lo[0]; x <= hi[0]; ++x) {
+                        const uint32_t cell = uint32_t(x) + row;
+                        if (cell == vc[0] || cell == vc[1] || cell == vc[2] || overlaps(x, y, z)) emit(cell, id);
                     }
                 }
             }
         }
     });
-    TICK("pass1");
-    tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
-        for (const Pair& p : pairs[ci]) ++histograms[ci][p.cell >> low_bits];
-    });
-    TICK("hist");
+
 
     // Two-level counting sort of the pairs by cell, stable, so refs stay
     // ascending by id within a cell. Level 1 scatters the ranges' pairs by the
@@ -355,7 +364,6 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
         for (const Pair& p : pairs[ci]) bucketed[o[p.cell >> low_bits]++] = p;
         std::vector<Pair>().swap(pairs[ci]);
     });
-    TICK("sort");
     grid.refs.resize(total);
     grid.cell_start.resize(cells + 1);
     grid.cell_start[cells] = uint32_t(total);
@@ -379,8 +387,6 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
             for (const Pair* p = b; p != e; ++p) grid.refs[local[p->cell & low_mask]++] = p->tri;
         }
     });
-    TICK("fill");
-    if (getenv("GRID_PROF")) fprintf(stderr, "\n");
     return grid;
 }
 

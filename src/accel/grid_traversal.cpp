@@ -31,17 +31,21 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
     const int res[3] = {int(h.res_x), int(h.res_y), int(h.res_z)};
     const uint32_t ref_base = h.cell_count + 1u;
 
-    // Clip to the grid box. An axis the ray does not move along (|dir| below
-    // RayPrep's 1e-20) bounds nothing if the origin lies in its slab.
+    // Clip to the grid box. An axis the ray does not move along (|dir| at most
+    // 1e-20 of its largest component) bounds nothing if the origin lies in its
+    // slab. The others use 1 / dir itself, not RayPrep's clamped inverse.
     float t_enter = r.tmin, t_leave = r.tmax;
+    const float dmax = std::max(std::fabs(r.dir[0]), std::max(std::fabs(r.dir[1]), std::fabs(r.dir[2])));
     bool frozen[3];
+    float inv[3];
     for (int a = 0; a < 3; ++a) {
-        frozen[a] = std::fabs(r.dir[a]) < 1e-20f;
+        frozen[a] = std::fabs(r.dir[a]) <= 1e-20f * dmax;
+        inv[a] = frozen[a] ? 0.0f : 1.0f / r.dir[a];
         if (frozen[a]) {
             if (r.org[a] < lo[a] || r.org[a] > hi[a]) return hit;
         } else {
-            const float t0 = (lo[a] - r.org[a]) * r.inv_dir[a];
-            const float t1 = (hi[a] - r.org[a]) * r.inv_dir[a];
+            const float t0 = (lo[a] - r.org[a]) * inv[a];
+            const float t1 = (hi[a] - r.org[a]) * inv[a];
             t_enter = std::max(t_enter, std::min(t0, t1));
             t_leave = std::min(t_leave, std::max(t0, t1) * gl::kBoxFarScale);
         }
@@ -64,7 +68,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
         } else {
             step[a] = r.dir[a] > 0.0f ? 1 : -1;
             const int plane = r.dir[a] > 0.0f ? cell[a] + 1 : cell[a];
-            t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * r.inv_dir[a];
+            t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a];
         }
     }
 
@@ -95,7 +99,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
         cell[a] += step[a];
         if (cell[a] < 0 || cell[a] >= res[a]) break;
         const int plane = step[a] > 0 ? cell[a] + 1 : cell[a];
-        t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * r.inv_dir[a];
+        t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a];
     }
     return hit;
 }

@@ -39,6 +39,9 @@ void add_render_command(CLI::App& app) {
         std::printf("trace: %.2f ms (%s, %s)\n", st.trace_ms, accel,
                     st.gpu_timed ? "GPU timestamps" : embree ? "CPU wall clock, all cores" : "host clock");
         std::printf("total: %.2f ms\n", st.total_ms);
+        if (st.finished_on_cpu > 0)
+            std::printf("note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
+                        st.finished_on_cpu);
         std::printf("primary rays: %zu, %.3f Mrays/s (%s)\n", st.primary_rays,
                     st.trace_ms > 0 ? st.primary_rays / (st.trace_ms * 1e3) : 0.0, accel);
         std::printf("wrote %s (%dx%d)\n", args->out.c_str(), image.width, image.height);

@@ -53,6 +53,9 @@ void add_trace_command(CLI::App& app) {
             hits = tracer.trace(rays);
             std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (%s, GPU timestamps)\n", tracer.build_ms(),
                          tracer.trace_ms(), accel_name(accel));
+            if (tracer.finished_on_cpu() > 0)
+                std::fprintf(stderr, "note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
+                             tracer.finished_on_cpu());
             if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
         }
         write_hits(args->out, hits, args->text);

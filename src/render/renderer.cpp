@@ -140,6 +140,14 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                 record_shade(cmd);
             });
             st.trace_ms += st.gpu_timed ? time.ms() : 0.0;
+            if (gpu_tracer->unfinished() > 0) {
+                // The driver cut some rays short: finish them on the CPU and shade again.
+                const std::vector<Ray> host_rays = rays.download<Ray>(count);
+                std::vector<Hit> host_hits = hits.download<Hit>(count);
+                st.finished_on_cpu += gpu_tracer->finish_on_cpu(host_rays.data(), host_hits.data(), count);
+                hits.upload(host_hits);
+                ctx.submit_and_wait(record_shade);
+            }
         } else {
             // The same camera kernel writes the rays; Embree traces exactly those.
             ctx.submit_and_wait([&](VkCommandBuffer cmd) {

@@ -26,6 +26,7 @@ struct RenderStats {
     double total_ms = 0.0;    // the whole render(), uploads and downloads included
     size_t primary_rays = 0;
     bool gpu_timed = false;   // trace_ms came from GPU timestamps
+    size_t finished_on_cpu = 0;  // rays the driver cut short, traced by the CPU reference instead
 };
 
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);

@@ -25,15 +25,26 @@ public:
     // the sum of the kernels' GPU timestamps.
     std::vector<Hit> trace(std::span<const Ray> rays) override;
 
-    // Records the trace kernel for rays [0, count) of `rays` into `hits`.
+    // Records the trace kernel for rays [0, count) of `rays` into `hits`
+    // (resetting the count of unfinished rays first).
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count);
+
+    // Rays the last recorded trace could not finish (written as kIncomplete):
+    // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
+    uint32_t unfinished() const;
+    // Replaces every kIncomplete hit in hits[0, n) by the CPU reference's
+    // answer for the same ray (the kernel's own algorithm); returns how many.
+    size_t finish_on_cpu(const Ray* rays, Hit* hits, size_t n) const;
+    // Rays that trace() had to finish on the CPU, summed over its calls.
+    size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     const Structure& structure() const { return structure_; }
 
 private:
     gpu::Context& ctx_;
     Structure structure_;
-    std::unique_ptr<gpu::Buffer> nodes_, triangles_;
+    std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
+    size_t finished_on_cpu_ = 0;
     std::unique_ptr<gpu::ComputePipeline> pipeline_;
 };
 
