@@ -333,31 +333,13 @@ TEST(GridBuilder, FlattenedLayout) {
 
 // --- Traversal. ---
 
-// Same triangle test in both, so t must match bit for bit, and the id may
-// differ only where two triangles give that very t.
-Agreement expect_exact(const std::vector<Ray>& rays, const std::vector<Hit>& reference, const std::vector<Hit>& got) {
-    Agreement a = test::compare_hits(rays, reference, got, 0.0);
-    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
-    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
-    EXPECT_EQ(a.t_differ, 0u) << a.summary();
-    size_t same_bits = 0, same_id = 0;
-    for (size_t i = 0; i < rays.size(); ++i) {
-        if (is_hit(reference[i]) && reference[i].triangle == got[i].triangle) {
-            ++same_id;
-            same_bits += std::memcmp(&reference[i], &got[i], sizeof(Hit)) == 0;
-        }
-    }
-    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
-    return a;
-}
-
 Agreement check_against_brute_force(const TriangleSoup& soup, const FlatGrid& flat, const std::vector<Ray>& rays) {
     std::vector<Hit> brute(rays.size()), grid(rays.size());
     tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
         brute[i] = trace_closest_brute_force(soup, rays[i]);
         grid[i] = trace_closest_cpu(flat, rays[i]);
     });
-    return expect_exact(rays, brute, grid);
+    return test::expect_exact(rays, brute, grid);
 }
 
 // Rays along the axes and the diagonals of two axes (exactly zero components),
@@ -458,7 +440,7 @@ TEST(GridTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
         brute[i] = trace_closest_brute_force(soup, rays[i]);
         grid[i] = trace_closest_cpu(flat, rays[i]);
     });
-    Agreement a = expect_exact(rays, brute, grid);
+    Agreement a = test::expect_exact(rays, brute, grid);
     EXPECT_EQ(a.hits, rays.size()) << a.summary();
     size_t sphere_hits = 0;
     for (const Hit& h : grid) sphere_hits += h.triangle >= 12;
@@ -587,7 +569,7 @@ TEST(GridTraversal, MatchesSahBvhOnSharedModel) {
         a[i] = trace_closest_cpu(bvh, rays[i]);
         b[i] = trace_closest_cpu(grid, rays[i]);
     });
-    Agreement agreement = expect_exact(rays, a, b);
+    Agreement agreement = test::expect_exact(rays, a, b);
     EXPECT_GT(agreement.hits, 40000u) << agreement.summary();
 }
 

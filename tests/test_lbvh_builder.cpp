@@ -130,20 +130,6 @@ std::vector<uint32_t> in_order(const Bvh& bvh) {
     return out;
 }
 
-void expect_exact(const Agreement& a, const std::vector<Hit>& ref, const std::vector<Hit>& got) {
-    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
-    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
-    EXPECT_EQ(a.t_differ, 0u) << a.summary();
-    size_t same_bits = 0, same_id = 0;
-    for (size_t i = 0; i < ref.size(); ++i) {
-        if (is_hit(ref[i]) && ref[i].triangle == got[i].triangle) {
-            ++same_id;
-            same_bits += std::memcmp(&ref[i], &got[i], sizeof(Hit)) == 0;
-        }
-    }
-    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
-}
-
 // The brute-force answer and the traversal's must be the same hit: the same
 // triangle test runs in both, so t must match bit for bit, and the id may
 // differ only where two triangles give that very t.
@@ -158,9 +144,7 @@ Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<
         brute[i] = trace_closest_brute_force(soup, rays[i]);
         traced[i] = trace_closest_cpu(flat, rays[i]);
     });
-    Agreement a = test::compare_hits(rays, brute, traced, 0.0);
-    expect_exact(a, brute, traced);
-    return a;
+    return test::expect_exact(rays, brute, traced);
 }
 
 // Triangles 0, 1, 2, ... at x = 1, 1.01, 1.01^2, ...: the centroids' x spans
@@ -547,8 +531,7 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
         ref[i] = trace_closest_cpu(flat_s, rays[i]);
         got[i] = trace_closest_cpu(flat_l, rays[i]);
     });
-    Agreement a = test::compare_hits(rays, ref, got, 0.0);
-    expect_exact(a, ref, got);
+    Agreement a = test::expect_exact(rays, ref, got);
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 

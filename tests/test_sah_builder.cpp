@@ -66,19 +66,7 @@ Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<
         brute[i] = trace_closest_brute_force(soup, rays[i]);
         bvh[i] = trace_closest_cpu(flat, rays[i]);
     });
-    Agreement a = test::compare_hits(rays, brute, bvh, 0.0);
-    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
-    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
-    EXPECT_EQ(a.t_differ, 0u) << a.summary();
-    size_t same_bits = 0, same_id = 0;
-    for (size_t i = 0; i < rays.size(); ++i) {
-        if (is_hit(brute[i]) && brute[i].triangle == bvh[i].triangle) {
-            ++same_id;
-            same_bits += std::memcmp(&brute[i], &bvh[i], sizeof(Hit)) == 0;
-        }
-    }
-    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
-    return a;
+    return test::expect_exact(rays, brute, bvh);
 }
 
 TEST(SahBuilder, WellFormedOnRandomSoup) {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <random>
 #include <sstream>
@@ -183,6 +184,26 @@ inline Agreement compare_hits(const std::vector<Ray>& rays, const std::vector<Hi
             fail("same triangle, different t");
         }
     }
+    return a;
+}
+
+// Two traversals that run the same triangle test must give the same hit: t
+// bit for bit, the same u, v, and a different id only where two triangles
+// give that very t. Records failures; returns the comparison.
+inline Agreement expect_exact(const std::vector<Ray>& rays, const std::vector<Hit>& reference,
+                              const std::vector<Hit>& got) {
+    Agreement a = compare_hits(rays, reference, got, 0.0);
+    EXPECT_EQ(a.hit_miss_differ, 0u) << a.summary();
+    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
+    EXPECT_EQ(a.t_differ, 0u) << a.summary();
+    size_t same_bits = 0, same_id = 0;
+    for (size_t i = 0; i < reference.size(); ++i) {
+        if (is_hit(reference[i]) && reference[i].triangle == got[i].triangle) {
+            ++same_id;
+            same_bits += std::memcmp(&reference[i], &got[i], sizeof(Hit)) == 0;
+        }
+    }
+    EXPECT_EQ(same_bits, same_id) << "hits on the same triangle must be bit-identical";
     return a;
 }
 
