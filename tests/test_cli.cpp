@@ -619,3 +619,47 @@ TEST_F(Cli, ProjectScenesRenderAndAgreeWithEmbree) {
     }
     EXPECT_GE(scenes, 1u) << "scenes/ holds no glTF file";
 }
+
+// ---------------------------------------------------------------------------
+// stats
+
+TEST_F(Cli, StatsPrintsEveryStructureAndWritesJson) {
+    const std::string json = path("s.json");
+    const Result r = run({"stats", "builtin", "--json", json, "--repeat", "1"});
+    ASSERT_EQ(r.code, 0) << r;
+    for (const char* row : {"sah", "lbvh", "grid", "embree-low", "embree-medium", "embree-high", "embree-bvh2"})
+        EXPECT_NE(r.out.find(std::string("\n") + row + " "), std::string::npos) << row << " row missing\n" << r;
+    const std::string text = slurp(json);
+    ASSERT_FALSE(text.empty());
+    EXPECT_EQ(text.front(), '{');
+    EXPECT_NE(text.find("\"triangles\": " + std::to_string(canopy::builtin_cornell_box().soup.size())), std::string::npos)
+        << text;
+    // Every structure once, SAH cost only where it is defined.
+    for (const char* name : {"sah", "lbvh", "grid", "embree-low", "embree-medium", "embree-high", "embree-bvh2"}) {
+        const size_t at = text.find(std::string("{\"name\": \"") + name + "\"");
+        ASSERT_NE(at, std::string::npos) << name << "\n" << text;
+        const std::string entry = text.substr(at, text.find('}', at) - at);
+        EXPECT_NE(entry.find("\"build_ms\": "), std::string::npos) << entry;
+        EXPECT_NE(entry.find("\"bytes\": "), std::string::npos) << entry;
+        const bool has_sah = entry.find("\"sah_cost\": ") != std::string::npos;
+        const bool bvh = std::string(name) == "sah" || std::string(name) == "lbvh" || std::string(name) == "embree-bvh2";
+        EXPECT_EQ(has_sah, bvh) << entry;
+    }
+    // Brackets balance: the file is one JSON object.
+    EXPECT_EQ(std::count(text.begin(), text.end(), '{'), std::count(text.begin(), text.end(), '}'));
+    EXPECT_EQ(std::count(text.begin(), text.end(), '['), std::count(text.begin(), text.end(), ']'));
+}
+
+TEST_F(Cli, StatsWithAccelShowsThatStructureOnly) {
+    const Result r = run({"stats", "builtin", "--accel", "grid", "--repeat", "1", "--grid-density", "2"});
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.out.find("\ngrid "), std::string::npos) << r;
+    EXPECT_EQ(r.out.find("\nsah "), std::string::npos) << r;
+    EXPECT_EQ(r.out.find("\nlbvh "), std::string::npos) << r;
+    EXPECT_NE(r.out.find("\nembree-medium "), std::string::npos) << r;
+}
+
+TEST_F(Cli, StatsMissingSceneIsInputError) {
+    const Result r = run({"stats", "/nonexistent/x.glb"});
+    expect_input_error(r, "/nonexistent/x.glb", {"no such file", "cannot open"});
+}

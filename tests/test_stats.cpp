@@ -1,0 +1,93 @@
+// Structure statistics: the SAH cost and counts on trees small enough to work
+// out by hand, and the builders' quality against Embree's binary BVH.
+#include <cmath>
+
+#include "accel/stats.h"
+#include "accel/structure.h"
+#include "scene/generators.h"
+#include "scene/scene.h"
+#include "test_support.h"
+#include "trace/embree_bvh.h"
+
+namespace canopy {
+namespace {
+
+// Two unit cubes side by side: root [0,3]x[0,1]x[0,1] (area 14), leaves
+// [0,1]^3 with 2 triangles and [2,3]x[0,1]^2 with 3 (area 6 each).
+Bvh two_leaf_tree() {
+    Bvh bvh;
+    bvh.nodes.resize(3);
+    bvh.nodes[0] = BvhNode{Aabb{glm::vec3(0), glm::vec3(3, 1, 1)}, 1, 0};
+    bvh.nodes[1] = BvhNode{Aabb{glm::vec3(0), glm::vec3(1)}, 0, 2};
+    bvh.nodes[2] = BvhNode{Aabb{glm::vec3(2, 0, 0), glm::vec3(3, 1, 1)}, 2, 3};
+    bvh.prim_indices = {0, 1, 2, 3, 4};
+    return bvh;
+}
+
+TEST(Stats, SahCostOfAHandBuiltTree) {
+    const Bvh bvh = two_leaf_tree();
+    // (C_trav * 14 + C_tri * (6 * 2 + 6 * 3)) / 14
+    EXPECT_DOUBLE_EQ(sah_cost(bvh), (14.0 + 30.0) / 14.0);
+    EXPECT_DOUBLE_EQ(sah_cost(bvh, 2.0, 0.5), (28.0 + 15.0) / 14.0);
+}
+
+TEST(Stats, CountsOfAHandBuiltTree) {
+    const Bvh bvh = two_leaf_tree();
+    TriangleSoup soup;
+    for (int i = 0; i < 5; ++i) soup.add(glm::vec3(i), glm::vec3(i + 1, i, i), glm::vec3(i, i + 1, i), 0);
+    const FlatBvh flat = flatten_child_bounds(bvh, soup);
+    const StructureStats s = bvh_stats("x", bvh, flat, 1.5);
+    EXPECT_EQ(s.nodes, 3u);
+    EXPECT_EQ(s.leaves, 2u);
+    EXPECT_EQ(s.max_depth, 2);
+    EXPECT_EQ(s.references, 5u);
+    EXPECT_DOUBLE_EQ(s.mean_leaf_tris, 2.5);
+    EXPECT_EQ(s.bytes, 1 * sizeof(gl::GpuBvhNode) + 5 * sizeof(gl::GpuTriangle));
+    EXPECT_DOUBLE_EQ(s.build_ms, 1.5);
+    ASSERT_TRUE(s.sah_cost);
+    EXPECT_DOUBLE_EQ(*s.sah_cost, 44.0 / 14.0);
+}
+
+TEST(Stats, GridCountsReferencesAndNonEmptyCells) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 500, 0.2f, 3, 0);
+    const Structure s = build_structure(soup, Accel::Grid);
+    const FlatGrid& g = *s.grid();
+    size_t nonempty = 0;
+    for (size_t c = 0; c < g.header.cell_count; ++c) nonempty += g.data[c + 1] > g.data[c];
+    EXPECT_EQ(s.stats.nodes, g.header.cell_count);
+    EXPECT_EQ(s.stats.leaves, nonempty);
+    EXPECT_EQ(s.stats.references, g.data.size() - g.header.cell_count - 1);
+    EXPECT_GT(s.stats.references, soup.size());  // triangles of size 0.2 in cells of ~0.13 span several
+    EXPECT_FALSE(s.stats.sah_cost);
+    EXPECT_EQ(s.stats.bytes, g.bytes());
+}
+
+// Quality, not speed: our SAH BVH within 2% of the SAH cost of Embree's own
+// binary BVH (the bar), on a generated and on real geometry.
+TEST(Stats, SahBuilderQualityMatchesEmbreeBvh2) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 5, 0);
+    add_uv_sphere(soup, glm::vec3(0.5f), 0.3f, 64, 32, 0);
+    std::vector<std::pair<std::string, TriangleSoup>> scenes{{"generated", soup}};
+    const auto dir = test::shared_scenes();
+    if (std::filesystem::exists(dir / "stanford_bunny.glb"))
+        scenes.push_back({"bunny", load_gltf(dir / "stanford_bunny.glb").soup});
+    else
+        std::printf("[ note ] %s absent: only the generated scene is checked\n", dir.string().c_str());
+    for (const auto& [name, s] : scenes) {
+        const Structure ours = build_structure(s, Accel::Sah);
+        const StructureStats embree = embree_bvh2_stats(s, RTC_BUILD_QUALITY_MEDIUM, 8);
+        ASSERT_TRUE(ours.stats.sah_cost && embree.sah_cost);
+        std::printf("[ %s ] SAH cost: ours %.3f, Embree BVH2 %.3f, ratio %.4f\n", name.c_str(), *ours.stats.sah_cost,
+                    *embree.sah_cost, *ours.stats.sah_cost / *embree.sah_cost);
+        EXPECT_LE(*ours.stats.sah_cost, 1.02 * *embree.sah_cost) << name;
+        EXPECT_EQ(embree.references, s.size()) << name;
+        // The LBVH is a Morton tree: worse, but not by more than half.
+        const Structure lbvh = build_structure(s, Accel::Lbvh);
+        EXPECT_LE(*lbvh.stats.sah_cost, 1.5 * *embree.sah_cost) << name;
+    }
+}
+
+}  // namespace
+}  // namespace canopy
