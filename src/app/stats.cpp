@@ -68,6 +68,7 @@ void add_stats_command(CLI::App& app) {
     CLI::Option* accel = nullptr;
     args->structure.add_to(*cmd);
     accel = cmd->get_option("--accel");
+    accel->default_str("all");
     accel->description("Only this structure (sah, lbvh, grid) beside Embree's rows; embree: only Embree's rows. "
                        "Default: all");
     cmd->add_option("--json", args->json, "Also write the table as JSON to this file");
