@@ -663,3 +663,14 @@ TEST_F(Cli, StatsMissingSceneIsInputError) {
     const Result r = run({"stats", "/nonexistent/x.glb"});
     expect_input_error(r, "/nonexistent/x.glb", {"no such file", "cannot open"});
 }
+
+TEST_F(Cli, DeviceChoice) {
+    const Result ok = run({"render", "--device", "0", "--width", "32", "--height", "24", "--out", path("d.png")});
+    ASSERT_EQ(ok.code, 0) << ok;
+    EXPECT_NE(ok.out.find("device: "), std::string::npos) << ok;
+    const Result bad = run({"render", "--device", "99", "--out", path("e.png")});
+    EXPECT_EQ(bad.code, 2) << bad;
+    EXPECT_EQ(count_lines(bad.err), 1) << bad;
+    EXPECT_NE(bad.err.find("--device 99"), std::string::npos) << bad;
+    EXPECT_FALSE(fs::exists(path("e.png")));
+}

@@ -71,6 +71,9 @@ int main(int argc, char** argv) {
     } catch (const canopy::InputError& e) {
         std::fprintf(stderr, "canopy: error: %s\n", e.what());
         return 2;
+    } catch (const canopy::gpu::DeviceChoiceError& e) {
+        std::fprintf(stderr, "canopy: error: %s\n", e.what());
+        return 2;
     } catch (const canopy::gpu::GpuError& e) {
         std::fprintf(stderr, "canopy: error: GPU: %s\n", e.what());
         return 3;

@@ -131,10 +131,10 @@ Context::Context(const ContextOptions& options) {
     if (devices.empty()) throw GpuError("no Vulkan device found (Debian: mesa-vulkan-drivers provides lavapipe)");
     if (options.device >= 0) {
         if (options.device >= static_cast<int>(devices.size()))
-            throw GpuError("--device " + std::to_string(options.device) + ": only " +
+            throw DeviceChoiceError("--device " + std::to_string(options.device) + ": only " +
                            std::to_string(devices.size()) + " Vulkan device(s) present");
         if (!info_of(devices[options.device]).usable)
-            throw GpuError("--device " + std::to_string(options.device) + ": needs Vulkan 1.2 and a compute queue");
+            throw DeviceChoiceError("--device " + std::to_string(options.device) + ": needs Vulkan 1.2 and a compute queue");
         physical_ = devices[options.device];
     } else {
         int best = -1;

@@ -15,6 +15,11 @@ struct GpuError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
+// A --device choice that names no usable device: the user's mistake, not the GPU's.
+struct DeviceChoiceError : GpuError {
+    using GpuError::GpuError;
+};
+
 // Throws GpuError naming the call when `result` is not VK_SUCCESS.
 void check(VkResult result, const char* call);
 
