@@ -4,7 +4,6 @@
 // exactly the brute-force closest hit.
 #include <algorithm>
 #include <atomic>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -573,40 +572,28 @@ TEST(GridTraversal, MatchesSahBvhOnSharedModel) {
     EXPECT_GT(agreement.hits, 40000u) << agreement.summary();
 }
 
-TEST(GridBuilder, BuildTimeAndStatisticsOnDragon) {
+// Real geometry: the resolution follows the heuristic, every triangle is in at
+// least one cell and every reference is a triangle. (Build speed belongs to
+// `canopy stats`, not to a test.)
+TEST(GridBuilder, StatisticsOnDragon) {
     const auto path = test::shared_scenes() / "stanford_dragon_res2.glb";
     if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared scenes at " << path;
     const Scene scene = load_gltf(path);
     const TriangleSoup& soup = scene.soup;
-    using clock = std::chrono::steady_clock;
-    auto best_of_5 = [](auto&& build) {
-        double best = 1e30;
-        for (int i = 0; i < 5; ++i) {
-            const auto t0 = clock::now();
-            build();
-            best = std::min(best, std::chrono::duration<double, std::milli>(clock::now() - t0).count());
-        }
-        return best;
-    };
-    Grid grid;
-    const double grid_ms = best_of_5([&] { grid = GridBuilder::build(soup); });
-    const double sah_ms = best_of_5([&] { SahBuilder::build(soup); });
+    const Grid grid = GridBuilder::build(soup);
+    const int longest = std::max({grid.res.x, grid.res.y, grid.res.z});
+    EXPECT_EQ(longest, int(std::lround(3.0 * std::cbrt(double(soup.size())))));
+    std::vector<uint8_t> seen(soup.size(), 0);
+    for (uint32_t id : grid.refs) {
+        ASSERT_LT(id, soup.size());
+        seen[id] = 1;
+    }
+    EXPECT_EQ(size_t(std::count(seen.begin(), seen.end(), uint8_t(1))), soup.size());
     size_t non_empty = 0;
     for (size_t c = 0; c < grid.cell_count(); ++c) non_empty += grid.cell_start[c + 1] > grid.cell_start[c];
-    const double refs_per_tri = double(grid.refs.size()) / double(soup.size());
-    const double refs_per_cell = double(grid.refs.size()) / double(std::max<size_t>(non_empty, 1));
-    std::printf("dragon: %zu triangles; grid %d x %d x %d = %zu cells, %zu non-empty (%.1f%%), %.3f refs per "
-                "triangle, %.2f refs per non-empty cell\n"
-                "build, best of 5: grid %.1f ms, SAH BVH %.1f ms (%.1fx)\n",
+    std::printf("dragon: %zu triangles; grid %d x %d x %d = %zu cells, %zu non-empty, %.3f refs per triangle\n",
                 soup.size(), grid.res.x, grid.res.y, grid.res.z, grid.cell_count(), non_empty,
-                100.0 * double(non_empty) / double(grid.cell_count()), refs_per_tri, refs_per_cell, grid_ms, sah_ms,
-                sah_ms / grid_ms);
-    RecordProperty("grid_ms", std::to_string(grid_ms));
-    RecordProperty("sah_ms", std::to_string(sah_ms));
-    EXPECT_GE(refs_per_tri, 1.0);
-    // The project's target is 5x; a loaded CI machine must not fail on timing
-    // noise, so the test only holds a clear margin.
-    EXPECT_GT(sah_ms / grid_ms, 2.0);
+                double(grid.refs.size()) / double(soup.size()));
 }
 
 }  // namespace

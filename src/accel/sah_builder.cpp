@@ -13,11 +13,17 @@
 //
 // Parallel on all cores (TBB): large nodes bin in parallel (per-task bins,
 // merged), and the two children of a node are built as parallel tasks.
+//
+// The hot loops use SSE2 (the x86-64 baseline) directly: a box is two
+// four-wide registers, and one centroid gives its three bin indices at once.
 #include "accel/sah_builder.h"
 
 #include <algorithm>
 #include <atomic>
 #include <bit>
+#include <memory>
+
+#include <immintrin.h>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -30,106 +36,137 @@ namespace {
 constexpr int kMaxBins = 32;
 constexpr uint32_t kParallelBinning = 1u << 15;  // primitives above which a node bins in parallel
 constexpr uint32_t kParallelChildren = 1u << 10; // primitives above which children are separate tasks
+constexpr uint32_t kTwoBinSets = 64;             // primitives from which binning alternates two bin sets
+
+// A box in two SSE registers; lane 3 carries no meaning.
+struct Box {
+    __m128 lo = _mm_set1_ps(1e30f);
+    __m128 hi = _mm_set1_ps(-1e30f);
+    void grow(__m128 l, __m128 h) {
+        lo = _mm_min_ps(lo, l);
+        hi = _mm_max_ps(hi, h);
+    }
+    void grow(const Box& b) { grow(b.lo, b.hi); }
+    // Half the surface area, 0 when empty: every SAH term scales alike, so the
+    // factor 2 would change no decision.
+    float half_area() const {
+        const __m128 e = _mm_max_ps(_mm_sub_ps(hi, lo), _mm_setzero_ps());
+        const __m128 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1)));  // xy, yz, zx
+        return _mm_cvtss_f32(_mm_add_ss(_mm_add_ss(p, _mm_shuffle_ps(p, p, 1)), _mm_movehl_ps(p, p)));
+    }
+    Aabb aabb() const {
+        alignas(16) float l[4], h[4];
+        _mm_store_ps(l, lo);
+        _mm_store_ps(h, hi);
+        return Aabb{glm::vec3(l[0], l[1], l[2]), glm::vec3(h[0], h[1], h[2])};
+    }
+};
 
 // A primitive reference in 32 aligned bytes: the box, with the triangle id in
-// the bits of lo.w (ids < 2^28 are never NaN patterns, and w never takes part
-// in a decision).
+// the bits of lane 3 of lo (ids < 2^28 are never NaN patterns, and lane 3
+// never takes part in a decision).
 struct alignas(32) PrimRef {
-    glm::vec4 lo;
-    glm::vec4 hi;
+    __m128 lo, hi;
     PrimRef() = default;
-    PrimRef(const Aabb& b, uint32_t id) : lo(b.lo, std::bit_cast<float>(id)), hi(b.hi, 0.0f) {}
-    uint32_t id() const { return std::bit_cast<uint32_t>(lo.w); }
-    glm::vec3 center2() const { return glm::vec3(lo) + glm::vec3(hi); }  // twice the centroid: no halving
+    PrimRef(const Aabb& b, uint32_t id)
+        : lo(_mm_setr_ps(b.lo.x, b.lo.y, b.lo.z, std::bit_cast<float>(id))), hi(_mm_setr_ps(b.hi.x, b.hi.y, b.hi.z, 0.0f)) {}
+    uint32_t id() const { return static_cast<uint32_t>(_mm_cvtsi128_si32(_mm_shuffle_epi32(_mm_castps_si128(lo), 3))); }
+    __m128 center2() const { return _mm_add_ps(lo, hi); }  // twice the centroid: no halving
 };
+
+float lane(__m128 v, int i) {
+    alignas(16) float f[4];
+    _mm_store_ps(f, v);
+    return f[i];
+}
 
 // Plain data, cleared explicitly: a node touches only the bins it uses, so
-// small nodes do not pay for initialising kMaxBins of them. Four-wide bounds,
-// so the compiler can keep each min/max in one SIMD register.
-struct alignas(16) Bin {
-    glm::vec4 lo, hi;
-    uint32_t count;
-    void clear() {
-        lo = glm::vec4(1e30f);
-        hi = glm::vec4(-1e30f);
-        count = 0;
-    }
-    Aabb box() const { return Aabb{glm::vec3(lo), glm::vec3(hi)}; }
-    void add(const glm::vec4& plo, const glm::vec4& phi) {
-        lo = glm::min(lo, plo);
-        hi = glm::max(hi, phi);
-        ++count;
-    }
-    void merge(const Bin& b) {
-        lo = glm::min(lo, b.lo);
-        hi = glm::max(hi, b.hi);
-        count += b.count;
-    }
-    float area() const {
-        glm::vec3 e = glm::max(glm::vec3(hi - lo), glm::vec3(0.0f));
-        return 2.0f * (e.x * e.y + e.y * e.z + e.z * e.x);
-    }
-};
-
+// small nodes do not pay for initialising kMaxBins of them.
 struct AxisBins {
-    Bin b[3][kMaxBins];
+    Box box[3][kMaxBins];
+    uint32_t count[3][kMaxBins];
     void clear(int nb) {
-        for (auto& axis : b)
-            for (int k = 0; k < nb; ++k) axis[k].clear();
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < nb; ++k) {
+                box[a][k] = Box{};
+                count[a][k] = 0;
+            }
+    }
+    void merge(const AxisBins& o, int nb) {
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < nb; ++k) {
+                box[a][k].grow(o.box[a][k]);
+                count[a][k] += o.count[a][k];
+            }
+    }
+    void add(__m128i k, const PrimRef& p) {
+        const int k0 = _mm_cvtsi128_si32(k), k1 = _mm_cvtsi128_si32(_mm_srli_si128(k, 4)),
+                  k2 = _mm_cvtsi128_si32(_mm_srli_si128(k, 8));
+        box[0][k0].grow(p.lo, p.hi);
+        box[1][k1].grow(p.lo, p.hi);
+        box[2][k2].grow(p.lo, p.hi);
+        ++count[0][k0];
+        ++count[1][k1];
+        ++count[2][k2];
     }
 };
 
-// Which bin a centroid falls in, per axis; the one mapping binning and
-// partitioning share, so both see the same split.
+// Which bin a centroid falls in, on all three axes at once; the one mapping
+// binning and partitioning share, so both see the same split.
 struct Binner {
-    glm::vec3 lo, scale;
-    int bins;
-    Binner(const Aabb& centroids, int nbins) : lo(centroids.lo), bins(nbins) {
-        glm::vec3 e = centroids.extent();
-        for (int a = 0; a < 3; ++a) scale[a] = e[a] > 0.0f ? nbins / e[a] : 0.0f;
+    __m128 lo, scale, top;
+    Binner(const Box& centroids, int nbins) : lo(centroids.lo), top(_mm_set1_ps(static_cast<float>(nbins - 1))) {
+        alignas(16) float s[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+        for (int a = 0; a < 3; ++a) {
+            const float e = lane(centroids.hi, a) - lane(centroids.lo, a);
+            s[a] = e > 0.0f ? nbins / e : 0.0f;
+        }
+        scale = _mm_load_ps(s);
     }
-    int bin(const glm::vec3& c, int axis) const {
-        return std::clamp(static_cast<int>((c[axis] - lo[axis]) * scale[axis]), 0, bins - 1);
+    // Bin coordinates before clamping: bin k holds [k, k+1).
+    __m128 position(__m128 c) const { return _mm_mul_ps(_mm_sub_ps(c, lo), scale); }
+    __m128i bins3(__m128 c) const {
+        return _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(position(c), _mm_setzero_ps()), top));
     }
-    glm::ivec3 bins3(const glm::vec3& c) const {
-        return glm::clamp(glm::ivec3((c - lo) * scale), glm::ivec3(0), glm::ivec3(bins - 1));
-    }
+    bool flat(int axis) const { return lane(scale, axis) == 0.0f; }  // all centroids on one plane
 };
 
 struct Task {
     uint32_t node, begin, end;
-    Aabb box, centroids;  // of the primitives' boxes and of their doubled centroids
+    Box box, centroids;  // of the primitives' boxes and of their doubled centroids
     int depth;
+};
+
+// How a node is split: children [begin, mid) and [mid, end) with their bounds.
+struct Children {
+    uint32_t mid;
+    Box lbox, lcen, rbox, rcen;
 };
 
 class Build {
 public:
-    Build(const TriangleSoup& soup, const SahBuilder::Config& config) : config_(config) {
+    Build(const TriangleSoup& soup, const SahBuilder::Config& config) : soup_(soup), config_(config) {
         config_.bins = std::clamp(config_.bins, 2, kMaxBins);
         config_.max_leaf_size = std::max(config_.max_leaf_size, 1);
         const size_t n = soup.size();
         refs_.resize(n);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                Aabb b = soup.triangles[i].bounds();
-                refs_[i] = PrimRef(b, static_cast<uint32_t>(i));
-            }
-        });
         nodes_.resize(n > 0 ? 2 * n - 1 : 1);
-        next_node_ = 1;
     }
 
     Bvh run() {
         Bvh bvh;
-        if (!refs_.empty()) {
-            struct Bounds { Aabb box, centroids; };
-            Bounds all = tbb::parallel_reduce(
-                tbb::blocked_range<size_t>(0, refs_.size(), 8192), Bounds{},
+        const size_t n = soup_.size();
+        if (n > 0) {
+            // The references and the root's bounds in one pass.
+            struct Bounds { Box box, centroids; };
+            const Bounds all = tbb::parallel_reduce(
+                tbb::blocked_range<size_t>(0, n, 4096), Bounds{},
                 [&](const tbb::blocked_range<size_t>& r, Bounds b) {
                     for (size_t i = r.begin(); i != r.end(); ++i) {
-                        b.box.lo = glm::min(b.box.lo, glm::vec3(refs_[i].lo));
-                        b.box.hi = glm::max(b.box.hi, glm::vec3(refs_[i].hi));
-                        b.centroids.grow(refs_[i].center2());
+                        const PrimRef p(soup_.triangles[i].bounds(), static_cast<uint32_t>(i));
+                        refs_[i] = p;
+                        b.box.grow(p.lo, p.hi);
+                        b.centroids.grow(p.center2(), p.center2());
                     }
                     return b;
                 },
@@ -138,12 +175,14 @@ public:
                     a.centroids.grow(b.centroids);
                     return a;
                 });
-            node(Task{0, 0, static_cast<uint32_t>(refs_.size()), all.box, all.centroids, 0});
+            build(Task{0, 0, static_cast<uint32_t>(n), all.box, all.centroids, 0});
         }
         nodes_.resize(next_node_);
         bvh.nodes = std::move(nodes_);
-        bvh.prim_indices.resize(refs_.size());
-        for (size_t i = 0; i < refs_.size(); ++i) bvh.prim_indices[i] = refs_[i].id();
+        bvh.prim_indices.resize(n);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 8192), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) bvh.prim_indices[i] = refs_[i].id();
+        });
         return bvh;
     }
 
@@ -153,16 +192,25 @@ private:
         int bin = 0;             // left side holds bins [0, bin]...
         int bins = 0;            // ...of this many
         float cost = 0.0f;       // area-weighted: C_trav*A + C_tri*(A_L*N_L + A_R*N_R)
-        Bin left, right;
+        Box left, right;
     };
 
-    void bin_range(AxisBins& bins, const Binner& binner, uint32_t begin, uint32_t end) const {
-        for (uint32_t i = begin; i < end; ++i) {
-            const PrimRef& p = refs_[i];
-            const glm::vec3 c = p.center2();
-            const glm::ivec3 k = binner.bins3(c);
-            for (int a = 0; a < 3; ++a) bins.b[a][k[a]].add(p.lo, p.hi);
+    void bin_range(AxisBins& bins, const Binner& binner, uint32_t begin, uint32_t end, int nb) const {
+        if (end - begin < kTwoBinSets) {
+            for (uint32_t i = begin; i < end; ++i) bins.add(binner.bins3(refs_[i].center2()), refs_[i]);
+            return;
         }
+        // Neighbouring triangles mostly share bins; alternating two sets of bins
+        // halves the chains of read-modify-writes to one bin.
+        AxisBins odd;
+        odd.clear(nb);
+        uint32_t i = begin;
+        for (; i + 1 < end; i += 2) {
+            bins.add(binner.bins3(refs_[i].center2()), refs_[i]);
+            odd.add(binner.bins3(refs_[i + 1].center2()), refs_[i + 1]);
+        }
+        if (i < end) bins.add(binner.bins3(refs_[i].center2()), refs_[i]);
+        bins.merge(odd, nb);
     }
 
     // Bins per axis: the configured count, fewer for small nodes, where a
@@ -175,45 +223,46 @@ private:
         AxisBins bins;
         bins.clear(nb);
         if (t.end - t.begin >= kParallelBinning) {
-            AxisBins empty;
-            empty.clear(nb);
             bins = tbb::parallel_reduce(
-                tbb::blocked_range<uint32_t>(t.begin, t.end, 4096), empty,
+                tbb::blocked_range<uint32_t>(t.begin, t.end, 8192), bins,
                 [&](const tbb::blocked_range<uint32_t>& r, AxisBins b) {
-                    bin_range(b, binner, r.begin(), r.end());
+                    bin_range(b, binner, r.begin(), r.end(), nb);
                     return b;
                 },
                 [nb](AxisBins a, const AxisBins& b) {
-                    for (int axis = 0; axis < 3; ++axis)
-                        for (int k = 0; k < nb; ++k) a.b[axis][k].merge(b.b[axis][k]);
+                    a.merge(b, nb);
                     return a;
                 });
         } else {
-            bin_range(bins, binner, t.begin, t.end);
+            bin_range(bins, binner, t.begin, t.end, nb);
         }
         // Sweep each axis from the right storing only the cost share, then from
         // the left evaluating every boundary; the chosen split's two boxes are
         // merged from its bins afterwards.
         Split best;
-        const float area = t.box.area();
+        const float area = t.box.half_area();
         float right_cost[kMaxBins];
         uint32_t right_count[kMaxBins];
         for (int axis = 0; axis < 3; ++axis) {
-            if (binner.scale[axis] == 0.0f) continue;  // all centroids on one plane: no split on this axis
-            const Bin* b = bins.b[axis];
-            Bin acc;
-            acc.clear();
+            if (binner.flat(axis)) continue;  // no split on this axis
+            const Box* b = bins.box[axis];
+            const uint32_t* c = bins.count[axis];
+            Box acc;
+            uint32_t count = 0;
             for (int k = nb - 1; k > 0; --k) {
-                acc.merge(b[k]);
-                right_cost[k] = acc.area() * acc.count;
-                right_count[k] = acc.count;
+                acc.grow(b[k]);
+                count += c[k];
+                right_cost[k] = acc.half_area() * count;
+                right_count[k] = count;
             }
-            acc.clear();
+            acc = Box{};
+            count = 0;
             for (int k = 0; k < nb - 1; ++k) {
-                acc.merge(b[k]);
-                if (acc.count == 0 || right_count[k + 1] == 0) continue;
+                acc.grow(b[k]);
+                count += c[k];
+                if (count == 0 || right_count[k + 1] == 0) continue;
                 const float cost = config_.traversal_cost * area +
-                                   config_.triangle_cost * (acc.area() * acc.count + right_cost[k + 1]);
+                                   config_.triangle_cost * (acc.half_area() * count + right_cost[k + 1]);
                 if (best.axis < 0 || cost < best.cost) {
                     best.axis = axis;
                     best.bin = k;
@@ -223,92 +272,132 @@ private:
         }
         if (best.axis >= 0) {
             best.bins = nb;
-            best.left.clear();
-            best.right.clear();
-            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).merge(bins.b[best.axis][k]);
+            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).grow(bins.box[best.axis][k]);
         }
         return best;
     }
 
-    void make_leaf(const Task& t) {
-        BvhNode& n = nodes_[t.node];
-        n.box = t.box;
-        n.first = t.begin;
-        n.count = t.end - t.begin;
-    }
-
     // Splits at the middle after ordering by centroid on the longest centroid
     // axis (ties by id, so identical centroids still split): the fallback where
-    // SAH cannot or must not decide. Returns the children's tasks' bounds.
-    uint32_t median_split(const Task& t, Aabb& lbox, Aabb& lcen, Aabb& rbox, Aabb& rcen) {
-        const int axis = t.centroids.longest_axis();
-        const uint32_t mid = t.begin + (t.end - t.begin) / 2;
-        std::nth_element(refs_.begin() + t.begin, refs_.begin() + mid, refs_.begin() + t.end,
+    // SAH cannot or must not decide.
+    void median_split(const Task& t, Children& c) {
+        const __m128 e = _mm_sub_ps(t.centroids.hi, t.centroids.lo);
+        const float ex = lane(e, 0), ey = lane(e, 1), ez = lane(e, 2);
+        const int axis = (ex >= ey && ex >= ez) ? 0 : (ey >= ez ? 1 : 2);
+        c.mid = t.begin + (t.end - t.begin) / 2;
+        std::nth_element(refs_.begin() + t.begin, refs_.begin() + c.mid, refs_.begin() + t.end,
                          [axis](const PrimRef& a, const PrimRef& b) {
-                             float ca = a.center2()[axis], cb = b.center2()[axis];
+                             const float ca = lane(a.center2(), axis), cb = lane(b.center2(), axis);
                              return ca < cb || (ca == cb && a.id() < b.id());
                          });
-        bounds(t.begin, mid, lbox, lcen);
-        bounds(mid, t.end, rbox, rcen);
-        return mid;
+        bounds(t.begin, c.mid, c.lbox, c.lcen);
+        bounds(c.mid, t.end, c.rbox, c.rcen);
     }
 
-    void bounds(uint32_t begin, uint32_t end, Aabb& box, Aabb& centroids) const {
+    void bounds(uint32_t begin, uint32_t end, Box& box, Box& centroids) const {
         for (uint32_t i = begin; i < end; ++i) {
-            box.lo = glm::min(box.lo, glm::vec3(refs_[i].lo));
-            box.hi = glm::max(box.hi, glm::vec3(refs_[i].hi));
-            centroids.grow(refs_[i].center2());
+            box.grow(refs_[i].lo, refs_[i].hi);
+            centroids.grow(refs_[i].center2(), refs_[i].center2());
         }
     }
 
-    void node(const Task& t) {
+    // Decides a node: false for a leaf, else partitions its references and
+    // fills the children's ranges and bounds.
+    bool split(const Task& t, Children& c) {
         const uint32_t n = t.end - t.begin;
         const bool fits = n <= static_cast<uint32_t>(config_.max_leaf_size);
-        if (n <= 1) return make_leaf(t);
-
-        uint32_t mid;
-        Aabb lbox, lcen, rbox, rcen;
+        if (n <= 1) return false;
         if (t.depth >= config_.max_depth) {
-            if (fits) return make_leaf(t);
-            mid = median_split(t, lbox, lcen, rbox, rcen);
-        } else {
-            const Split split = best_split(t);
-            const float leaf_cost = config_.triangle_cost * n * t.box.area();
-            if (fits && (split.axis < 0 || split.cost >= leaf_cost)) return make_leaf(t);
-            if (split.axis < 0) {
-                mid = median_split(t, lbox, lcen, rbox, rcen);  // identical centroids, too many for one leaf
-            } else {
-                const Binner binner(t.centroids, split.bins);
-                const int axis = split.axis, last = split.bin;
-                // Hoare partition; the children's centroid bounds are gathered on
-                // the way (their boxes came from the bins).
-                uint32_t i = t.begin, j = t.end;
-                for (;;) {
-                    while (i < j && binner.bin(refs_[i].center2(), axis) <= last) lcen.grow(refs_[i++].center2());
-                    while (i < j && binner.bin(refs_[j - 1].center2(), axis) > last) rcen.grow(refs_[--j].center2());
-                    if (i >= j) break;
-                    std::swap(refs_[i], refs_[j - 1]);
-                }
-                mid = i;
-                lbox = split.left.box();
-                rbox = split.right.box();
+            if (fits) return false;
+            median_split(t, c);
+            return true;
+        }
+        const Split s = best_split(t);
+        const float leaf_cost = config_.triangle_cost * n * t.box.half_area();
+        if (fits && (s.axis < 0 || s.cost >= leaf_cost)) return false;
+        if (s.axis < 0) {
+            median_split(t, c);  // identical centroids, too many for one leaf
+            return true;
+        }
+        // Hoare partition on "bin <= s.bin", i.e. position < s.bin + 1; the
+        // children's centroid bounds are gathered on the way (their boxes came
+        // from the bins).
+        const Binner binner(t.centroids, s.bins);
+        const __m128 limit = _mm_set1_ps(static_cast<float>(s.bin + 1));
+        const int mask = 1 << s.axis;
+        auto left_of = [&](__m128 c2) { return (_mm_movemask_ps(_mm_cmplt_ps(binner.position(c2), limit)) & mask) != 0; };
+        uint32_t i = t.begin, j = t.end;
+        for (;;) {
+            while (i < j) {
+                const __m128 c2 = refs_[i].center2();
+                if (!left_of(c2)) break;
+                c.lcen.grow(c2, c2);
+                ++i;
             }
+            while (i < j) {
+                const __m128 c2 = refs_[j - 1].center2();
+                if (left_of(c2)) break;
+                c.rcen.grow(c2, c2);
+                --j;
+            }
+            if (i >= j) break;
+            std::swap(refs_[i], refs_[j - 1]);
         }
-        const uint32_t left = next_node_.fetch_add(2);
-        BvhNode& self = nodes_[t.node];
-        self.box = t.box;
-        self.first = left;
-        self.count = 0;
-        const Task a{left, t.begin, mid, lbox, lcen, t.depth + 1};
-        const Task b{left + 1, mid, t.end, rbox, rcen, t.depth + 1};
-        if (n >= kParallelChildren) {
-            tbb::parallel_invoke([&] { node(a); }, [&] { node(b); });
-        } else {
-            node(a);
-            node(b);
-        }
+        c.mid = i;
+        c.lbox = s.left;
+        c.rbox = s.right;
+        return true;
     }
 
+    static void set(BvhNode& node, const Box& box, uint32_t first, uint32_t count) {
+        node.box = box.aabb();
+        node.first = first;
+        node.count = count;
+    }
+
+    // A node with many primitives: its children go to the shared array and are
+    // built as parallel tasks.
+    void build(const Task& t) {
+        if (t.end - t.begin < kParallelChildren) return build_subtree(t);
+        Children c;
+        if (!split(t, c)) return set(nodes_[t.node], t.box, t.begin, t.end - t.begin);
+        const uint32_t left = next_node_.fetch_add(2);
+        set(nodes_[t.node], t.box, left, 0);
+        const Task a{left, t.begin, c.mid, c.lbox, c.lcen, t.depth + 1};
+        const Task b{left + 1, c.mid, t.end, c.rbox, c.rcen, t.depth + 1};
+        tbb::parallel_invoke([&] { build(a); }, [&] { build(b); });
+    }
+
+    // A small subtree is built serially into a private buffer and then takes
+    // its range of the shared array with one atomic add, so the cores do not
+    // contend for the node counter once per node.
+    void build_subtree(const Task& t) {
+        std::vector<BvhNode> local;
+        local.reserve(2 * static_cast<size_t>(t.end - t.begin) - 1);
+        local.emplace_back();
+        build_local(Task{0, t.begin, t.end, t.box, t.centroids, t.depth}, local);
+        const uint32_t base = local.size() > 1 ? next_node_.fetch_add(static_cast<uint32_t>(local.size() - 1)) : 0;
+        // Local index k >= 1 lands at base + k - 1; leaves point at references, which stay.
+        auto place = [&](BvhNode node) {
+            if (!node.is_leaf()) node.first += base - 1;
+            return node;
+        };
+        nodes_[t.node] = place(local[0]);
+        for (size_t k = 1; k < local.size(); ++k) nodes_[base + k - 1] = place(local[k]);
+    }
+
+    void build_local(const Task& t, std::vector<BvhNode>& local) {
+        Children c;
+        if (!split(t, c)) return set(local[t.node], t.box, t.begin, t.end - t.begin);
+        const uint32_t left = static_cast<uint32_t>(local.size());
+        local.emplace_back();
+        local.emplace_back();
+        set(local[t.node], t.box, left, 0);
+        build_local(Task{left, t.begin, c.mid, c.lbox, c.lcen, t.depth + 1}, local);
+        build_local(Task{left + 1, c.mid, t.end, c.rbox, c.rcen, t.depth + 1}, local);
+    }
+
+    const TriangleSoup& soup_;
     SahBuilder::Config config_;
     LargeVector<PrimRef> refs_;
     LargeVector<BvhNode> nodes_;
