@@ -4,7 +4,6 @@
 // returns exactly the brute-force closest hit.
 #include <algorithm>
 #include <bit>
-#include <chrono>
 #include <cstring>
 #include <functional>
 #include <iostream>
