@@ -414,38 +414,6 @@ TEST(GridTraversal, MatchesBruteForceOnRandomSoup) {
     EXPECT_GT(c.hits, 20000u) << c.summary();
 }
 
-TEST(GridTraversal, MatchesBruteForceOnClosedSphere) {
-    TriangleSoup soup;
-    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 48, 24, 0);
-    const FlatGrid flat = flatten_grid(GridBuilder::build(soup), soup);
-    Agreement a = check_against_brute_force(soup, flat, test::mixed_rays(soup, 100000, 41));
-    EXPECT_GT(a.hits, 50000u) << a.summary();
-    // Watertight: every ray from inside the closed sphere hits it.
-    std::vector<Ray> inside =
-        test::rays_from_inside(Aabb{glm::vec3(0.0f, -0.5f, -0.2f), glm::vec3(0.6f, 0.1f, 0.4f)}, 100000, 42);
-    Agreement b = check_against_brute_force(soup, flat, inside);
-    EXPECT_EQ(b.hits, inside.size()) << b.summary();
-}
-
-TEST(GridTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
-    // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
-    TriangleSoup soup;
-    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
-    add_uv_sphere(soup, glm::vec3(0), 1.0f, 48, 24, 1);
-    const FlatGrid flat = flatten_grid(GridBuilder::build(soup), soup);
-    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 43);
-    std::vector<Hit> brute(rays.size()), grid(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        brute[i] = trace_closest_brute_force(soup, rays[i]);
-        grid[i] = trace_closest_cpu(flat, rays[i]);
-    });
-    Agreement a = test::expect_exact(rays, brute, grid);
-    EXPECT_EQ(a.hits, rays.size()) << a.summary();
-    size_t sphere_hits = 0;
-    for (const Hit& h : grid) sphere_hits += h.triangle >= 12;
-    EXPECT_GT(sphere_hits, 5000u);
-}
-
 TEST(GridTraversal, MatchesBruteForceWithTrianglesOnCellPlanes) {
     // The unit cube in 16^3 cells (plane i is exactly i / 16), with axis-aligned
     // quads lying on cell planes, their edges on cell planes too.

@@ -150,39 +150,5 @@ TEST(SahBuilder, SingleTriangleIsARootLeaf) {
     EXPECT_FALSE(is_hit(trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, 1)))));
 }
 
-TEST(CpuTraversal, MatchesBruteForceOnRandomSoup) {
-    TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 11, 0);
-    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 12));
-    EXPECT_GT(a.hits, 40000u) << a.summary();
-}
-
-TEST(CpuTraversal, MatchesBruteForceOnClosedSphere) {
-    TriangleSoup soup;
-    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 64, 32, 0);
-    Agreement a = check_against_brute_force(soup, test::mixed_rays(soup, 100000, 13));
-    EXPECT_GT(a.hits, 50000u) << a.summary();
-    // Watertight: every ray from inside the closed sphere hits it.
-    std::vector<Ray> inside = test::rays_from_inside(Aabb{glm::vec3(0.0f, -0.5f, -0.2f), glm::vec3(0.6f, 0.1f, 0.4f)},
-                                                     20000, 14);
-    Agreement b = check_against_brute_force(soup, inside);
-    EXPECT_EQ(b.hits, inside.size()) << b.summary();
-}
-
-TEST(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
-    // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
-    TriangleSoup soup;
-    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
-    add_uv_sphere(soup, glm::vec3(0), 1.0f, 64, 32, 1);
-    // Rays from around the sphere: every one hits the sphere or the walls.
-    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
-    Agreement a = check_against_brute_force(soup, rays);
-    EXPECT_EQ(a.hits, rays.size()) << a.summary();
-    size_t sphere_hits = 0;
-    const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
-    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(flat, rays[i]).triangle >= 12;
-    EXPECT_GT(sphere_hits, 500u);
-}
-
 }  // namespace
 }  // namespace canopy

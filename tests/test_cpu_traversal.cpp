@@ -1,0 +1,67 @@
+// The CPU reference traversal of every structure returns exactly the
+// brute-force closest hit (same triangle test, so bit for bit, ids differing
+// only on exact ties) on the scenes every structure must handle. The
+// structure-specific cases live beside each builder's own tests.
+#include <glm/gtc/matrix_transform.hpp>
+#include <tbb/parallel_for.h>
+
+#include "accel/cpu_traversal.h"
+#include "accel/structure.h"
+#include "scene/generators.h"
+#include "test_support.h"
+
+namespace canopy {
+namespace {
+
+class CpuTraversal : public ::testing::TestWithParam<Accel> {
+protected:
+    test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
+        const Structure s = build_structure(soup, GetParam());
+        std::vector<Hit> brute(rays.size()), traced(rays.size());
+        tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+            brute[i] = trace_closest_brute_force(soup, rays[i]);
+            traced[i] = trace_closest_cpu(s, rays[i]);
+        });
+        return test::expect_exact(rays, brute, traced);
+    }
+};
+
+TEST_P(CpuTraversal, MatchesBruteForceOnRandomSoup) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 11, 0);
+    test::Agreement a = check(soup, test::mixed_rays(soup, 100000, 12));
+    EXPECT_GT(a.hits, 40000u) << a.summary();
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceOnClosedSphere) {
+    TriangleSoup soup;
+    add_uv_sphere(soup, glm::vec3(0.3f, -0.2f, 0.1f), 1.0f, 64, 32, 0);
+    test::Agreement a = check(soup, test::mixed_rays(soup, 100000, 13));
+    EXPECT_GT(a.hits, 50000u) << a.summary();
+    // Watertight: every ray from inside the closed sphere hits it.
+    const std::vector<Ray> inside =
+        test::rays_from_inside(Aabb{glm::vec3(0.0f, -0.5f, -0.2f), glm::vec3(0.6f, 0.1f, 0.4f)}, 100000, 14);
+    test::Agreement b = check(soup, inside);
+    EXPECT_EQ(b.hits, inside.size()) << b.summary();
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
+    // The "teapot in a stadium": a fine sphere of radius 1 in a box 10^4 wide.
+    TriangleSoup soup;
+    add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 64, 32, 1);
+    // Rays from around the sphere: every one hits the sphere or the walls.
+    const std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
+    test::Agreement a = check(soup, rays);
+    EXPECT_EQ(a.hits, rays.size()) << a.summary();
+    const Structure s = build_structure(soup, GetParam());
+    size_t sphere_hits = 0;
+    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(s, rays[i]).triangle >= 12;
+    EXPECT_GT(sphere_hits, 500u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Structures, CpuTraversal, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
+                         [](const ::testing::TestParamInfo<Accel>& info) { return std::string(accel_name(info.param)); });
+
+}  // namespace
+}  // namespace canopy
