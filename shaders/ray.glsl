@@ -4,6 +4,8 @@ struct RayPrep {
     vec3 org;
     vec3 dir;
     vec3 inv_dir;
+    bvec3 still;      // |dir| < 1e-20 on that axis: the ray does not move along it
+    bool any_still;
     int kx, ky, kz;   // watertight test: kz is the axis of largest |dir|
     vec3 shear;       // (dir[kx]/dir[kz], dir[ky]/dir[kz], 1/dir[kz])
     float tmin;
@@ -18,12 +20,12 @@ RayPrep prepare_ray(vec3 org, vec3 dir, float tmin, float tmax) {
     r.dir = dir;
     r.tmin = tmin;
     r.tmax = tmax;
-    // A zero component would give 0 * inf = NaN in the slab test when the origin
-    // lies on a slab plane; a tiny signed value keeps it finite.
-    for (int a = 0; a < 3; ++a) {
-        float d = abs(dir[a]) < 1e-20 ? (dir[a] >= 0.0 ? 1e-20 : -1e-20) : dir[a];
-        r.inv_dir[a] = 1.0 / d;
-    }
+    // Along an axis the ray does not move, 1/dir would give 0 * inf = NaN for
+    // an origin on a slab plane; such axes are marked and the slab test treats
+    // them as an inclusive containment test (the inverse stays finite).
+    r.still = lessThan(abs(dir), vec3(1e-20));
+    r.any_still = any(r.still);
+    r.inv_dir = 1.0 / mix(dir, vec3(1.0), r.still);
     vec3 ad = abs(dir);
     r.kz = ad.x > ad.y ? (ad.x > ad.z ? 0 : 2) : (ad.y > ad.z ? 1 : 2);
     r.kx = (r.kz + 1) % 3;

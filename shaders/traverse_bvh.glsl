@@ -53,7 +53,7 @@ bool trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u,
         bool found = false;
         while (sp > 0) {
             --sp;
-            if (stack_t[sp] <= best) {
+            if (stack_t[sp] <= padded(best)) {
                 cur_index = stack_index[sp]; cur_count = stack_count[sp];
                 found = true;
                 break;

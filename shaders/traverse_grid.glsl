@@ -53,7 +53,7 @@ bool trace_closest_grid(RayPrep r, out float hit_t, out uint hit_id, out float h
 
     // Clip to the grid box. An axis the ray does not move along (|dir| at most
     // 1e-20 of its largest component) bounds nothing if the origin lies in its
-    // slab. The others use 1 / dir itself, not RayPrep's clamped inverse.
+    // slab. The others use 1 / dir itself.
     float dmax = max(abs(r.dir.x), max(abs(r.dir.y), abs(r.dir.z)));
     bvec3 frozen = lessThanEqual(abs(r.dir), vec3(1e-20 * dmax));
     vec3 inv = mix(1.0 / mix(r.dir, vec3(1.0), frozen), vec3(0.0), frozen);

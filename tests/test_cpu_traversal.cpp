@@ -1,6 +1,8 @@
 // The CPU reference traversal of every structure returns exactly the
 // brute-force closest hit (same triangle test, so bit for bit, ids differing
-// only on exact ties) on the scenes every structure must handle. The
+// only on exact ties), 100,000 rays per scene: a uniform random soup, a closed
+// mesh, a teapot in a stadium, triangles on cell planes, a flat scene,
+// thousands of duplicates, rays from inside and from outside the scene. The
 // structure-specific cases live beside each builder's own tests.
 #include <glm/gtc/matrix_transform.hpp>
 #include <tbb/parallel_for.h>
@@ -58,6 +60,50 @@ TEST_P(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
     size_t sphere_hits = 0;
     for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(s, rays[i]).triangle >= 12;
     EXPECT_GT(sphere_hits, 500u);
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceOnCellPlanes) {
+    const TriangleSoup soup = test::lattice_faces(1000, 16);
+    std::vector<Ray> rays = test::mixed_rays(soup, 80000, 17);
+    // Axis-parallel rays along lattice lines, where cell, Morton and slab
+    // boundaries all coincide with triangle edges.
+    std::mt19937_64 rng(18);
+    std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
+    for (int i = 0; i < 20000; ++i) {
+        glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
+        const int a = axis(rng);
+        o[a] = i % 2 ? -1.0f : 17.0f;
+        d[a] = i % 2 ? 1.0f : -1.0f;
+        rays.push_back(make_ray(o, d));
+    }
+    test::Agreement a = check(soup, rays);
+    EXPECT_GT(a.hits, 40000u) << a.summary();
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceOnOneAxisPlane) {
+    const TriangleSoup soup = test::one_axis_plane(2000, 19);
+    test::Agreement a = check(soup, test::mixed_rays(soup, 100000, 20));
+    EXPECT_GT(a.hits, 20000u) << a.summary();
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceOnThousandsOfDuplicates) {
+    const TriangleSoup soup = test::with_duplicates(1000, 3000, 21);
+    test::Agreement a = check(soup, test::mixed_rays(soup, 100000, 22));
+    EXPECT_GT(a.hits, 30000u) << a.summary();
+}
+
+TEST_P(CpuTraversal, MatchesBruteForceFromInsideAndOutsideTheScene) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 3000, 0.1f, 23, 0);
+    // Half the rays start inside the scene's box, half far outside it.
+    std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-0.9f), glm::vec3(0.9f)}, 50000, 24);
+    std::mt19937_64 rng(25);
+    for (int i = 0; i < 50000; ++i) {
+        const glm::vec3 o = 20.0f * test::random_unit(rng);
+        rays.push_back(make_ray(o, test::random_in(rng, Aabb{glm::vec3(-1), glm::vec3(1)}) - o));
+    }
+    test::Agreement a = check(soup, rays);
+    EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 
 INSTANTIATE_TEST_SUITE_P(Structures, CpuTraversal, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),

@@ -181,35 +181,17 @@ TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
 // (identical Morton codes), a tiny dense mesh in a huge sparse box; the mixed
 // rays start both inside the scene and outside its box.
 TEST_P(GpuTracerTest, TrianglesOnCellPlanes) {
-    TriangleSoup soup;
-    std::mt19937_64 rng(61);
-    std::uniform_int_distribution<int> cell(0, 15), axis(0, 2);
-    for (int i = 0; i < 3000; ++i) {
-        const int a = axis(rng);
-        glm::vec3 p(cell(rng), cell(rng), cell(rng));
-        glm::vec3 e1(0.0f), e2(0.0f);
-        e1[(a + 1) % 3] = 1.0f;
-        e2[(a + 2) % 3] = 1.0f;
-        add_quad(soup, p, p + e1, p + e1 + e2, p + e2, 0);  // a unit face on the integer lattice
-    }
+    const TriangleSoup soup = test::lattice_faces(3000, 61);
     check(soup, test::mixed_rays(soup, 100000, 62), 40000, "lattice faces", kIncoherentTolerance, true);
 }
 
 TEST_P(GpuTracerTest, AllTrianglesInOneAxisPlane) {
-    TriangleSoup soup;
-    std::mt19937_64 rng(63);
-    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-    for (int i = 0; i < 5000; ++i) {
-        glm::vec3 a(u(rng), 0.25f, u(rng));
-        soup.add(a, a + glm::vec3(0.05f * u(rng), 0.0f, 0.05f), a + glm::vec3(0.05f, 0.0f, 0.05f * u(rng)), 0);
-    }
+    const TriangleSoup soup = test::one_axis_plane(5000, 63);
     check(soup, test::mixed_rays(soup, 100000, 64), 20000, "flat y = 0.25", kIncoherentTolerance, true);
 }
 
 TEST_P(GpuTracerTest, ThousandsOfDuplicateTriangles) {
-    TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 2000, 0.1f, 65, 0);
-    for (int i = 0; i < 4000; ++i) soup.add(glm::vec3(0.1f, 0.1f, 0.1f), glm::vec3(0.4f, 0.1f, 0.1f), glm::vec3(0.1f, 0.4f, 0.1f), 0);
+    const TriangleSoup soup = test::with_duplicates(2000, 4000, 65);
     check(soup, test::mixed_rays(soup, 100000, 66), 30000, "duplicates", kIncoherentTolerance, true);
 }
 

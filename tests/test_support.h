@@ -81,6 +81,52 @@ inline std::vector<Ray> rays_from_inside(const Aabb& inner, size_t count, uint64
     return rays;
 }
 
+// The hard-case scenes every structure is held to (the structures issue).
+
+// `count` unit faces on the integer lattice [0,16]^3: triangles lying exactly
+// on the planes where grid cells (and Morton cells) meet.
+inline TriangleSoup lattice_faces(int count, uint64_t seed) {
+    TriangleSoup soup;
+    std::mt19937_64 rng(seed);
+    std::uniform_int_distribution<int> cell(0, 15), axis(0, 2);
+    for (int i = 0; i < count; ++i) {
+        const int a = axis(rng);
+        glm::vec3 p(cell(rng), cell(rng), cell(rng));
+        glm::vec3 e1(0.0f), e2(0.0f);
+        e1[(a + 1) % 3] = 1.0f;
+        e2[(a + 2) % 3] = 1.0f;
+        soup.add(p, p + e1, p + e1 + e2, 0);
+        soup.add(p, p + e1 + e2, p + e2, 0);
+    }
+    return soup;
+}
+
+// `count` small triangles all in the plane y = 0.25: flat bounds everywhere.
+inline TriangleSoup one_axis_plane(int count, uint64_t seed) {
+    TriangleSoup soup;
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+    for (int i = 0; i < count; ++i) {
+        glm::vec3 a(u(rng), 0.25f, u(rng));
+        soup.add(a, a + glm::vec3(0.05f * u(rng), 0.0f, 0.05f), a + glm::vec3(0.05f, 0.0f, 0.05f * u(rng)), 0);
+    }
+    return soup;
+}
+
+// A random soup of `others` triangles plus `copies` copies of one triangle:
+// identical boxes, centroids and Morton codes.
+inline TriangleSoup with_duplicates(int others, int copies, uint64_t seed) {
+    TriangleSoup soup;
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(-1.0f, 1.0f), s(-0.1f, 0.1f);
+    for (int i = 0; i < others; ++i) {
+        glm::vec3 a(u(rng), u(rng), u(rng));
+        soup.add(a, a + glm::vec3(s(rng), s(rng), s(rng)), a + glm::vec3(s(rng), s(rng), s(rng)), 0);
+    }
+    for (int i = 0; i < copies; ++i) soup.add(glm::vec3(0.1f, 0.1f, 0.1f), glm::vec3(0.4f, 0.1f, 0.1f), glm::vec3(0.1f, 0.4f, 0.1f), 0);
+    return soup;
+}
+
 struct Agreement {
     size_t rays = 0, hits = 0;       // hits counted in the reference
     size_t hit_miss_differ = 0;      // one tracer hit, the other missed

@@ -47,7 +47,7 @@ Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
         for (;;) {
             if (sp == 0) return hit;
             cur = stack[--sp];
-            if (cur.t <= best) break;
+            if (cur.t <= padded(best)) break;
         }
     }
 }

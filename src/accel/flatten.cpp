@@ -1,5 +1,6 @@
 #include "accel/flatten.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -24,6 +25,13 @@ FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
     out.triangles.resize(n_prims);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n_prims, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
+            // Leaf order reads the soup at random: fetch a few ahead so the misses overlap.
+            constexpr size_t kAhead = 16;
+            if (i + kAhead < r.end()) {
+                const char* t = reinterpret_cast<const char*>(&soup.triangles[bvh.prim_indices[i + kAhead]]);
+                __builtin_prefetch(t);
+                __builtin_prefetch(t + sizeof(Triangle) - 1);
+            }
             const uint32_t id = bvh.prim_indices[i];
             const Triangle& t = soup.triangles[id];
             out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), 0, to_gl(t.v[2]), 0};
@@ -50,8 +58,17 @@ FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
     }
 
     const size_t n = bvh.nodes.size();
-    std::vector<uint32_t> gpu_index(n, gl::kInvalidChild);
-    std::vector<int> depth(n, 0);
+    // Large, fresh and short-lived: huge pages (accel/large_alloc.h), rounded
+    // up to one where a quarter of one or more, as 4 KiB faults cost more.
+    constexpr size_t kHugePage = size_t(2) << 20;
+    LargeVector<uint32_t> gpu_index;
+    LargeVector<int> depth;
+    if (n * sizeof(uint32_t) >= kHugePage / 4) {
+        gpu_index.reserve(std::max(n, kHugePage / sizeof(uint32_t)));
+        depth.reserve(std::max(n, kHugePage / sizeof(int)));
+    }
+    gpu_index.assign(n, gl::kInvalidChild);
+    depth.assign(n, 0);
     uint32_t interior = 0;
     depth[0] = 1;
     for (size_t i = 0; i < n; ++i) {

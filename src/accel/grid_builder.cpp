@@ -28,9 +28,18 @@
 // where one axis spans a single cell the test is 2D (3 edge axes).
 #include "accel/grid_builder.h"
 
+#include "accel/large_alloc.h"
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <memory>
 #include <stdexcept>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -158,6 +167,31 @@ struct SatAxes {
     }
 };
 
+// Reserves a std::vector's storage (fresh), asking for transparent
+// huge pages on the 2 MiB-aligned part of it: the output layouts are plain
+// std::vectors, and their 4 KiB page faults cost more than filling them.
+template <class T>
+void reserve_huge(std::vector<T>& v, size_t n) {
+    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+    // 2 MiB of slack, so that the end of the used part lies on a huge page.
+    v.reserve(n * sizeof(T) >= kHuge ? n + kHuge / sizeof(T) : n);
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    const uintptr_t begin = (reinterpret_cast<uintptr_t>(v.data()) + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t end = (reinterpret_cast<uintptr_t>(v.data() + v.capacity())) & ~(kHuge - 1);
+    if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#endif
+}
+
+template <class T>
+void resize_huge(std::vector<T>& v, size_t n) {
+    reserve_huge(v, n);
+    v.resize(n);
+}
+
+struct FreeDeleter {
+    void operator()(void* p) const { std::free(p); }
+};
+
 // Rounds half up, like pbrt's Round2Int.
 int round_to_int(double x) { return int(std::floor(x + 0.5)); }
 
@@ -250,9 +284,15 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
 
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
     // triangle order.
+    // Each range's pairs go to its slot of one pool of 5 pairs per triangle
+    // (huge pages: many small fresh lists cost a page fault per 4 KiB), the
+    // rare excess to the range's own list.
     const size_t chunk = 2048;
     const size_t chunks = (n + chunk - 1) / chunk;
-    std::vector<std::vector<Pair>> pairs(chunks);
+    const size_t slot = 5 * chunk;
+    const std::unique_ptr<Pair[], FreeDeleter> pool(static_cast<Pair*>(allocate_large(chunks * slot * sizeof(Pair))));
+    std::vector<size_t> pool_used(chunks);
+    std::vector<std::vector<Pair>> spill(chunks);
     int bits = 0;
     while ((size_t(1) << bits) < cells) ++bits;
     const int low_bits = bits <= 11 ? bits : std::max(11, bits - 8);  // at most 256 buckets for level 1
@@ -263,12 +303,17 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const float feps = float(eps);
     const uint32_t rx = uint32_t(grid.res.x), ry = uint32_t(grid.res.y);
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
-        std::vector<Pair>& out = pairs[ci];
-        out.reserve(5 * chunk);
+        Pair* const out = pool.get() + ci * slot;
+        size_t used = 0;
+        std::vector<Pair>& more = spill[ci];
         std::vector<uint32_t>& hist = histograms[ci];
         hist.assign(high_buckets, 0);
         auto emit = [&](uint32_t cell, size_t id) {
-            out.push_back(Pair{cell, uint32_t(id)});
+            if (used < slot) {
+                out[used++] = Pair{cell, uint32_t(id)};
+            } else {
+                more.push_back(Pair{cell, uint32_t(id)});
+            }
             ++hist[cell >> low_bits];
         };
         const size_t end = std::min(n, (ci + 1) * chunk);
@@ -334,6 +379,7 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
                 }
             }
         }
+        pool_used[ci] = used;
     });
 
 
@@ -358,14 +404,16 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
         if (total > size_t(UINT32_MAX)) throw std::runtime_error("grid: more than 2^32 references");
     }
     bucket_start[high_buckets] = uint32_t(total);
-    std::vector<Pair> bucketed(total);
+    // Scratch written before read: huge pages, no zeroing.
+    const std::unique_ptr<Pair[], FreeDeleter> bucketed(static_cast<Pair*>(allocate_large(total * sizeof(Pair))));
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
         uint32_t* o = offsets.data() + ci * high_buckets;
-        for (const Pair& p : pairs[ci]) bucketed[o[p.cell >> low_bits]++] = p;
-        std::vector<Pair>().swap(pairs[ci]);
+        const Pair* in = pool.get() + ci * slot;
+        for (size_t k = 0; k < pool_used[ci]; ++k) bucketed[o[in[k].cell >> low_bits]++] = in[k];
+        for (const Pair& p : spill[ci]) bucketed[o[p.cell >> low_bits]++] = p;
     });
-    grid.refs.resize(total);
-    grid.cell_start.resize(cells + 1);
+    resize_huge(grid.refs, total);
+    resize_huge(grid.cell_start, cells + 1);
     grid.cell_start[cells] = uint32_t(total);
     const uint32_t low_mask = (1u << low_bits) - 1u;
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, high_buckets, 1), [&](const tbb::blocked_range<uint32_t>& r) {
@@ -374,8 +422,8 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
             const size_t first_cell = size_t(d) << low_bits;
             const size_t cell_end = std::min(cells, first_cell + local.size());
             std::fill(local.begin(), local.end(), 0u);
-            const Pair* b = bucketed.data() + bucket_start[d];
-            const Pair* e = bucketed.data() + bucket_start[d + 1];
+            const Pair* b = bucketed.get() + bucket_start[d];
+            const Pair* e = bucketed.get() + bucket_start[d + 1];
             for (const Pair* p = b; p != e; ++p) ++local[p->cell & low_mask];
             uint32_t sum = bucket_start[d];
             for (size_t c = first_cell; c < cell_end; ++c) {
@@ -402,10 +450,12 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
     h.res_y = uint32_t(grid.res.y);
     h.res_z = uint32_t(grid.res.z);
     h.cell_count = uint32_t(grid.cell_count());
-    flat.data.resize(grid.cell_start.size() + grid.refs.size());
-    std::copy(grid.cell_start.begin(), grid.cell_start.end(), flat.data.begin());
-    std::copy(grid.refs.begin(), grid.refs.end(), flat.data.begin() + std::ptrdiff_t(grid.cell_start.size()));
-    flat.triangles.resize(soup.size());
+    // Appended rather than resized and copied over: one pass over the memory
+    // instead of zeroing it first.
+    reserve_huge(flat.data, grid.cell_start.size() + grid.refs.size());
+    flat.data.insert(flat.data.end(), grid.cell_start.begin(), grid.cell_start.end());
+    flat.data.insert(flat.data.end(), grid.refs.begin(), grid.refs.end());
+    resize_huge(flat.triangles, soup.size());
     tbb::parallel_for(size_t(0), soup.size(), [&](size_t i) {
         const Triangle& t = soup.triangles[i];
         gl::GpuTriangle& g = flat.triangles[i];

@@ -33,7 +33,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
 
     // Clip to the grid box. An axis the ray does not move along (|dir| at most
     // 1e-20 of its largest component) bounds nothing if the origin lies in its
-    // slab. The others use 1 / dir itself, not RayPrep's clamped inverse.
+    // slab. The others use 1 / dir itself.
     float t_enter = r.tmin, t_leave = r.tmax;
     const float dmax = std::max(std::fabs(r.dir[0]), std::max(std::fabs(r.dir[1]), std::fabs(r.dir[2])));
     bool frozen[3];

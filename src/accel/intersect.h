@@ -15,16 +15,21 @@ namespace canopy {
 // Per-ray values both tests reuse.
 struct RayPrep {
     glm::vec3 org, dir, inv_dir;
+    glm::bvec3 still{false};  // |dir| < 1e-20 on that axis: the ray does not move along it
+    bool any_still = false;
     int kx, ky, kz;         // watertight test: axis of largest |dir| is kz
     glm::vec3 shear;        // (dir[kx]/dir[kz], dir[ky]/dir[kz], 1/dir[kz])
     float tmin, tmax;
 
     explicit RayPrep(const Ray& r) : org(origin(r)), dir(direction(r)), tmin(r.tmin), tmax(r.tmax) {
-        // A zero component would make 0 * inf = NaN in the slab test when the
-        // origin lies on a slab plane; a tiny signed value keeps it finite.
+        // Along an axis the ray does not move, 1/dir would give 0 * inf = NaN
+        // for an origin on a slab plane; such axes are marked and the slab
+        // test treats them as an inclusive containment test instead (the
+        // inverse stays finite so the arithmetic never sees inf).
         for (int a = 0; a < 3; ++a) {
-            float d = std::fabs(dir[a]) < 1e-20f ? (dir[a] >= 0.0f ? 1e-20f : -1e-20f) : dir[a];
-            inv_dir[a] = 1.0f / d;
+            still[a] = std::fabs(dir[a]) < 1e-20f;
+            any_still = any_still || still[a];
+            inv_dir[a] = 1.0f / (still[a] ? 1.0f : dir[a]);
         }
         glm::vec3 ad = glm::abs(dir);
         kz = ad.x > ad.y ? (ad.x > ad.z ? 0 : 2) : (ad.y > ad.z ? 1 : 2);
@@ -35,15 +40,31 @@ struct RayPrep {
     }
 };
 
+// `t` moved away from zero by the box test's relative padding: a box (or a
+// pushed child) is pruned against the best hit only beyond this, since the
+// box entry and the triangle's t are rounded by different arithmetic and a
+// hit an ulp before the entry must not be lost.
+inline float padded(float t) { return t + std::fabs(t) * (gl::kBoxFarScale - 1.0f); }
+
 // Slab test, far distances padded by gl::kBoxFarScale (pbrt's conservative
-// bound). Returns the entry distance, or +inf when the box is missed within [tmin, tmax].
+// bound), tmax padded likewise; an axis the ray does not move along bounds
+// nothing if the origin lies within the slab (inclusive) and misses otherwise.
+// Returns the entry distance, or +inf when the box is missed.
 inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec3& hi, float tmax) {
     glm::vec3 t0 = (lo - r.org) * r.inv_dir;
     glm::vec3 t1 = (hi - r.org) * r.inv_dir;
     glm::vec3 tn = glm::min(t0, t1);
     glm::vec3 tf = glm::max(t0, t1) * gl::kBoxFarScale;
+    if (r.any_still) {
+        for (int a = 0; a < 3; ++a) {
+            if (!r.still[a]) continue;
+            if (r.org[a] < lo[a] || r.org[a] > hi[a]) return INFINITY;
+            tn[a] = -INFINITY;
+            tf[a] = INFINITY;
+        }
+    }
     float enter = std::max(std::max(tn.x, tn.y), std::max(tn.z, r.tmin));
-    float leave = std::min(std::min(tf.x, tf.y), std::min(tf.z, tmax));
+    float leave = std::min(std::min(tf.x, tf.y), std::min(tf.z, padded(tmax)));
     return enter <= leave ? enter : INFINITY;
 }
 

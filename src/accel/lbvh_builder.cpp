@@ -77,6 +77,7 @@ constexpr uint32_t kNone = 0xffffffffu;
 constexpr uint32_t kLeafBit = 0x80000000u;  // child reference to a sorted triangle, not an internal node
 constexpr size_t kGrain = 4096;              // parallel_for grain for per-element passes
 constexpr size_t kParallelSort = size_t(1) << 15;
+constexpr size_t kPrefetch = 16;            // leaves ahead whose triangle bottom_up prefetches
 constexpr uint32_t kParallelEmit = 4096;    // subtrees with more triangles emit their children in parallel
 
 constexpr int kDigitBits = 11;
@@ -106,10 +107,15 @@ struct FreeDeleter {
 template <class T>
 using Buffer = std::unique_ptr<T[], FreeDeleter>;
 
+// Arrays of a quarter of a huge page or more are rounded up to one (2 MiB):
+// a huge page fault is far cheaper than the 128 or more 4 KiB faults.
+constexpr size_t kHugePage = size_t(2) << 20;
+size_t huge_rounded(size_t bytes) { return bytes >= kHugePage / 4 && bytes < kHugePage ? kHugePage : bytes; }
+
 template <class T>
 Buffer<T> uninitialised(size_t n) {
     static_assert(std::is_trivially_default_constructible_v<T> && std::is_trivially_destructible_v<T>);
-    return Buffer<T>(static_cast<T*>(allocate_large(n * sizeof(T))));
+    return Buffer<T>(static_cast<T*>(allocate_large(huge_rounded(n * sizeof(T)))));
 }
 
 // 21 low bits of x spread to every third bit.
@@ -273,10 +279,11 @@ private:
         }
         key_buf_[0] = uninitialised<uint64_t>(n);
         key_buf_[1] = uninitialised<uint64_t>(n);
-        auto id_tmp = uninitialised<uint32_t>(n);
+        id_tmp_ = uninitialised<uint32_t>(n);
+        order.reserve(huge_rounded(n * sizeof(uint32_t)) / sizeof(uint32_t));
         order.resize(n);
         uint64_t* keys[2] = {key_buf_[0].get(), key_buf_[1].get()};
-        uint32_t* ids[2] = {order.data(), id_tmp.get()};
+        uint32_t* ids[2] = {order.data(), id_tmp_.get()};
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const Box b = bounds(soup_.triangles[i]);
@@ -304,7 +311,7 @@ private:
     void radix_tree() {
         const size_t m = n_ - 1;
         nodes_ = uninitialised<Node>(m);
-        leaf_parent_ = uninitialised<uint32_t>(n_);
+        leaf_parent_ = std::move(id_tmp_);  // the sort's scratch ids, done with: already-faulted pages
         nodes_[0].parent = kNone;
         const int64_t last = n_;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
@@ -363,6 +370,13 @@ private:
         const bool collapse = config_.collapse_leaves;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t leaf = r.begin(); leaf != r.end(); ++leaf) {
+                // The leaves' triangles are read in random order: fetch a few
+                // leaves ahead so the misses overlap.
+                if (leaf + kPrefetch < r.end()) {
+                    const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[leaf + kPrefetch]]);
+                    __builtin_prefetch(t);
+                    __builtin_prefetch(t + sizeof(Triangle) - 1);
+                }
                 for (uint32_t p = leaf_parent_[leaf]; p != kNone; p = nodes_[p].parent) {
                     Node& node = nodes_[p];
                     if (std::atomic_ref<uint32_t>(node.visits).fetch_add(1, std::memory_order_acq_rel) == 0)
@@ -513,6 +527,7 @@ private:
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
     Buffer<Node> nodes_;                     // n - 1 internal nodes
+    Buffer<uint32_t> id_tmp_;                // the sort's scratch ids, later leaf_parent_
     Buffer<uint32_t> leaf_parent_;
     BvhNode* out_ = nullptr;
 };
