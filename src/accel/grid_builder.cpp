@@ -284,12 +284,12 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
 
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
     // triangle order.
-    // Each range's pairs go to its slot of one pool of 5 pairs per triangle
+    // Each range's pairs go to its slot of one pool of 4 pairs per triangle
     // (huge pages: many small fresh lists cost a page fault per 4 KiB), the
     // rare excess to the range's own list.
     const size_t chunk = 2048;
     const size_t chunks = (n + chunk - 1) / chunk;
-    const size_t slot = 5 * chunk;
+    const size_t slot = 4 * chunk;
     const std::unique_ptr<Pair[], FreeDeleter> pool(static_cast<Pair*>(allocate_large(chunks * slot * sizeof(Pair))));
     std::vector<size_t> pool_used(chunks);
     std::vector<std::vector<Pair>> spill(chunks);
