@@ -23,6 +23,8 @@
 // buckets of 2^low_bits consecutive cells (offsets from the histograms' prefix
 // sums), then each bucket is counted and scattered by the low bits in cache,
 // writing its cells' cell_start and their refs, ascending by triangle id.
+// Fresh memory is costly (a page fault per 4 KiB): the scratch arrays come from
+// accel/large_alloc.h, and the std::vector outputs ask for huge pages too.
 // Most triangles need no full test: one whose box spans a single cell in two
 // axes overlaps every cell of its range, a cell holding a vertex overlaps, and
 // where one axis spans a single cell the test is 2D (3 edge axes).
@@ -283,10 +285,9 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const double eps = cell_epsilon(grid.bounds);
 
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
-    // triangle order.
-    // Each range's pairs go to its slot of one pool of 4 pairs per triangle
+    // triangle order, in the range's slot of one pool of 4 pairs per triangle
     // (huge pages: many small fresh lists cost a page fault per 4 KiB), the
-    // rare excess to the range's own list.
+    // rare excess in the range's own spill list after them.
     const size_t chunk = 2048;
     const size_t chunks = (n + chunk - 1) / chunk;
     const size_t slot = 4 * chunk;

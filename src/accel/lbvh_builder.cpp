@@ -48,7 +48,9 @@
 // all it needs (children, range, parent, bounds, cost, counters), sorted codes
 // kept in the sort's buffer, sorted ids sorted straight into prim_indices; and
 // the large scratch arrays ask for transparent huge pages (Linux, madvise
-// mode), one fault per 2 MiB.
+// mode), one fault per 2 MiB; the sort's scratch ids become the leaves'
+// parent array. The bottom-up pass
+// prefetches the triangles of the leaves a few ahead, as it reads them at random.
 #include "accel/lbvh_builder.h"
 
 #include "accel/large_alloc.h"
@@ -107,15 +109,10 @@ struct FreeDeleter {
 template <class T>
 using Buffer = std::unique_ptr<T[], FreeDeleter>;
 
-// Arrays of a quarter of a huge page or more are rounded up to one (2 MiB):
-// a huge page fault is far cheaper than the 128 or more 4 KiB faults.
-constexpr size_t kHugePage = size_t(2) << 20;
-size_t huge_rounded(size_t bytes) { return bytes >= kHugePage / 4 && bytes < kHugePage ? kHugePage : bytes; }
-
 template <class T>
 Buffer<T> uninitialised(size_t n) {
     static_assert(std::is_trivially_default_constructible_v<T> && std::is_trivially_destructible_v<T>);
-    return Buffer<T>(static_cast<T*>(allocate_large(huge_rounded(n * sizeof(T)))));
+    return Buffer<T>(static_cast<T*>(allocate_large(n * sizeof(T))));
 }
 
 // 21 low bits of x spread to every third bit.
@@ -280,7 +277,6 @@ private:
         key_buf_[0] = uninitialised<uint64_t>(n);
         key_buf_[1] = uninitialised<uint64_t>(n);
         id_tmp_ = uninitialised<uint32_t>(n);
-        order.reserve(huge_rounded(n * sizeof(uint32_t)) / sizeof(uint32_t));
         order.resize(n);
         uint64_t* keys[2] = {key_buf_[0].get(), key_buf_[1].get()};
         uint32_t* ids[2] = {order.data(), id_tmp_.get()};
