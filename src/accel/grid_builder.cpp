@@ -190,10 +190,6 @@ void resize_huge(std::vector<T>& v, size_t n) {
     v.resize(n);
 }
 
-struct FreeDeleter {
-    void operator()(void* p) const { std::free(p); }
-};
-
 // Rounds half up, like pbrt's Round2Int.
 int round_to_int(double x) { return int(std::floor(x + 0.5)); }
 
@@ -291,7 +287,7 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const size_t chunk = 2048;
     const size_t chunks = (n + chunk - 1) / chunk;
     const size_t slot = 4 * chunk;
-    const std::unique_ptr<Pair[], FreeDeleter> pool(static_cast<Pair*>(allocate_large(chunks * slot * sizeof(Pair))));
+    const LargeBuffer<Pair> pool = allocate_uninitialised<Pair>(chunks * slot);
     std::vector<size_t> pool_used(chunks);
     std::vector<std::vector<Pair>> spill(chunks);
     int bits = 0;
@@ -406,7 +402,7 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     }
     bucket_start[high_buckets] = uint32_t(total);
     // Scratch written before read: huge pages, no zeroing.
-    const std::unique_ptr<Pair[], FreeDeleter> bucketed(static_cast<Pair*>(allocate_large(total * sizeof(Pair))));
+    const LargeBuffer<Pair> bucketed = allocate_uninitialised<Pair>(total);
     tbb::parallel_for(size_t(0), chunks, [&](size_t ci) {
         uint32_t* o = offsets.data() + ci * high_buckets;
         const Pair* in = pool.get() + ci * slot;

@@ -7,7 +7,10 @@
 
 #include <cstddef>
 #include <cstdlib>
+#include <memory>
 #include <new>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #if defined(__linux__)
@@ -32,6 +35,23 @@ inline void* allocate_large(size_t bytes) {
     return p;
 }
 
+struct LargeFree {
+    void operator()(void* p) const { std::free(p); }
+};
+
+// Uninitialised storage for `n` objects of a trivially copyable and trivially
+// destructible type (such objects begin their lifetime in it implicitly): for
+// arrays every element of which is written before it is read, so that neither
+// a zeroing pass nor the first touch of unused pages is paid for.
+template <class T>
+using LargeBuffer = std::unique_ptr<T[], LargeFree>;
+
+template <class T>
+LargeBuffer<T> allocate_uninitialised(size_t n) {
+    static_assert(std::is_trivially_copyable_v<T> && std::is_trivially_destructible_v<T>);
+    return LargeBuffer<T>(static_cast<T*>(allocate_large(n * sizeof(T))));
+}
+
 template <class T>
 struct LargeAllocator {
     using value_type = T;
@@ -40,11 +60,23 @@ struct LargeAllocator {
     LargeAllocator(const LargeAllocator<U>&) {}
     T* allocate(size_t n) { return static_cast<T*>(allocate_large(n * sizeof(T))); }
     void deallocate(T* p, size_t) { std::free(p); }
+    // Default-initialises where std::allocator value-initialises: resize()
+    // leaves trivial elements unwritten (no zeroing pass over fresh pages);
+    // every LargeVector is filled completely after it is sized.
+    template <class U>
+    void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+        ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
     template <class U>
     bool operator==(const LargeAllocator<U>&) const { return true; }
 };
 
-// A std::vector whose storage comes from allocate_large.
+// A std::vector whose storage comes from allocate_large and whose resize()
+// does not zero trivial elements.
 template <class T>
 using LargeVector = std::vector<T, LargeAllocator<T>>;
 

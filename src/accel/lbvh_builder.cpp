@@ -102,17 +102,13 @@ Box bounds(const Triangle& t) {
     return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
 }
 
-// Large scratch arrays (accel/large_alloc.h: huge pages where allowed).
-struct FreeDeleter {
-    void operator()(void* p) const { std::free(p); }
-};
+// Large scratch arrays: accel/large_alloc.h (huge pages where allowed, never zeroed).
 template <class T>
-using Buffer = std::unique_ptr<T[], FreeDeleter>;
+using Buffer = LargeBuffer<T>;
 
 template <class T>
 Buffer<T> uninitialised(size_t n) {
-    static_assert(std::is_trivially_default_constructible_v<T> && std::is_trivially_destructible_v<T>);
-    return Buffer<T>(static_cast<T*>(allocate_large(n * sizeof(T))));
+    return allocate_uninitialised<T>(n);
 }
 
 // 21 low bits of x spread to every third bit.

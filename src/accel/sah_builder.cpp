@@ -149,8 +149,11 @@ public:
         config_.bins = std::clamp(config_.bins, 2, kMaxBins);
         config_.max_leaf_size = std::max(config_.max_leaf_size, 1);
         const size_t n = soup.size();
-        refs_.resize(n);
-        nodes_.resize(n > 0 ? 2 * n - 1 : 1);
+        // Uninitialised: every reference is written by run(), and of the 2n - 1
+        // node slots a tree may need only those handed out are ever written.
+        refs_ = allocate_uninitialised<PrimRef>(std::max<size_t>(n, 1));
+        nodes_ = allocate_uninitialised<BvhNode>(n > 0 ? 2 * n - 1 : 1);
+        nodes_[0] = BvhNode{};
     }
 
     Bvh run() {
@@ -177,8 +180,7 @@ public:
                 });
             build(Task{0, 0, static_cast<uint32_t>(n), all.box, all.centroids, 0});
         }
-        nodes_.resize(next_node_);
-        bvh.nodes = std::move(nodes_);
+        bvh.nodes.assign(nodes_.get(), nodes_.get() + next_node_);
         bvh.prim_indices.resize(n);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 8192), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) bvh.prim_indices[i] = refs_[i].id();
@@ -285,7 +287,7 @@ private:
         const float ex = lane(e, 0), ey = lane(e, 1), ez = lane(e, 2);
         const int axis = (ex >= ey && ex >= ez) ? 0 : (ey >= ez ? 1 : 2);
         c.mid = t.begin + (t.end - t.begin) / 2;
-        std::nth_element(refs_.begin() + t.begin, refs_.begin() + c.mid, refs_.begin() + t.end,
+        std::nth_element(refs_.get() + t.begin, refs_.get() + c.mid, refs_.get() + t.end,
                          [axis](const PrimRef& a, const PrimRef& b) {
                              const float ca = lane(a.center2(), axis), cb = lane(b.center2(), axis);
                              return ca < cb || (ca == cb && a.id() < b.id());
@@ -399,8 +401,8 @@ private:
 
     const TriangleSoup& soup_;
     SahBuilder::Config config_;
-    LargeVector<PrimRef> refs_;
-    LargeVector<BvhNode> nodes_;
+    LargeBuffer<PrimRef> refs_;
+    LargeBuffer<BvhNode> nodes_;
     std::atomic<uint32_t> next_node_{1};
 };
 
