@@ -1,6 +1,8 @@
 // The trace kernel on the Vulkan device (lavapipe in CI), under the validation
 // layer, against Embree and against the CPU reference traversal, on identical
 // rays: the default scene, a generated 100k-triangle mesh and real models.
+#include <cstring>
+
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "accel/cpu_traversal.h"
@@ -207,6 +209,27 @@ TEST_P(GpuTracerTest, RandomSoupMixedRays) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 30000, 0.05f, 68, 0);
     check(soup, test::mixed_rays(soup, 100000, 69), 40000, "uniform random soup", kIncoherentTolerance, true);
+}
+
+// The host side of the loop-budget fallback, independent of whether this
+// driver ever cuts a loop short: every hit marked kIncomplete is replaced by
+// the CPU reference's answer, and no other hit is touched.
+TEST_P(GpuTracerTest, UnfinishedRaysAreFinishedByTheCpuReference) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 71, 0);
+    const std::vector<Ray> rays = test::mixed_rays(soup, 20000, 72);
+    GpuTracer gpu(*ctx_, soup, GetParam());
+    const std::vector<Hit> full = gpu.trace(rays);
+    std::vector<Hit> hits = full;
+    size_t marked = 0;
+    for (size_t i = 0; i < hits.size(); i += 7, ++marked) hits[i] = Hit{0.0f, gl::kIncomplete, 0.0f, 0.0f};
+    EXPECT_EQ(gpu.finish_on_cpu(rays.data(), hits.data(), hits.size()), marked);
+    CpuTracer cpu(gpu.structure());
+    const std::vector<Hit> reference = cpu.trace(rays);
+    for (size_t i = 0; i < hits.size(); ++i) {
+        const Hit& expected = i % 7 == 0 ? reference[i] : full[i];
+        ASSERT_EQ(std::memcmp(&hits[i], &expected, sizeof(Hit)), 0) << "ray " << i;
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Structures, GpuTracerTest, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
