@@ -674,3 +674,23 @@ TEST_F(Cli, DeviceChoice) {
     EXPECT_NE(bad.err.find("--device 99"), std::string::npos) << bad;
     EXPECT_FALSE(fs::exists(path("e.png")));
 }
+
+TEST_F(Cli, TraceDegenerateRaysMissOnEveryTracer) {
+    // NaN, zero direction, tmin > tmax, infinite origin: documented as misses.
+    write_file("bad.txt",
+               "nan 0.5 3  0 0 -1  0 inf\n"
+               "0.5 0.5 3  0 nan -1  0 inf\n"
+               "0.5 0.5 3  0 0 0  0 inf\n"
+               "0.5 0.5 3  0 0 -1  5 1\n"
+               "inf 0.5 0.5  -1 0 0  0 inf\n"
+               "0.5 0.5 3  0 0 -1  0 inf\n");
+    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) {
+        const std::string out = path(std::string("h_") + accel + ".txt");
+        const Result r = run({"trace", "builtin", "--rays", path("bad.txt"), "--out", out, "--accel", accel, "--text"});
+        ASSERT_EQ(r.code, 0) << accel << ": " << r;
+        const std::vector<canopy::Hit> hits = canopy::read_hits(out, true);
+        ASSERT_EQ(hits.size(), 6u) << accel;
+        for (size_t i = 0; i < 5; ++i) EXPECT_FALSE(canopy::is_hit(hits[i])) << accel << ", ray " << i;
+        EXPECT_TRUE(canopy::is_hit(hits[5])) << accel << ": the sane ray must still hit";
+    }
+}

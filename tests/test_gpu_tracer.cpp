@@ -2,6 +2,7 @@
 // layer, against Embree and against the CPU reference traversal, on identical
 // rays: the default scene, a generated 100k-triangle mesh and real models.
 #include <cstring>
+#include <limits>
 
 #include <glm/gtc/matrix_transform.hpp>
 
@@ -230,6 +231,38 @@ TEST_P(GpuTracerTest, UnfinishedRaysAreFinishedByTheCpuReference) {
         const Hit& expected = i % 7 == 0 ? reference[i] : full[i];
         ASSERT_EQ(std::memcmp(&hits[i], &expected, sizeof(Hit)), 0) << "ray " << i;
     }
+}
+
+// Degenerate rays terminate and miss on every tracer: NaN in the origin or the
+// direction, a zero direction, tmin > tmax, an empty interval; infinite
+// origins too. (The README documents this.)
+TEST_P(GpuTracerTest, DegenerateRaysMissWithoutHanging) {
+    TriangleSoup soup;
+    add_uv_sphere(soup, glm::vec3(0), 1.0f, 32, 16, 0);
+    const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+    const std::vector<Ray> rays{
+        make_ray(glm::vec3(nan, 0, 3), glm::vec3(0, 0, -1)),          // NaN origin
+        make_ray(glm::vec3(0, 0, 3), glm::vec3(0, nan, -1)),          // NaN direction
+        make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, 0)),             // zero direction
+        make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, -1), 5.0f, 1.0f),  // tmin > tmax
+        make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, -1), 2.5f, 2.5f),  // empty interval beyond the sphere's near side
+        make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, -1), 0.0f, nan),   // NaN tmax
+        make_ray(glm::vec3(inf, 0, 3), glm::vec3(-1, 0, 0)),          // infinite origin
+    };
+    GpuTracer gpu(*ctx_, soup, GetParam());
+    EmbreeTracer embree(soup);
+    CpuTracer cpu(gpu.structure());
+    for (const auto& [name, hits] : {std::pair{"gpu", gpu.trace(rays)}, std::pair{"cpu", cpu.trace(rays)},
+                                     std::pair{"embree", embree.trace(rays)}}) {
+        ASSERT_EQ(hits.size(), rays.size());
+        for (size_t i = 0; i < rays.size(); ++i) {
+            EXPECT_EQ(hits[i].triangle, gl::kNoHit) << name << ", ray " << i;
+            EXPECT_EQ(hits[i].t, inf) << name << ", ray " << i;
+        }
+    }
+    // A sane ray in the same batch still hits.
+    const std::vector<Ray> one{make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, -1))};
+    EXPECT_NEAR(gpu.trace(one)[0].t, 2.0f, 1e-3f);
 }
 
 INSTANTIATE_TEST_SUITE_P(Structures, GpuTracerTest, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),

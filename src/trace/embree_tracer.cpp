@@ -1,5 +1,6 @@
 #include "trace/embree_tracer.h"
 
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -7,6 +8,21 @@
 #include <tbb/parallel_for.h>
 
 namespace canopy {
+namespace {
+
+// Embree's precondition on a ray (RayK::valid in its sources, an assertion in
+// Debian's build): origin and direction components of magnitude at most
+// 1.844e18, tnear and tfar not NaN. Rays outside it are answered as misses
+// here, which is what our own tracers answer for them, instead of aborting.
+bool embree_accepts(const Ray& r) {
+    constexpr float kLarge = 1.844e18f;
+    const float c[6] = {r.origin.x, r.origin.y, r.origin.z, r.dir.x, r.dir.y, r.dir.z};
+    for (float v : c)
+        if (!(std::fabs(v) <= kLarge)) return false;
+    return !std::isnan(r.tmin) && !std::isnan(r.tmax);
+}
+
+}  // namespace
 
 EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
     device_ = rtcNewDevice(nullptr);
@@ -55,6 +71,10 @@ std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays) {
         rtcInitIntersectContext(&context);
         for (size_t i = range.begin(); i != range.end(); ++i) {
             const Ray& r = rays[i];
+            if (!embree_accepts(r)) {
+                hits[i] = miss();
+                continue;
+            }
             RTCRayHit rh{};
             rh.ray.org_x = r.origin.x; rh.ray.org_y = r.origin.y; rh.ray.org_z = r.origin.z;
             rh.ray.dir_x = r.dir.x; rh.ray.dir_y = r.dir.y; rh.ray.dir_z = r.dir.z;
