@@ -157,24 +157,24 @@ TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
     options.accel = GetParam();
     options.width = 2100;
     options.height = 2100;  // 4.41M pixels: two tiles on every device we know of
-    RenderStats sah_stats, embree_stats;
-    const Image sah = render(*ctx_, scene, options, &sah_stats);  // "sah" stands for the structure under test
+    RenderStats ours_stats, embree_stats;
+    const Image ours = render(*ctx_, scene, options, &ours_stats);
     options.accel = Accel::Embree;
     const Image embree = render(*ctx_, scene, options, &embree_stats);
-    ASSERT_EQ(sah.pixels.size(), size_t(2100) * 2100);
+    ASSERT_EQ(ours.pixels.size(), size_t(2100) * 2100);
     size_t differ = 0;
-    for (size_t i = 0; i < sah.pixels.size(); ++i) differ += sah.pixels[i] != embree.pixels[i];
-    EXPECT_LT(differ, sah.pixels.size() / 1000);
+    for (size_t i = 0; i < ours.pixels.size(); ++i) differ += ours.pixels[i] != embree.pixels[i];
+    EXPECT_LT(differ, ours.pixels.size() / 1000);
     // Every pixel was shaded (alpha 255; the host image starts zeroed), and the
     // floor fills the bottom row, so the last tile really was traced.
     size_t unshaded = 0;
-    for (uint32_t p : sah.pixels) unshaded += (p >> 24) != 255u;
+    for (uint32_t p : ours.pixels) unshaded += (p >> 24) != 255u;
     EXPECT_EQ(unshaded, 0u);
-    const uint32_t background = sah.pixels[0];
+    const uint32_t background = ours.pixels[0];
     size_t bottom_background = 0;
-    for (int x = 0; x < options.width; ++x) bottom_background += sah.pixels[sah.pixels.size() - 1 - x] == background;
+    for (int x = 0; x < options.width; ++x) bottom_background += ours.pixels[ours.pixels.size() - 1 - x] == background;
     EXPECT_LT(bottom_background, size_t(options.width) / 2);
-    EXPECT_EQ(sah_stats.primary_rays, sah.pixels.size());
+    EXPECT_EQ(ours_stats.primary_rays, ours.pixels.size());
 }
 
 
