@@ -31,6 +31,7 @@
 #include "render/image_io.h"
 #include "scene/scene.h"
 #include "trace/ray_io.h"
+#include "test_support.h"
 
 extern char** environ;
 
@@ -66,12 +67,7 @@ int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end()
 class Cli : public ::testing::Test {
 protected:
     void SetUp() override {
-        static std::atomic<int> counter{0};
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        dir_ = fs::temp_directory_path() /
-               ("canopy_test_cli_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" + info->name());
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
+        dir_ = canopy::test::fresh_test_dir("canopy_test_cli");
     }
     void TearDown() override {
         std::error_code ec;

@@ -19,12 +19,7 @@ class CpuTraversal : public ::testing::TestWithParam<Accel> {
 protected:
     test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
         const Structure s = build_structure(soup, GetParam());
-        std::vector<Hit> brute(rays.size()), traced(rays.size());
-        tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-            brute[i] = trace_closest_brute_force(soup, rays[i]);
-            traced[i] = trace_closest_cpu(s, rays[i]);
-        });
-        return test::expect_exact(rays, brute, traced);
+        return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(s, r); });
     }
 };
 

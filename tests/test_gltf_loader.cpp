@@ -21,6 +21,7 @@
 #include <glm/glm.hpp>
 
 #include "scene/scene.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 
@@ -219,13 +220,7 @@ enum class Format { EmbeddedGltf, ExternalBin, Glb };
 class GltfLoaderTest : public ::testing::Test {
 protected:
     void SetUp() override {
-        static std::atomic<int> counter{0};
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        dir_ = fs::temp_directory_path() /
-               ("canopy_gltf_" + std::string(info->name()) + "_" + std::to_string(::getpid()) + "_" +
-                std::to_string(counter++));
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
+        dir_ = canopy::test::fresh_test_dir("canopy_gltf");
     }
     void TearDown() override {
         std::error_code ec;

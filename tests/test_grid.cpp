@@ -333,12 +333,7 @@ TEST(GridBuilder, FlattenedLayout) {
 // --- Traversal. ---
 
 Agreement check_against_brute_force(const TriangleSoup& soup, const FlatGrid& flat, const std::vector<Ray>& rays) {
-    std::vector<Hit> brute(rays.size()), grid(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        brute[i] = trace_closest_brute_force(soup, rays[i]);
-        grid[i] = trace_closest_cpu(flat, rays[i]);
-    });
-    return test::expect_exact(rays, brute, grid);
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
 }
 
 // Rays along the axes and the diagonals of two axes (exactly zero components),
@@ -531,12 +526,9 @@ TEST(GridTraversal, MatchesSahBvhOnSharedModel) {
     const FlatGrid grid = flatten_grid(GridBuilder::build(soup), soup);
     const FlatBvh bvh = flatten_child_bounds(SahBuilder::build(soup), soup);
     const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 91);
-    std::vector<Hit> a(rays.size()), b(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        a[i] = trace_closest_cpu(bvh, rays[i]);
-        b[i] = trace_closest_cpu(grid, rays[i]);
-    });
-    Agreement agreement = test::expect_exact(rays, a, b);
+    Agreement agreement = test::expect_traversals_agree(
+        rays, [&](const Ray& r) { return trace_closest_cpu(bvh, r); },
+        [&](const Ray& r) { return trace_closest_cpu(grid, r); });
     EXPECT_GT(agreement.hits, 40000u) << agreement.summary();
 }
 

@@ -16,6 +16,7 @@
 #include "accel/cpu_traversal.h"
 #include "accel/lbvh_builder.h"
 #include "accel/sah_builder.h"
+#include "accel/stats.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"
@@ -25,69 +26,9 @@ namespace {
 
 using test::Agreement;
 
-bool contains(const Aabb& outer, const Aabb& inner) {
-    return glm::all(glm::lessThanEqual(outer.lo, inner.lo)) && glm::all(glm::greaterThanEqual(outer.hi, inner.hi));
-}
-
-struct Shape {
-    size_t leaves = 0, interior = 0;
-    int depth = 0;  // in nodes, the root at 1: as FlatBvh::depth counts it
-};
-
-// Every triangle in exactly one leaf, every box the union of its children's
-// and tight around what a leaf holds, leaves within the size limit.
-Shape check_well_formed(const Bvh& bvh, const TriangleSoup& soup, const LbvhBuilder::Config& config) {
-    Shape shape;
-    EXPECT_FALSE(bvh.nodes.empty());
-    if (bvh.nodes.empty()) return shape;
-    const uint32_t limit = config.collapse_leaves ? uint32_t(config.max_leaf_size) : 1u;
-    std::vector<int> seen(soup.size(), 0);
-    std::vector<std::pair<uint32_t, int>> stack{{0, 1}};
-    std::vector<char> visited(bvh.nodes.size(), 0);
-    while (!stack.empty()) {
-        const auto [index, depth] = stack.back();
-        stack.pop_back();
-        EXPECT_FALSE(visited[index]) << "node " << index << " reached twice";
-        visited[index] = 1;
-        const BvhNode& n = bvh.nodes[index];
-        if (n.is_leaf()) {
-            ++shape.leaves;
-            shape.depth = std::max(shape.depth, depth);
-            EXPECT_LE(n.first + n.count, bvh.prim_indices.size());
-            if (n.first + n.count > bvh.prim_indices.size()) continue;
-            Aabb box;
-            for (uint32_t i = n.first; i < n.first + n.count; ++i) {
-                ++seen[bvh.prim_indices[i]];
-                box.grow(soup.triangles[bvh.prim_indices[i]].bounds());
-            }
-            EXPECT_EQ(box.lo, n.box.lo);
-            EXPECT_EQ(box.hi, n.box.hi);
-            EXPECT_LE(n.count, limit);
-        } else {
-            ++shape.interior;
-            EXPECT_LT(n.first + 1, bvh.nodes.size());
-            if (n.first + 1 >= bvh.nodes.size()) continue;
-            const Aabb& l = bvh.nodes[n.first].box;
-            const Aabb& r = bvh.nodes[n.first + 1].box;
-            EXPECT_TRUE(contains(n.box, l) && contains(n.box, r));
-            Aabb u = l;
-            u.grow(r);
-            EXPECT_EQ(u.lo, n.box.lo);
-            EXPECT_EQ(u.hi, n.box.hi);
-            stack.push_back({n.first, depth + 1});
-            stack.push_back({n.first + 1, depth + 1});
-        }
-    }
-    EXPECT_EQ(std::count(visited.begin(), visited.end(), 1), std::ptrdiff_t(bvh.nodes.size())) << "unreachable nodes";
-    for (size_t i = 0; i < soup.size(); ++i) EXPECT_EQ(seen[i], 1) << "triangle " << i;
-    return shape;
-}
-
-// Area-weighted SAH cost of the tree, divided by the root's area.
-double sah_cost(const Bvh& bvh, double c_trav = 1.0, double c_tri = 1.0) {
-    double sum = 0.0;
-    for (const BvhNode& n : bvh.nodes) sum += n.box.area() * (n.is_leaf() ? c_tri * n.count : c_trav);
-    return sum / bvh.nodes[0].box.area();
+// The builder's leaf-size limit: 1 without collapsing.
+test::BvhShape check_well_formed(const Bvh& bvh, const TriangleSoup& soup, const LbvhBuilder::Config& config) {
+    return test::check_well_formed(bvh, soup, config.collapse_leaves ? uint32_t(config.max_leaf_size) : 1u);
 }
 
 // The reference Morton code, bit by bit, with the quantisation the builder
@@ -138,12 +79,7 @@ Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<
     check_well_formed(bvh, soup, config);
     const FlatBvh flat = flatten_child_bounds(bvh, soup);
     EXPECT_LE(flat.depth, int(gl::kStackSize));
-    std::vector<Hit> brute(rays.size()), traced(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        brute[i] = trace_closest_brute_force(soup, rays[i]);
-        traced[i] = trace_closest_cpu(flat, rays[i]);
-    });
-    return test::expect_exact(rays, brute, traced);
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
 }
 
 // Triangles 0, 1, 2, ... at x = 1, 1.01, 1.01^2, ...: the centroids' x spans
@@ -197,13 +133,13 @@ TEST(LbvhBuilder, WellFormedOnRandomSoup) {
         LbvhBuilder::Config config;
         config.max_leaf_size = leaf;
         Bvh bvh = LbvhBuilder::build(soup, config);
-        Shape s = check_well_formed(bvh, soup, config);
+        test::BvhShape s = check_well_formed(bvh, soup, config);
         EXPECT_EQ(s.leaves, s.interior + 1);
         EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
     }
     LbvhBuilder::Config raw;
     raw.collapse_leaves = false;
-    Shape s = check_well_formed(LbvhBuilder::build(soup, raw), soup, raw);
+    test::BvhShape s = check_well_formed(LbvhBuilder::build(soup, raw), soup, raw);
     EXPECT_EQ(s.leaves, soup.size());
 }
 
@@ -221,7 +157,7 @@ TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
         LbvhBuilder::Config config;
         config.collapse_leaves = false;
         const Bvh bvh = LbvhBuilder::build(soup, config);
-        Shape s = check_well_formed(bvh, soup, config);
+        test::BvhShape s = check_well_formed(bvh, soup, config);
         EXPECT_EQ(s.leaves, soup.size()) << n;
         EXPECT_EQ(s.interior, soup.size() - 1) << n;
         EXPECT_EQ(bvh.nodes.size(), 2 * soup.size() - 1) << n;
@@ -350,11 +286,11 @@ TEST(LbvhBuilder, DeepMortonTreesAreRebuiltWithinTheStack) {
         // Unlimited, the radix tree is as deep as the input makes it...
         LbvhBuilder::Config unlimited = config;
         unlimited.max_depth = 1000;
-        const Shape raw = check_well_formed(LbvhBuilder::build(soup, unlimited), soup, unlimited);
+        const test::BvhShape raw = check_well_formed(LbvhBuilder::build(soup, unlimited), soup, unlimited);
         EXPECT_GT(raw.depth, 70);
         // ...limited (the default), no deeper than the traversal stack.
         const Bvh bvh = LbvhBuilder::build(soup, config);
-        const Shape s = check_well_formed(bvh, soup, config);
+        const test::BvhShape s = check_well_formed(bvh, soup, config);
         EXPECT_LE(s.depth, int(gl::kStackSize));
         EXPECT_EQ(s.leaves, s.interior + 1);
         if (!collapse) {
@@ -482,7 +418,7 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
     const TriangleSoup& soup = scene.soup;
     LbvhBuilder::Config config;
     const Bvh lbvh = LbvhBuilder::build(soup, config);
-    const Shape s = check_well_formed(lbvh, soup, config);
+    const test::BvhShape s = check_well_formed(lbvh, soup, config);
     EXPECT_LE(s.depth, int(gl::kStackSize));
     const Bvh sah = SahBuilder::build(soup);
     const double lbvh_cost = sah_cost(lbvh), sah_cost_ = sah_cost(sah);
@@ -492,12 +428,9 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
 
     const FlatBvh flat_l = flatten_child_bounds(lbvh, soup), flat_s = flatten_child_bounds(sah, soup);
     const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 71);
-    std::vector<Hit> ref(rays.size()), got(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        ref[i] = trace_closest_cpu(flat_s, rays[i]);
-        got[i] = trace_closest_cpu(flat_l, rays[i]);
-    });
-    Agreement a = test::expect_exact(rays, ref, got);
+    Agreement a = test::expect_traversals_agree(
+        rays, [&](const Ray& r) { return trace_closest_cpu(flat_s, r); },
+        [&](const Ray& r) { return trace_closest_cpu(flat_l, r); });
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 

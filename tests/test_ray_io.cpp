@@ -20,6 +20,7 @@
 
 #include "scene/scene.h"
 #include "trace/ray_io.h"
+#include "test_support.h"
 
 namespace fs = std::filesystem;
 using canopy::Hit;
@@ -45,13 +46,7 @@ float from_bits(uint32_t u) {
 class RayIo : public ::testing::Test {
 protected:
     void SetUp() override {
-        static std::atomic<int> counter{0};
-        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-        dir_ = fs::temp_directory_path() /
-               ("canopy_test_ray_io_" + std::to_string(::getpid()) + "_" + std::to_string(counter++) + "_" +
-                info->name());
-        fs::remove_all(dir_);
-        fs::create_directories(dir_);
+        dir_ = canopy::test::fresh_test_dir("canopy_test_ray_io");
     }
     void TearDown() override {
         std::error_code ec;

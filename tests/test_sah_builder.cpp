@@ -17,56 +17,12 @@ namespace {
 
 using test::Agreement;
 
-bool contains(const Aabb& outer, const Aabb& inner) {
-    return glm::all(glm::lessThanEqual(outer.lo, inner.lo)) && glm::all(glm::greaterThanEqual(outer.hi, inner.hi));
-}
-
-// Every triangle in exactly one leaf, every box tight around what it holds,
-// leaves within the size limit.
-void check_well_formed(const Bvh& bvh, const TriangleSoup& soup, const SahBuilder::Config& config) {
-    ASSERT_FALSE(bvh.nodes.empty());
-    std::vector<int> seen(soup.size(), 0);
-    std::vector<uint32_t> stack{0};
-    while (!stack.empty()) {
-        const BvhNode& n = bvh.nodes[stack.back()];
-        stack.pop_back();
-        if (n.is_leaf()) {
-            ASSERT_LE(n.first + n.count, bvh.prim_indices.size());
-            Aabb box;
-            for (uint32_t i = n.first; i < n.first + n.count; ++i) {
-                ++seen[bvh.prim_indices[i]];
-                box.grow(soup.triangles[bvh.prim_indices[i]].bounds());
-            }
-            EXPECT_EQ(box.lo, n.box.lo);
-            EXPECT_EQ(box.hi, n.box.hi);
-            EXPECT_LE(n.count, uint32_t(config.max_leaf_size));
-        } else {
-            ASSERT_LT(n.first + 1, bvh.nodes.size());
-            const Aabb& l = bvh.nodes[n.first].box;
-            const Aabb& r = bvh.nodes[n.first + 1].box;
-            EXPECT_TRUE(contains(n.box, l) && contains(n.box, r));
-            Aabb u = l;
-            u.grow(r);
-            EXPECT_EQ(u.lo, n.box.lo);
-            EXPECT_EQ(u.hi, n.box.hi);
-            stack.push_back(n.first);
-            stack.push_back(n.first + 1);
-        }
-    }
-    for (size_t i = 0; i < soup.size(); ++i) ASSERT_EQ(seen[i], 1) << "triangle " << i;
-}
-
 // The brute-force answer and the traversal's must be the same hit: the same
 // triangle test runs in both, so t must match bit for bit, and the id may
 // differ only where two triangles give that very t.
 Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<Ray>& rays) {
     const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
-    std::vector<Hit> brute(rays.size()), bvh(rays.size());
-    tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-        brute[i] = trace_closest_brute_force(soup, rays[i]);
-        bvh[i] = trace_closest_cpu(flat, rays[i]);
-    });
-    return test::expect_exact(rays, brute, bvh);
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
 }
 
 TEST(SahBuilder, WellFormedOnRandomSoup) {
@@ -76,7 +32,7 @@ TEST(SahBuilder, WellFormedOnRandomSoup) {
         SahBuilder::Config config;
         config.max_leaf_size = leaf;
         Bvh bvh = SahBuilder::build(soup, config);
-        check_well_formed(bvh, soup, config);
+        test::check_well_formed(bvh, soup, uint32_t(config.max_leaf_size));
         EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
     }
 }
@@ -108,7 +64,7 @@ TEST(SahBuilder, FlatBoundsAndIdenticalCentroids) {
     for (int i = 0; i < 300; ++i) soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
     SahBuilder::Config config;
     Bvh bvh = SahBuilder::build(soup, config);
-    check_well_formed(bvh, soup, config);
+    test::check_well_formed(bvh, soup, uint32_t(config.max_leaf_size));
     const FlatBvh flat = flatten_child_bounds(bvh, soup);
     EXPECT_LE(flat.depth, int(gl::kStackSize));
 
