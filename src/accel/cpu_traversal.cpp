@@ -5,8 +5,6 @@
 namespace canopy {
 namespace {
 
-glm::vec3 v3(const gl::vec3& v) { return {v.x, v.y, v.z}; }
-
 struct Entry {
     uint32_t index, count;
     float t;
@@ -26,7 +24,7 @@ Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
             for (uint32_t i = cur.index; i < cur.index + cur.count; ++i) {
                 const gl::GpuTriangle& tri = bvh.triangles[i];
                 float t, u, v;
-                if (intersect_triangle(r, v3(tri.v0), v3(tri.v1), v3(tri.v2), best, t, u, v)) {
+                if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
                     best = t;
                     hit = Hit{t, tri.id, u, v};
                 }
@@ -34,8 +32,8 @@ Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
         } else {
             const gl::GpuBvhNode& n = bvh.nodes[cur.index];
             Entry a{n.left_index, n.left_count, INFINITY}, b{n.right_index, n.right_count, INFINITY};
-            if (a.index != gl::kInvalidChild) a.t = intersect_box(r, v3(n.left_lo), v3(n.left_hi), best);
-            if (b.index != gl::kInvalidChild) b.t = intersect_box(r, v3(n.right_lo), v3(n.right_hi), best);
+            if (a.index != gl::kInvalidChild) a.t = intersect_box(r, to_glm(n.left_lo), to_glm(n.left_hi), best);
+            if (b.index != gl::kInvalidChild) b.t = intersect_box(r, to_glm(n.right_lo), to_glm(n.right_hi), best);
             if (b.t < a.t) std::swap(a, b);
             if (a.t < INFINITY) {
                 if (b.t < INFINITY) stack[sp++] = b;

@@ -7,12 +7,9 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "accel/ray.h"
+
 namespace canopy {
-namespace {
-
-gl::vec3 to_gl(const glm::vec3& v) { return {v.x, v.y, v.z}; }
-
-}  // namespace
 
 // Every canonical interior node becomes one GPU node, numbered in the
 // canonical order (so the root stays 0 and the builder's memory order, depth

@@ -10,8 +10,6 @@
 namespace canopy {
 namespace {
 
-glm::vec3 v3(const gl::vec3& v) { return {v.x, v.y, v.z}; }
-
 constexpr int kMailboxSize = 8;  // power of two
 
 // Plane i of an axis: lo + i * cell_size, and hi itself for i == res (the
@@ -27,7 +25,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
     Hit hit = miss();
     float best = r.tmax;
     const gl::GpuGridHeader& h = grid.header;
-    const glm::vec3 lo = v3(h.lo), hi = v3(h.hi), cs = v3(h.cell_size), inv_cell = v3(h.inv_cell);
+    const glm::vec3 lo = to_glm(h.lo), hi = to_glm(h.hi), cs = to_glm(h.cell_size), inv_cell = to_glm(h.inv_cell);
     const int res[3] = {int(h.res_x), int(h.res_y), int(h.res_z)};
     const uint32_t ref_base = h.cell_count + 1u;
 
@@ -89,7 +87,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
             ++mail_head;
             const gl::GpuTriangle& tri = grid.triangles[id];
             float t, u, v;
-            if (intersect_triangle(r, v3(tri.v0), v3(tri.v1), v3(tri.v2), best, t, u, v)) {
+            if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
                 best = t;
                 hit = Hit{t, tri.id, u, v};
             }

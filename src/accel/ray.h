@@ -20,6 +20,10 @@ inline Ray make_ray(const glm::vec3& o, const glm::vec3& d, float tmin = 0.0f,
 }
 inline Hit miss() { return Hit{std::numeric_limits<float>::infinity(), gl::kNoHit, 0.0f, 0.0f}; }
 inline bool is_hit(const Hit& h) { return h.triangle != gl::kNoHit; }
+// The GPU layout's float triples and glm's vectors, both ways.
+inline gl::vec3 to_gl(const glm::vec3& v) { return {v.x, v.y, v.z}; }
+inline glm::vec3 to_glm(const gl::vec3& v) { return {v.x, v.y, v.z}; }
+
 inline glm::vec3 origin(const Ray& r) { return {r.origin.x, r.origin.y, r.origin.z}; }
 inline glm::vec3 direction(const Ray& r) { return {r.dir.x, r.dir.y, r.dir.z}; }
 

@@ -12,8 +12,6 @@
 namespace canopy {
 namespace {
 
-gl::vec3 to_gl(const glm::vec3& v) { return {v.x, v.y, v.z}; }
-
 gl::CameraParams camera_params(const Camera& cam, int width, int height) {
     const glm::vec3 forward = glm::normalize(cam.forward);
     const glm::vec3 right = glm::normalize(glm::cross(forward, cam.up));
