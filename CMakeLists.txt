@@ -23,7 +23,7 @@ find_program(SPIRV_VAL spirv-val REQUIRED)
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
-set(KERNELS camera trace_closest trace_grid shade)
+set(KERNELS camera trace_bvh trace_grid shade resolve finish_image)
 set(EMBEDDED_SOURCES)
 foreach(kernel ${KERNELS})
   set(spv ${CMAKE_BINARY_DIR}/shaders/${kernel}.spv)
@@ -68,13 +68,15 @@ add_library(canopy_lib STATIC
   src/trace/embree_bvh.cpp
   src/trace/cpu_tracer.cpp
   src/trace/ray_io.cpp
+  src/render/effects.cpp
   src/render/renderer.cpp
   src/render/image_io.cpp
   ${EMBEDDED_SOURCES})
 target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
 target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)
 # -Wno-missing-field-initializers: Vulkan structs are written {VK_STRUCTURE_TYPE_...}, the rest zero.
-target_compile_options(canopy_lib PUBLIC -Wall -Wextra -Wno-missing-field-initializers)
+# -ffp-contract=off: no FMA contraction, so the CPU reference matches the GLSL (which uses `precise`) bit for bit.
+target_compile_options(canopy_lib PUBLIC -Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 
 add_executable(canopy
   src/app/main.cpp

@@ -87,16 +87,80 @@ CANOPY_GPU_STRUCT(GpuTriangle) {
     vec3 v2; uint pad2;
 };
 
-// Per triangle, in id order: what shading needs.
+// Per triangle, in id order: what shading needs. The vertices give the hit
+// point from the barycentrics (p = (1-u-v) v0 + u v1 + v v2), from which
+// secondary rays start.
 CANOPY_GPU_STRUCT(GpuShadeTriangle) {
-    vec3 normal;    // unit geometric normal, (v1-v0) x (v2-v0)
-    uint material;  // index into the material buffer
+    vec3 v0;        uint material;  // index into the material buffer
+    vec3 v1;        uint pad1;
+    vec3 v2;        uint pad2;
+    vec3 normal;    uint pad3;      // unit geometric normal, (v1-v0) x (v2-v0); 0 if degenerate
 };
 
+// A material as the shade kernel reads it (src/render/effects.h derives it
+// from the glTF values). Fresnel is Schlick's: F = f0 + (f90 - f0)(1 - cos)^5.
 CANOPY_GPU_STRUCT(GpuMaterial) {
-    vec4 base_color;  // linear RGBA
-    vec4 emissive;    // rgb emission, a unused
+    vec4 diffuse;     // rgb: Lambertian albedo (base colour times 1 - metallic); a: roughness
+    vec4 emissive;    // rgb emission; a: 1 when the material is a mirror (spawns reflection rays), else 0
+    vec4 f0;          // rgb: reflectance at normal incidence; a: f90 (reflectance at grazing incidence)
 };
+
+// A punctual light (KHR_lights_punctual) as the shade kernel reads it.
+CANOPY_CONST(uint, kLightPoint, 0u);
+CANOPY_CONST(uint, kLightSpot, 1u);
+CANOPY_CONST(uint, kLightDirectional, 2u);
+CANOPY_GPU_STRUCT(GpuLight) {
+    vec3 position;  uint type;      // kLightPoint, kLightSpot or kLightDirectional
+    vec3 direction; float range;    // unit, the way light travels; range 0: unlimited
+    vec3 radiance;  float cos_outer;  // colour times intensity; spot: cos(outer cone angle)
+    float cos_inner; float pad0; float pad1; float pad2;  // spot: cos(inner cone angle)
+};
+
+// One live path of a wave, beside its ray: the pixel it adds to and the
+// weight (product of the reflectances so far) of what it finds.
+CANOPY_GPU_STRUCT(GpuPath) {
+    vec3 weight; uint pixel;
+};
+
+// Per wave ray, written by the shade kernel: its shadow rays are entries
+// [first, first + count) of the shadow buffers, and their unoccluded
+// contributions go to `pixel`.
+CANOPY_GPU_STRUCT(GpuShadowRange) {
+    uint pixel; uint first; uint count; uint pad0;
+};
+
+// Counters the shade kernel bumps atomically to compact the next rays.
+CANOPY_GPU_STRUCT(GpuWaveCounters) {
+    uint shadow;      // shadow rays written (this shade dispatch)
+    uint reflection;  // reflection rays written (this wave)
+    uint pad0; uint pad1;
+};
+
+// Shading (shaders/shade.comp; documented in the README's "Shading" section).
+// A mirror (src/render/effects.h) is a material with roughness at most
+// kMirrorMaxRoughness whose largest normal-incidence reflectance is at least
+// kMirrorMinReflectance: smooth metals, and smooth dielectrics (f0 = 0.04 at
+// ior 1.5), whose Fresnel reflection grows to 1 at grazing angles.
+CANOPY_CONST(float, kMirrorMaxRoughness, 0.1f);
+CANOPY_CONST(float, kMirrorMinReflectance, 0.02f);
+// A reflection ray is spawned only while the path's weight (the product of
+// the Fresnel reflectances so far, largest channel) stays at least this.
+CANOPY_CONST(float, kMinPathWeight, 1.0e-3f);
+// A shadow ray is spawned only when the light's unoccluded contribution
+// (largest channel, linear radiance, path weight included) is at least this:
+// a third of one 8-bit sRGB step at black, less everywhere brighter.
+CANOPY_CONST(float, kMinLightContribution, 1.0e-4f);
+// Scenes with lights: an ambient term of this times the albedo, so shadows are
+// not pitch black (Whitted's model has one).
+CANOPY_CONST(float, kAmbient, 0.03f);
+
+// Specialisation constant ids (shade.comp, resolve.comp, the trace kernels).
+CANOPY_CONST(uint, kSpecAnyHit, 0u);       // bool: the trace kernel stops at the first hit found
+CANOPY_CONST(uint, kSpecLighting, 4u);     // bool: lit by the scene's lights (else by a headlight)
+CANOPY_CONST(uint, kSpecShadows, 1u);      // bool: lights are tested for occlusion by shadow rays
+CANOPY_CONST(uint, kSpecReflections, 2u);  // bool: the scene has mirrors, reflection rays are spawned
+CANOPY_CONST(uint, kSpecMaxDepth, 3u);     // uint: reflection rays end at this depth
+CANOPY_CONST(uint, kSpecWritePixels, 5u);  // bool: one wave is all there is, shade writes the final pixels
 
 // Push constants of camera.comp. The kernel writes the rays of pixels
 // [first_pixel, first_pixel + count) (row-major, row 0 at the top) to ray
@@ -109,10 +173,13 @@ CANOPY_GPU_STRUCT(CameraParams) {
     uint first_pixel; uint count; uint pad0; uint pad1;
 };
 
-// Push constants of the 1D kernels (trace, shade): entries [offset,
-// offset + count) of their buffers.
+// Push constants of the 1D kernels (trace, shade, resolve, finish): entries
+// [offset, offset + count) of their buffers. `depth` is the wave's reflection
+// depth (0: primary rays) and `lights` the light count, for the shade kernel;
+// `capacity` bounds the shadow rays one shade dispatch may write.
 CANOPY_GPU_STRUCT(RangeParams) {
-    uint offset; uint count; uint pad0; uint pad1;
+    uint offset; uint count; uint depth; uint lights;
+    uint capacity; uint pad0; uint pad1; uint pad2;
 };
 
 // pbrt's conservative slab test scales each slab's far distance by
@@ -130,11 +197,33 @@ CANOPY_CONST(uint, kTraceBindingNodes, 2u);      // the structure: BVH nodes, or
 CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
 CANOPY_CONST(uint, kTraceBindingStatus, 4u);     // uint[1]: rays written as kIncomplete (atomic count)
 
-CANOPY_CONST(uint, kShadeBindingRays, 0u);
-CANOPY_CONST(uint, kShadeBindingHits, 1u);
+CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
+CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits
 CANOPY_CONST(uint, kShadeBindingTriangles, 2u);
 CANOPY_CONST(uint, kShadeBindingMaterials, 3u);
-CANOPY_CONST(uint, kShadeBindingImage, 4u);
+CANOPY_CONST(uint, kShadeBindingLights, 4u);
+CANOPY_CONST(uint, kShadeBindingPaths, 5u);         // this wave's paths (unused at depth 0: pixel i, weight 1)
+CANOPY_CONST(uint, kShadeBindingAccum, 6u);         // vec4 per pixel of the tile: linear radiance
+CANOPY_CONST(uint, kShadeBindingShadowRays, 7u);
+CANOPY_CONST(uint, kShadeBindingShadowLight, 8u);   // vec4 per shadow ray: its unoccluded contribution
+CANOPY_CONST(uint, kShadeBindingShadowRanges, 9u);  // GpuShadowRange per wave ray
+CANOPY_CONST(uint, kShadeBindingNextRays, 10u);     // the next wave's reflection rays
+CANOPY_CONST(uint, kShadeBindingNextPaths, 11u);
+CANOPY_CONST(uint, kShadeBindingCounters, 12u);     // GpuWaveCounters
+CANOPY_CONST(uint, kShadeBindingImage, 13u);        // RGBA8 per pixel of the tile (kWritePixels)
+CANOPY_CONST(uint, kShadeBindingCount, 14u);
+
+// resolve.comp: adds each wave ray's unoccluded shadow-ray contributions.
+CANOPY_CONST(uint, kResolveBindingRanges, 0u);
+CANOPY_CONST(uint, kResolveBindingOcclusion, 1u);  // the any-hit results of the shadow rays
+CANOPY_CONST(uint, kResolveBindingLight, 2u);
+CANOPY_CONST(uint, kResolveBindingAccum, 3u);
+CANOPY_CONST(uint, kResolveBindingCount, 4u);
+
+// finish_image.comp: linear radiance to sRGB RGBA8.
+CANOPY_CONST(uint, kFinishBindingAccum, 0u);
+CANOPY_CONST(uint, kFinishBindingImage, 1u);
+CANOPY_CONST(uint, kFinishBindingCount, 2u);
 
 #ifdef __cplusplus
 static_assert(sizeof(GpuRay) == 32 && offsetof(GpuRay, tmin) == 12 && offsetof(GpuRay, dir) == 16 &&
@@ -151,14 +240,24 @@ static_assert(sizeof(GpuGridHeader) == 64 && offsetof(GpuGridHeader, res_x) == 1
               offsetof(GpuGridHeader, inv_cell) == 48 && offsetof(GpuGridHeader, cell_count) == 60);
 static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && offsetof(GpuTriangle, v1) == 16 &&
               offsetof(GpuTriangle, v2) == 32);
-static_assert(sizeof(GpuShadeTriangle) == 16 && offsetof(GpuShadeTriangle, material) == 12);
-static_assert(sizeof(GpuMaterial) == 32 && offsetof(GpuMaterial, emissive) == 16);
+static_assert(sizeof(GpuShadeTriangle) == 64 && offsetof(GpuShadeTriangle, material) == 12 &&
+              offsetof(GpuShadeTriangle, v1) == 16 && offsetof(GpuShadeTriangle, v2) == 32 &&
+              offsetof(GpuShadeTriangle, normal) == 48);
+static_assert(sizeof(GpuMaterial) == 48 && offsetof(GpuMaterial, emissive) == 16 && offsetof(GpuMaterial, f0) == 32);
+static_assert(sizeof(GpuLight) == 64 && offsetof(GpuLight, type) == 12 && offsetof(GpuLight, direction) == 16 &&
+              offsetof(GpuLight, range) == 28 && offsetof(GpuLight, radiance) == 32 &&
+              offsetof(GpuLight, cos_outer) == 44 && offsetof(GpuLight, cos_inner) == 48);
+static_assert(sizeof(GpuPath) == 16 && offsetof(GpuPath, pixel) == 12);
+static_assert(sizeof(GpuShadowRange) == 16 && offsetof(GpuShadowRange, first) == 4 &&
+              offsetof(GpuShadowRange, count) == 8);
+static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, reflection) == 4);
 static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) == 64 &&
               offsetof(CameraParams, count) == 68 && offsetof(CameraParams, tan_half_fov) == 12 &&
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
-static_assert(sizeof(RangeParams) == 16 && offsetof(RangeParams, count) == 4);
+static_assert(sizeof(RangeParams) == 32 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, depth) == 8 &&
+              offsetof(RangeParams, lights) == 12 && offsetof(RangeParams, capacity) == 16);
 }  // namespace canopy::gl
 #undef CANOPY_GPU_STRUCT
 #undef CANOPY_CONST

@@ -1,36 +1,133 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Shade kernel: primary hits lit by a headlight (a light at the eye), times the
-// base colour, plus emission; misses get the background. Writes sRGB RGBA8.
+// Shade kernel, one wave ray per invocation: adds what the ray's hit emits and
+// reflects into its pixel's radiance, and writes the next rays, compacted:
+// - kLighting (the scene has lights) with kShadows: one shadow ray per light
+//   that can contribute (shading.glsl says when), its contribution kept
+//   beside it for resolve.comp to add if the ray reaches the light; the ray's
+//   shadow rays are contiguous, [first, first + count) in GpuShadowRange.
+//   kLighting without kShadows (--no-shadows) adds every contribution at once.
+// - kReflections (the scene has mirrors): one reflection ray per mirror hit
+//   while depth < kMaxDepth and the path weight stays >= kMinPathWeight.
+// All are specialisation constants: a scene without lights or mirrors gets a
+// pipeline in which that code is folded away. Without lights the scene is lit
+// by a headlight at the eye, which needs no shadow rays (the eye sees exactly
+// what it lights). With kWritePixels (no shadow rays, no reflections: one
+// wave is the whole render) the kernel writes the final sRGB pixels itself and
+// finish_image.comp does not run.
 #include "layout.h"
 
 layout(local_size_x = kGroupSize) in;
+
+layout(constant_id = kSpecLighting) const bool kLighting = false;
+layout(constant_id = kSpecShadows) const bool kShadows = false;
+layout(constant_id = kSpecReflections) const bool kReflections = false;
+layout(constant_id = kSpecMaxDepth) const uint kMaxDepth = 0u;
+layout(constant_id = kSpecWritePixels) const bool kWritePixels = false;
 
 layout(std430, set = 0, binding = kShadeBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kShadeBindingHits) readonly buffer Hits { GpuHit hits[]; };
 layout(std430, set = 0, binding = kShadeBindingTriangles) readonly buffer ShadeTriangles { GpuShadeTriangle shade_tris[]; };
 layout(std430, set = 0, binding = kShadeBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
+layout(std430, set = 0, binding = kShadeBindingLights) readonly buffer Lights { GpuLight lights[]; };
+layout(std430, set = 0, binding = kShadeBindingPaths) readonly buffer Paths { GpuPath paths[]; };
+layout(std430, set = 0, binding = kShadeBindingAccum) buffer Accum { vec4 accum[]; };
+layout(std430, set = 0, binding = kShadeBindingShadowRays) writeonly buffer ShadowRays { GpuRay shadow_rays[]; };
+layout(std430, set = 0, binding = kShadeBindingShadowLight) writeonly buffer ShadowLight { vec4 shadow_light[]; };
+layout(std430, set = 0, binding = kShadeBindingShadowRanges) writeonly buffer ShadowRanges { GpuShadowRange ranges[]; };
+layout(std430, set = 0, binding = kShadeBindingNextRays) writeonly buffer NextRays { GpuRay next_rays[]; };
+layout(std430, set = 0, binding = kShadeBindingNextPaths) writeonly buffer NextPaths { GpuPath next_paths[]; };
+layout(std430, set = 0, binding = kShadeBindingCounters) buffer Counters { GpuWaveCounters counters; };
 layout(std430, set = 0, binding = kShadeBindingImage) writeonly buffer Image { uint pixels[]; };
 layout(push_constant) uniform Push { RangeParams range; };
 
-float to_srgb(float c) {
-    c = clamp(c, 0.0, 1.0);
-    return c <= 0.0031308 ? 12.92 * c : 1.055 * pow(c, 1.0 / 2.4) - 0.055;
-}
+#define kInfinity uintBitsToFloat(0x7F800000u)
+#include "ray_offset.glsl"
+#include "shading.glsl"
+#include "srgb.glsl"
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= range.count) return;
     i += range.offset;
-    vec3 color = vec3(0.05, 0.05, 0.08);
+    uint pixel = i;
+    vec3 weight = vec3(1.0);
+    if (range.depth > 0u) {
+        pixel = paths[i].pixel;
+        weight = paths[i].weight;
+    }
+    vec3 d = normalize(rays[i].dir);
+    vec3 color;
+    uint shadow_first = 0u, shadow_count = 0u;
     uint id = hits[i].triangle;
-    if (id != kNoHit) {
+    if (id == kNoHit) {
+        color = weight * kBackground;
+    } else {
         uint m = shade_tris[id].material;
         vec3 n = shade_tris[id].normal;
-        vec3 d = normalize(rays[i].dir);
-        float headlight = abs(dot(n, d));
-        color = materials[m].base_color.rgb * (0.1 + 0.9 * headlight) + materials[m].emissive.rgb;
+        if (dot(n, d) > 0.0) n = -n;  // the side the ray arrives from
+        vec3 v = -d;
+        bool mirror = materials[m].emissive.a > 0.5;
+        // What the surface reflects diffusely and glossily, for the ambient
+        // and headlight terms (a mirror's specular part comes from its
+        // reflection ray instead).
+        vec3 albedo = materials[m].diffuse.rgb + (mirror ? vec3(0.0) : materials[m].f0.rgb);
+        color = weight * materials[m].emissive.rgb;
+        vec3 p = hit_point(shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, hits[i].u, hits[i].v);
+        vec3 origin = offset_ray(p, n);
+        if (kLighting && !kShadows) {
+            color += weight * kAmbient * albedo;
+            for (uint k = 0u; k < range.lights; ++k) {
+                vec3 c, dir; float tmax;
+                if (light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) color += c;
+            }
+        } else if (kLighting) {
+            color += weight * kAmbient * albedo;
+            // Two passes over the lights: count, reserve a contiguous range, write.
+            uint wanted = 0u;
+            for (uint k = 0u; k < range.lights; ++k) {
+                vec3 c, dir; float tmax;
+                if (light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) ++wanted;
+            }
+            if (wanted > 0u) {
+                shadow_first = atomicAdd(counters.shadow, wanted);
+                if (shadow_first + wanted <= range.capacity) {  // the host sizes dispatches so it always is
+                    uint j = shadow_first;
+                    for (uint k = 0u; k < range.lights; ++k) {
+                        vec3 c, dir; float tmax;
+                        if (!light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) continue;
+                        shadow_rays[j].origin = origin;
+                        shadow_rays[j].tmin = 0.0;
+                        shadow_rays[j].dir = dir;
+                        shadow_rays[j].tmax = tmax;
+                        shadow_light[j] = vec4(c, 0.0);
+                        ++j;
+                    }
+                    shadow_count = wanted;
+                }
+            }
+        } else {
+            color += weight * albedo * (0.1 + 0.9 * abs(dot(n, d)));
+        }
+        if (kReflections && mirror && range.depth < kMaxDepth) {
+            vec3 w = weight * schlick(materials[m].f0.rgb, materials[m].f0.a, dot(n, v));
+            if (max3(w) >= kMinPathWeight) {
+                uint j = atomicAdd(counters.reflection, 1u);
+                next_rays[j].origin = origin;
+                next_rays[j].tmin = 0.0;
+                next_rays[j].dir = reflect(d, n);
+                next_rays[j].tmax = kInfinity;
+                next_paths[j].weight = w;
+                next_paths[j].pixel = pixel;
+            }
+        }
     }
-    uvec3 c = uvec3(round(255.0 * vec3(to_srgb(color.r), to_srgb(color.g), to_srgb(color.b))));
-    pixels[i] = c.r | (c.g << 8) | (c.b << 16) | (255u << 24);
+    if (kShadows) {
+        ranges[i].pixel = pixel;
+        ranges[i].first = shadow_first;
+        ranges[i].count = shadow_count;
+    }
+    if (kWritePixels) pixels[pixel] = srgb_pixel(color);  // no later wave adds to it
+    else if (range.depth == 0u) accum[pixel] = vec4(color, 1.0);
+    else accum[pixel].rgb += color;
 }

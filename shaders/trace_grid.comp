@@ -1,8 +1,11 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Closest-hit trace kernel over the uniform grid: one ray in, one hit record
-// out. Same bindings and push constants as trace_closest.comp.
+// Trace kernel over the uniform grid: one ray in, one hit record out; closest
+// or (kAnyHit) any hit. Same bindings, push and specialisation constants as
+// trace_bvh.comp.
 #include "layout.h"
+
+layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
 
 layout(local_size_x = kGroupSize) in;
 
@@ -24,7 +27,7 @@ void main() {
     RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
     float t, u, v;
     uint id;
-    if (!trace_closest_grid(r, t, id, u, v)) {
+    if (!trace_grid(r, t, id, u, v)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }

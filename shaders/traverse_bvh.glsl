@@ -1,6 +1,7 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
-// child first; the includer declares `nodes` and `triangles`. Mirrors
-// trace_closest_cpu in src/accel/cpu_traversal.cpp.
+// child first, ending at the first hit found when kAnyHit; the includer
+// declares `nodes`, `triangles` and kAnyHit. Mirrors trace_cpu in
+// src/accel/cpu_traversal.cpp.
 
 // Reads one triangle's vertices field by field (no struct copies; see layout.h).
 bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out float u, out float v) {
@@ -11,7 +12,7 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
 // elsewhere.
-bool trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
     float best = r.tmax;
     uint stack_index[kStackSize];
@@ -27,6 +28,7 @@ bool trace_closest(RayPrep r, out float hit_t, out uint hit_id, out float hit_u,
                 if (intersect_leaf_triangle(r, i, best, t, u, v)) {
                     best = t;
                     hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v;
+                    if (kAnyHit) return true;
                 }
             }
         } else {

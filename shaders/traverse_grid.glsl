@@ -1,8 +1,9 @@
 // 3D-DDA closest-hit traversal of the uniform grid (J. Amanatides and A. Woo,
-// "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987); the
-// includer declares `grid` (GpuGridHeader), `grid_data` (cell_count + 1 offsets,
-// then the refs) and `triangles`. Mirrors trace_closest_cpu(const FlatGrid&,
-// const Ray&) in src/accel/grid_traversal.cpp operation by operation.
+// "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987),
+// ending at the first hit found when kAnyHit; the includer declares `grid`
+// (GpuGridHeader), `grid_data` (cell_count + 1 offsets, then the refs),
+// `triangles` and kAnyHit. Mirrors trace_cpu(const FlatGrid&, const Ray&,
+// Query) in src/accel/grid_traversal.cpp operation by operation.
 //
 // The ray is clipped to the grid box, its entry point's cell found, and the
 // cells it crosses visited in order: t_next[a] is the distance at which the ray
@@ -44,7 +45,7 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
     return t;
 }
 
-bool trace_closest_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
     float best = r.tmax;
     vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
@@ -94,6 +95,7 @@ bool trace_closest_grid(RayPrep r, out float hit_t, out uint hit_id, out float h
                 if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
                     best = t;
                     hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v;
+                    if (kAnyHit) return true;
                 }
             }
         }

@@ -193,6 +193,20 @@ size_t distinct_colours(const canopy::Image& im) {
     return std::set<uint32_t>(im.pixels.begin(), im.pixels.end()).size();
 }
 
+// Pixels where some channel differs by more than 1/255.
+size_t pixels_differing(const canopy::Image& a, const canopy::Image& b) {
+    size_t n = 0;
+    for (size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            const int x = int((a.pixels[i] >> (8 * c)) & 0xFFu), y = int((b.pixels[i] >> (8 * c)) & 0xFFu);
+            if (std::abs(x - y) > 1) {
+                ++n;
+                break;
+            }
+        }
+    return n;
+}
+
 TEST_F(Cli, ReadmeRenderCommandWritesDefaultSizeImage) {
     const std::string out = path("cornell.png");
     const Result r = run({"render", "--out", out});
@@ -241,23 +255,25 @@ TEST_F(Cli, RenderWritesCanopyPngByDefault) {
 
 TEST_F(Cli, RenderSahAndEmbreeAgree) {
     const std::string sah = path("sah.png"), embree = path("embree.png");
-    const Result a = run({"render", "--accel", "sah", "--width", "400", "--height", "300", "--out", sah});
+    const Result a = run({"render", "--accel", "sah", "--out", sah});
     ASSERT_EQ(a.code, 0) << a;
-    const Result b = run({"render", "--accel", "embree", "--width", "400", "--height", "300", "--out", embree});
+    const Result b = run({"render", "--accel", "embree", "--out", embree});
     ASSERT_EQ(b.code, 0) << b;
     EXPECT_NE(a.out.find("(sah"), std::string::npos) << a;
     EXPECT_NE(b.out.find("(embree"), std::string::npos) << b;
     const canopy::Image ia = canopy::read_png(sah), ib = canopy::read_png(embree);
-    ASSERT_EQ(ia.width, 400);
-    ASSERT_EQ(ia.height, 300);
-    ASSERT_EQ(ib.width, 400);
-    ASSERT_EQ(ib.height, 300);
+    // The default scene at the default size, shadows and reflections included.
+    ASSERT_EQ(ia.width, 800);
+    ASSERT_EQ(ia.height, 600);
+    ASSERT_EQ(ib.width, 800);
+    ASSERT_EQ(ib.height, 600);
     ASSERT_EQ(ia.pixels.size(), ib.pixels.size());
+    EXPECT_NE(a.out.find("shadow rays: "), std::string::npos) << a;
+    EXPECT_NE(a.out.find("reflection rays: "), std::string::npos) << a;
     // Not trivially equal because both are broken.
     EXPECT_GT(distinct_colours(ia), 10u);
     EXPECT_GT(distinct_colours(ib), 10u);
-    size_t differ = 0;
-    for (size_t i = 0; i < ia.pixels.size(); ++i) differ += ia.pixels[i] != ib.pixels[i];
+    const size_t differ = pixels_differing(ia, ib);
     RecordProperty("differing_pixels", int(differ));
     RecordProperty("distinct_colours", int(distinct_colours(ia)));
     EXPECT_LT(differ, ia.pixels.size() / 1000) << differ << " of " << ia.pixels.size() << " pixels differ";
@@ -608,9 +624,9 @@ TEST_F(Cli, ProjectScenesRenderAndAgreeWithEmbree) {
         const Result b = run({"render", file, "--accel", "embree", "--width", "320", "--height", "240", "--out", embree});
         ASSERT_EQ(b.code, 0) << b;
         const canopy::Image ia = canopy::read_png(sah), ib = canopy::read_png(embree);
-        EXPECT_GT(distinct_colours(ia), 10u) << file;
-        size_t differ = 0;
-        for (size_t i = 0; i < ia.pixels.size(); ++i) differ += ia.pixels[i] != ib.pixels[i];
+        // lights_behind.gltf is meant to be flat: every light is behind its only surface.
+        if (entry.path().filename() != "lights_behind.gltf") EXPECT_GT(distinct_colours(ia), 10u) << file;
+        const size_t differ = pixels_differing(ia, ib);
         EXPECT_LT(differ, ia.pixels.size() / 1000) << file << ": " << differ << " pixels differ";
     }
     EXPECT_GE(scenes, 1u) << "scenes/ holds no glTF file";

@@ -19,7 +19,7 @@ class CpuTraversal : public ::testing::TestWithParam<Accel> {
 protected:
     test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
         const Structure s = build_structure(soup, GetParam());
-        return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(s, r); });
+        return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(s, r); });
     }
 };
 
@@ -53,7 +53,7 @@ TEST_P(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
     EXPECT_EQ(a.hits, rays.size()) << a.summary();
     const Structure s = build_structure(soup, GetParam());
     size_t sphere_hits = 0;
-    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_closest_cpu(s, rays[i]).triangle >= 12;
+    for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_cpu(s, rays[i]).triangle >= 12;
     EXPECT_GT(sphere_hits, 500u);
 }
 

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cmath>
@@ -13,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -729,6 +731,479 @@ TEST_F(GltfLoaderTest, ErrorDeepHierarchy) {
     for (int i = 0; i < depth; ++i) b.node(i + 1 < depth ? -1 : mesh, i + 1 < depth ? std::vector<int>{i + 1} : std::vector<int>{});
     b.scene({0});
     expect_error(write(b, "deep.gltf"), "deeper than");
+}
+
+// ---------------------------------------------------------------- lights
+
+// The KHR_lights_punctual reference tinygltf 2.7 leaves in node.extensions
+// (its Node has no light field).
+void attach_light(Builder& b, int node, int light) {
+    tinygltf::Value::Object ref;
+    ref["light"] = tinygltf::Value(light);
+    b.model.nodes[size_t(node)].extensions["KHR_lights_punctual"] = tinygltf::Value(ref);
+}
+
+void expect_light_at(const canopy::Light& got, const Xf& world, const std::string& what) {
+    expect_vec(got.position, world.point({0, 0, 0}), what + " position");
+    expect_vec(got.direction, normalized(world.dir({0, 0, -1})), what + " direction");
+    EXPECT_NEAR(glm::length(got.direction), 1.0, kTol) << what;
+}
+
+TEST_F(GltfLoaderTest, LightsPlacedByNestedNodeTransforms) {
+    //   scene roots: [mesh node, P, Q]
+    //   P (translation, rotation, non-uniform scale), children [A, S]
+    //     A: point light 0 (translation)
+    //     S: spot light 1 (translation, rotation), children [D]
+    //       D: directional light 2 (translation, rotation)
+    //   Q: point light 0 again (rotated -90 degrees about x: its -z is -y)
+    // Expected lights in node order: A, S, D, Q.
+    Builder b;
+    tinygltf::Light point;
+    point.type = "point";
+    point.name = "bulb";
+    point.color = {1.0, 0.5, 0.25};
+    point.intensity = 20;
+    point.range = 3;
+    tinygltf::Light spot;
+    spot.type = "spot";
+    spot.name = "torch";
+    spot.intensity = 5;
+    spot.spot.innerConeAngle = 0.3;
+    spot.spot.outerConeAngle = 0.5;
+    tinygltf::Light sun;
+    sun.type = "directional";
+    sun.name = "sun";
+    sun.color = {0.9, 0.9, 1.0};
+    sun.intensity = 2;
+    b.model.lights = {point, spot, sun};
+
+    const int mesh_node = b.node(b.mesh({Builder::prim(b.positions({kTriA}))}));
+    const int d = b.node();
+    attach_light(b, d, 2);
+    const int s = b.node(-1, {d});
+    attach_light(b, s, 1);
+    const int a = b.node();
+    attach_light(b, a, 0);
+    const int p = b.node(-1, {a, s});
+    const int q = b.node();
+    attach_light(b, q, 0);
+    b.scene({mesh_node, p, q});
+
+    const std::vector<double> p_t = {1, 2, -3}, p_r = axis_angle(1, 2, 3, 0.9), p_s = {2, 0.5, 3};
+    const std::vector<double> a_t = {0.5, -1, 2};
+    const std::vector<double> s_t = {0, 1, 0}, s_r = axis_angle(1, 0, 0, -0.6);
+    const std::vector<double> d_t = {-2, 0, 1}, d_r = axis_angle(0, 1, 0, 1.1);
+    const std::vector<double> q_t = {4, 5, 6}, q_r = axis_angle(1, 0, 0, -1.5707963267948966);
+    const std::vector<double> none = {0, 0, 0, 1}, unit = {1, 1, 1};
+    auto& nodes = b.model.nodes;
+    nodes[size_t(p)].translation = p_t;
+    nodes[size_t(p)].rotation = p_r;
+    nodes[size_t(p)].scale = p_s;
+    nodes[size_t(a)].translation = a_t;
+    nodes[size_t(s)].translation = s_t;
+    nodes[size_t(s)].rotation = s_r;
+    nodes[size_t(d)].translation = d_t;
+    nodes[size_t(d)].rotation = d_r;
+    nodes[size_t(q)].translation = q_t;
+    nodes[size_t(q)].rotation = q_r;
+
+    const Xf P = trs(p_t, p_r, p_s);
+    const Xf A = compose(P, trs(a_t, none, unit));
+    const Xf S = compose(P, trs(s_t, s_r, unit));
+    const Xf D = compose(S, trs(d_t, d_r, unit));
+    const Xf Q = trs(q_t, q_r, unit);
+
+    for (Format f : {Format::EmbeddedGltf, Format::Glb}) {
+        const std::string name = f == Format::Glb ? "lights.glb" : "lights.gltf";
+        canopy::Scene sc = canopy::load_gltf(write(b, name, f));
+        ASSERT_EQ(sc.lights.size(), 4u) << name;
+        const canopy::Light &la = sc.lights[0], &ls = sc.lights[1], &ld = sc.lights[2], &lq = sc.lights[3];
+
+        EXPECT_EQ(la.type, canopy::Light::Type::Point);
+        EXPECT_EQ(la.name, "bulb");
+        expect_vec(la.color, {1.0, 0.5, 0.25}, "point color");
+        EXPECT_NEAR(la.intensity, 20.0, kTol);
+        EXPECT_NEAR(la.range, 3.0, kTol);
+        expect_light_at(la, A, name + " point (node A)");
+
+        EXPECT_EQ(ls.type, canopy::Light::Type::Spot);
+        EXPECT_EQ(ls.name, "torch");
+        expect_vec(ls.color, {1, 1, 1}, "spot color");
+        EXPECT_NEAR(ls.intensity, 5.0, kTol);
+        EXPECT_EQ(ls.range, 0.0f);
+        EXPECT_NEAR(ls.inner_cone, 0.3, kTol);
+        EXPECT_NEAR(ls.outer_cone, 0.5, kTol);
+        expect_light_at(ls, S, name + " spot (node S)");
+
+        EXPECT_EQ(ld.type, canopy::Light::Type::Directional);
+        EXPECT_EQ(ld.name, "sun");
+        expect_vec(ld.color, {0.9, 0.9, 1.0}, "sun color");
+        expect_light_at(ld, D, name + " directional (node D, under S)");
+
+        EXPECT_EQ(lq.type, canopy::Light::Type::Point);
+        EXPECT_EQ(lq.name, "bulb");
+        expect_light_at(lq, Q, name + " point (node Q)");
+        expect_vec(lq.position, {4, 5, 6}, "node Q position");
+        expect_vec(lq.direction, {0, -1, 0}, "node Q: -z rotated -90 degrees about x is -y");
+    }
+}
+
+// glTF text written by hand, for what tinygltf's writer cannot express: node 0
+// holds kTriA (embedded buffer), `nodes` follow it and are all scene roots,
+// `lights` is KHR_lights_punctual's "lights" array (none: no such extension)
+// and `materials` the "materials" array (when given, the triangle uses material 0).
+// Only the first `roots` of `nodes` are roots when `roots` is given.
+std::string raw_gltf(const std::vector<std::string>& nodes, const std::optional<std::string>& lights,
+                     const std::string& materials = "", std::optional<size_t> roots = std::nullopt) {
+    std::string root_list = "0", node_list = "{\"mesh\":0}";
+    for (size_t i = 0; i < nodes.size(); ++i) {
+        if (i < roots.value_or(nodes.size())) root_list.append(",").append(std::to_string(i + 1));
+        node_list.append(",").append(nodes[i]);
+    }
+    std::string t = "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[" + root_list + "]}],";
+    t += "\"nodes\":[" + node_list + "],";
+    t += "\"meshes\":[{\"primitives\":[{\"attributes\":{\"POSITION\":0}";
+    t += materials.empty() ? "}]}]," : ",\"material\":0}]}],";
+    // kTriA's three vertices, little-endian floats.
+    t += "\"buffers\":[{\"byteLength\":36,\"uri\":\"data:application/octet-stream;base64,"
+         "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAA\"}],";
+    t += "\"bufferViews\":[{\"buffer\":0,\"byteLength\":36}],";
+    t += "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":3,\"type\":\"VEC3\","
+         "\"min\":[0,0,0],\"max\":[1,1,0]}]";
+    if (!materials.empty()) t += ",\"materials\":" + materials;
+    if (lights)
+        t += ",\"extensionsUsed\":[\"KHR_lights_punctual\"],\"extensions\":{\"KHR_lights_punctual\":{\"lights\":" +
+             *lights + "}}";
+    return t + "}";
+}
+
+// A node carrying the light whose index is written `ref`, with members `more`.
+std::string light_node(const std::string& ref, const std::string& more = "") {
+    std::string node = "{\"extensions\":{\"KHR_lights_punctual\":{\"light\":" + ref + "}}";
+    if (!more.empty()) node.append(",").append(more);
+    return node + "}";
+}
+
+TEST_F(GltfLoaderTest, LightDefaults) {
+    const std::string lights = R"([{"type":"point"},{"type":"spot","spot":{}},{"type":"directional"}])";
+    canopy::Scene s = canopy::load_gltf(
+        write_text("defaults.gltf", raw_gltf({light_node("0"), light_node("1"), light_node("2")}, lights)));
+    ASSERT_EQ(s.lights.size(), 3u);
+    const canopy::Light::Type types[] = {canopy::Light::Type::Point, canopy::Light::Type::Spot,
+                                         canopy::Light::Type::Directional};
+    for (size_t i = 0; i < 3; ++i) {
+        const canopy::Light& l = s.lights[i];
+        const std::string what = "light " + std::to_string(i);
+        EXPECT_EQ(l.type, types[i]) << what;
+        EXPECT_EQ(l.name, "") << what;
+        expect_vec(l.color, {1, 1, 1}, what + " color");
+        EXPECT_EQ(l.intensity, 1.0f) << what;
+        EXPECT_EQ(l.range, 0.0f) << what;
+        EXPECT_EQ(l.inner_cone, 0.0f) << what;
+        EXPECT_NEAR(l.outer_cone, 0.78539816339744831, 1e-7) << what;
+        expect_vec(l.position, {0, 0, 0}, what + " position");
+        expect_vec(l.direction, {0, 0, -1}, what + " direction");
+    }
+    EXPECT_TRUE(canopy::load_gltf(write_text("nolights.gltf", raw_gltf({}, std::nullopt))).lights.empty());
+    EXPECT_TRUE(canopy::load_gltf(write_text("unused.gltf", raw_gltf({}, lights))).lights.empty());
+}
+
+TEST_F(GltfLoaderTest, LightsInNodeOrder) {
+    // Nodes 1..4 are roots in that order; node 2 has children [6, 5] and
+    // node 5 a child 7. Walk order: 1, 2, 6, 5, 7, 3, 4.
+    std::string lights = "[";
+    for (int i = 0; i < 8; ++i) {
+        if (i) lights += ",";
+        lights += "{\"type\":\"point\",\"name\":\"L" + std::to_string(i) + "\"}";
+    }
+    lights += "]";
+    std::vector<std::string> nodes = {
+        light_node("1"),
+        light_node("2", "\"children\":[6,5]"),
+        light_node("3"),
+        "{}",
+        light_node("5", "\"children\":[7]"),
+        light_node("6", "\"translation\":[0,0,1]"),
+        light_node("7", "\"translation\":[0,2,0]"),
+    };
+    canopy::Scene s = canopy::load_gltf(write_text("order.gltf", raw_gltf(nodes, lights, "", 4)));
+    const std::vector<std::string> want = {"L1", "L2", "L6", "L5", "L7", "L3"};
+    ASSERT_EQ(s.lights.size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) EXPECT_EQ(s.lights[i].name, want[i]) << "light " << i;
+    expect_vec(s.lights[2].position, {0, 0, 1}, "L6");
+    expect_vec(s.lights[4].position, {0, 2, 0}, "L7");
+}
+
+TEST_F(GltfLoaderTest, SpotConeLimitsAccepted) {
+    const std::string lights = R"([{"type":"spot","spot":{"innerConeAngle":0,"outerConeAngle":1.5707963267948966}},
+                                   {"type":"spot","spot":{"innerConeAngle":1.5,"outerConeAngle":1.57}}])";
+    canopy::Scene s = canopy::load_gltf(write_text("cones.gltf", raw_gltf({light_node("0"), light_node("1")}, lights)));
+    ASSERT_EQ(s.lights.size(), 2u);
+    EXPECT_NEAR(s.lights[0].outer_cone, 1.5707963267948966, 1e-7);
+    EXPECT_NEAR(s.lights[1].inner_cone, 1.5, 1e-7);
+}
+
+TEST_F(GltfLoaderTest, PointLightUnderDegenerateTransformKeepsDefaultDirection) {
+    canopy::Scene s = canopy::load_gltf(write_text(
+        "flatpoint.gltf", raw_gltf({light_node("0", "\"scale\":[1,1,0],\"translation\":[1,2,3]")}, R"([{"type":"point"}])")));
+    ASSERT_EQ(s.lights.size(), 1u);
+    expect_vec(s.lights[0].position, {1, 2, 3}, "position");
+    expect_vec(s.lights[0].direction, {0, 0, -1}, "direction");
+}
+
+struct BadFile {
+    std::string name;
+    std::string text;
+    std::string needle;
+};
+
+TEST_F(GltfLoaderTest, ErrorLights) {
+    const std::string point = R"([{"type":"point"}])";
+    auto one = [](const std::string& light) { return "[" + light + "]"; };
+    const std::vector<BadFile> cases = {
+        // the node's reference
+        {"index_range", raw_gltf({light_node("1")}, point), "node 1 refers to light 1, which does not exist (1 lights)"},
+        {"index_negative", raw_gltf({light_node("-1")}, point), "node 1 refers to light -1, which does not exist"},
+        {"index_huge", raw_gltf({light_node("4294967296")}, point), "node 1 refers to light 4294967296, which does not exist"},
+        {"index_string", raw_gltf({light_node("\"0\"")}, point), "node 1 KHR_lights_punctual light index is not an integer"},
+        {"index_real", raw_gltf({light_node("0.5")}, point), "node 1 KHR_lights_punctual light index is not an integer"},
+        {"index_bool", raw_gltf({light_node("true")}, point), "light index is not an integer"},
+        {"index_missing", raw_gltf({R"({"extensions":{"KHR_lights_punctual":{}}})"}, point),
+         "node 1 has KHR_lights_punctual without a light index"},
+        {"index_null", raw_gltf({light_node("null")}, point), "node 1 has KHR_lights_punctual without a light index"},
+        {"ext_not_object", raw_gltf({R"({"extensions":{"KHR_lights_punctual":0}})"}, point),
+         "node 1 has a KHR_lights_punctual extension that is not a JSON object"},
+        {"no_top_level", raw_gltf({light_node("0")}, std::nullopt),
+         "node 1 refers to light 0, but the file has no KHR_lights_punctual lights"},
+        {"empty_top_level", raw_gltf({light_node("0")}, "[]"), "but the file has no KHR_lights_punctual lights"},
+        {"lights_not_array", raw_gltf({}, R"({"a":{"type":"point"}})"), "KHR_lights_punctual lights is not an array"},
+        // the light itself
+        {"type_unknown", raw_gltf({light_node("0")}, one(R"({"type":"area"})")),
+         "light 0 has an unknown type \"area\" (expected point, spot or directional)"},
+        {"type_case", raw_gltf({light_node("0")}, one(R"({"type":"Point"})")), "light 0 has an unknown type \"Point\""},
+        {"type_missing", raw_gltf({light_node("0")}, one(R"({"intensity":1})")), "'type' property is missing"},
+        {"type_number", raw_gltf({light_node("0")}, one(R"({"type":3})")), "'type' property is not a string type"},
+        {"name_number", raw_gltf({}, one(R"({"type":"point","name":5})")), "light 0 name is not a string"},
+        {"color_two", raw_gltf({}, one(R"({"type":"point","color":[1,1]})")), "light 0 color is not an array of 3 numbers"},
+        {"color_four", raw_gltf({}, one(R"({"type":"point","color":[1,1,1,1]})")), "light 0 color is not an array of 3 numbers"},
+        {"color_string", raw_gltf({}, one(R"({"type":"point","color":"red"})")), "light 0 color is not an array of 3 numbers"},
+        {"color_element", raw_gltf({}, one(R"({"type":"point","color":[1,"x",1]})")), "light 0 color is not an array of 3 numbers"},
+        {"color_negative", raw_gltf({}, one(R"({"type":"point","color":[1,-0.5,1]})")),
+         "light 0 has an invalid color component -0.5 (must be finite and >= 0)"},
+        {"color_huge", raw_gltf({}, one(R"({"type":"point","color":[1,1e300,1]})")), "light 0 has an invalid color component 1e+300"},
+        {"intensity_negative", raw_gltf({}, one(R"({"type":"point","intensity":-1})")),
+         "light 0 has an invalid intensity -1 (must be finite and >= 0)"},
+        {"intensity_string", raw_gltf({}, one(R"({"type":"point","intensity":"bright"})")), "light 0 intensity is not a number"},
+        {"intensity_huge", raw_gltf({}, one(R"({"type":"directional","intensity":1e39})")), "light 0 has an invalid intensity 1e+39"},
+        // tinygltf's JSON parser (nlohmann) refuses numbers beyond double itself.
+        {"intensity_overflow", raw_gltf({}, one(R"({"type":"point","intensity":1e999})")), "number overflow parsing '1e999'"},
+        {"range_zero", raw_gltf({}, one(R"({"type":"point","range":0})")), "light 0 has an invalid range 0 (must be finite and > 0)"},
+        {"range_negative", raw_gltf({}, one(R"({"type":"spot","spot":{},"range":-2})")), "light 0 has an invalid range -2"},
+        {"range_string", raw_gltf({}, one(R"({"type":"point","range":"far"})")), "light 0 range is not a number"},
+        {"spot_missing", raw_gltf({}, one(R"({"type":"spot"})")), "Spot light description not found"},
+        {"spot_not_object", raw_gltf({}, one(R"({"type":"spot","spot":1})")), "\"spot\" is not a JSON object"},
+        {"spot_inverted", raw_gltf({}, one(R"({"type":"spot","spot":{"innerConeAngle":0.6,"outerConeAngle":0.5}})")),
+         "light 0 has invalid spot cone angles (inner 0.6, outer 0.5; need 0 <= inner < outer <= pi/2)"},
+        {"spot_equal", raw_gltf({}, one(R"({"type":"spot","spot":{"innerConeAngle":0.5,"outerConeAngle":0.5}})")),
+         "light 0 has invalid spot cone angles (inner 0.5, outer 0.5"},
+        {"spot_inner_negative", raw_gltf({}, one(R"({"type":"spot","spot":{"innerConeAngle":-0.1}})")),
+         "light 0 has invalid spot cone angles (inner -0.1, outer 0.785398163"},
+        {"spot_outer_wide", raw_gltf({}, one(R"({"type":"spot","spot":{"outerConeAngle":1.6}})")),
+         "light 0 has invalid spot cone angles (inner 0, outer 1.6"},
+        {"spot_inner_string", raw_gltf({}, one(R"({"type":"spot","spot":{"innerConeAngle":"wide"}})")),
+         "light 0 spot innerConeAngle is not a number"},
+        {"spot_outer_string", raw_gltf({}, one(R"({"type":"spot","spot":{"outerConeAngle":[1]}})")),
+         "light 0 spot outerConeAngle is not a number"},
+        {"second_light", raw_gltf({}, R"([{"type":"point"},{"type":"point","intensity":-3}])"), "light 1 has an invalid intensity -3"},
+        // placement
+        {"spot_flat", raw_gltf({light_node("0", R"("scale":[1,1,0])")}, one(R"({"type":"spot","spot":{}})")),
+         "light 0 (node 1) has no direction (its node transform maps -z to a zero or non-finite vector)"},
+        {"directional_flat", raw_gltf({light_node("0", R"("matrix":[1,0,0,0, 0,1,0,0, 0,0,0,0, 0,0,0,1])")},
+                                      one(R"({"type":"directional"})")),
+         "light 0 (node 1) has no direction"},
+        {"position_inf", raw_gltf({R"({"scale":[1e30,1e30,1e30],"children":[2]})", light_node("0", R"("translation":[1e30,0,0])")}, point, "", 1),
+         "light 0 (node 2) has a non-finite position"},
+    };
+    for (const BadFile& c : cases) {
+        SCOPED_TRACE(c.name);
+        expect_error(write_text(c.name + ".gltf", c.text), c.needle);
+    }
+}
+
+// ---------------------------------------------------------------- specular, ior, defaults
+
+TEST_F(GltfLoaderTest, MaterialSpecularIorAndDefaults) {
+    const std::string materials = R"([
+        {"name":"tuned","pbrMetallicRoughness":{"metallicFactor":0},
+         "extensions":{"KHR_materials_specular":{"specularFactor":0.5,"specularColorFactor":[0.2,0.4,2.0]},
+                       "KHR_materials_ior":{"ior":1.33}}},
+        {"name":"no pbr"},
+        {"name":"ior zero","extensions":{"KHR_materials_ior":{"ior":0},"KHR_materials_specular":{}}},
+        {"name":"ior one","extensions":{"KHR_materials_ior":{"ior":1},"KHR_materials_specular":{"specularFactor":0}}}
+    ])";
+    canopy::Scene s = canopy::load_gltf(write_text("specular.gltf", raw_gltf({}, std::nullopt, materials)));
+    ASSERT_EQ(s.materials.size(), 5u);
+    const canopy::Material &tuned = s.materials[0], &nopbr = s.materials[1], &zero = s.materials[2],
+                           &one = s.materials[3], &def = s.materials[4];
+    EXPECT_NEAR(tuned.specular, 0.5, kTol);
+    expect_vec(tuned.specular_color, {0.2, 0.4, 2.0}, "tuned specularColorFactor (above 1 is allowed)");
+    EXPECT_NEAR(tuned.ior, 1.33, kTol);
+    EXPECT_EQ(tuned.metallic, 0.0f);
+    // glTF: no pbrMetallicRoughness means baseColor 1, metallic 1, roughness 1.
+    EXPECT_EQ(nopbr.base_color, glm::vec4(1.0f));
+    EXPECT_EQ(nopbr.metallic, 1.0f);
+    EXPECT_EQ(nopbr.roughness, 1.0f);
+    EXPECT_EQ(nopbr.specular, 1.0f);
+    expect_vec(nopbr.specular_color, {1, 1, 1}, "default specularColorFactor");
+    EXPECT_EQ(nopbr.ior, 1.5f);
+    EXPECT_EQ(zero.ior, 0.0f);  // kept as written: Fresnel 1 everywhere
+    EXPECT_EQ(zero.specular, 1.0f);
+    EXPECT_EQ(one.ior, 1.0f);
+    EXPECT_EQ(one.specular, 0.0f);
+    // The appended default material keeps its own values.
+    EXPECT_EQ(def.name, "default");
+    EXPECT_NEAR(def.base_color.r, 0.8, kTol);
+    EXPECT_EQ(def.metallic, 0.0f);
+    EXPECT_EQ(def.roughness, 1.0f);
+    EXPECT_EQ(def.specular, 1.0f);
+    EXPECT_EQ(def.ior, 1.5f);
+}
+
+TEST_F(GltfLoaderTest, ErrorMaterialSpecularIor) {
+    auto mat = [](const std::string& extensions) {
+        return raw_gltf({}, std::nullopt, R"([{"name":"ok"},{"extensions":{)" + extensions + "}}]");
+    };
+    const std::vector<BadFile> cases = {
+        {"spec_negative", mat(R"("KHR_materials_specular":{"specularFactor":-0.1})"),
+         "material 1 has an invalid specularFactor (must be a number in [0, 1])"},
+        {"spec_above_one", mat(R"("KHR_materials_specular":{"specularFactor":1.5})"), "material 1 has an invalid specularFactor"},
+        {"spec_string", mat(R"("KHR_materials_specular":{"specularFactor":"shiny"})"), "material 1 has an invalid specularFactor"},
+        {"spec_color_two", mat(R"("KHR_materials_specular":{"specularColorFactor":[1,1]})"),
+         "material 1 specularColorFactor is not an array of 3 numbers"},
+        {"spec_color_string", mat(R"("KHR_materials_specular":{"specularColorFactor":"white"})"),
+         "material 1 specularColorFactor is not an array of 3 numbers"},
+        {"spec_color_negative", mat(R"("KHR_materials_specular":{"specularColorFactor":[1,-1,1]})"),
+         "material 1 has an invalid specularColorFactor component -1 (must be finite and >= 0)"},
+        {"spec_color_huge", mat(R"("KHR_materials_specular":{"specularColorFactor":[1,1,1e40]})"),
+         "material 1 has an invalid specularColorFactor component 1e+40"},
+        {"spec_not_object", mat(R"("KHR_materials_specular":0.5)"),
+         "material 1 has a KHR_materials_specular extension that is not a JSON object"},
+        {"ior_half", mat(R"("KHR_materials_ior":{"ior":0.5})"), "material 1 has an invalid ior 0.5 (must be 0 or >= 1)"},
+        {"ior_negative", mat(R"("KHR_materials_ior":{"ior":-1.5})"), "material 1 has an invalid ior -1.5"},
+        {"ior_huge", mat(R"("KHR_materials_ior":{"ior":1e300})"), "material 1 has an invalid ior 1e+300"},
+        {"ior_string", mat(R"("KHR_materials_ior":{"ior":"glass"})"), "material 1 ior is not a number"},
+        {"ior_not_object", mat(R"("KHR_materials_ior":1.5)"), "material 1 has a KHR_materials_ior extension that is not a JSON object"},
+        {"emissive_not_object", mat(R"("KHR_materials_emissive_strength":[2])"),
+         "material 1 has a KHR_materials_emissive_strength extension that is not a JSON object"},
+    };
+    for (const BadFile& c : cases) {
+        SCOPED_TRACE(c.name);
+        expect_error(write_text(c.name + ".gltf", c.text), c.needle);
+    }
+}
+
+// ---------------------------------------------------------------- the project's own scenes
+
+fs::path project_scenes_dir() {
+#ifdef CANOPY_SOURCE_DIR
+    return fs::path(CANOPY_SOURCE_DIR) / "scenes";
+#else
+    return fs::path("/work/main") / "scenes";
+#endif
+}
+
+// What tools/make_scenes.py writes into scenes/.
+struct ProjectScene {
+    std::string file;
+    size_t triangles;
+    std::vector<canopy::Light::Type> lights;  // in node order
+    size_t mirror_triangles;                  // metallic 1, roughness 0; every other one rough (0.8), metallic 0
+    float mirror_grey;                        // the mirrors' base colour
+};
+
+TEST(GltfProjectScenes, LightsAndMaterials) {
+    using T = canopy::Light::Type;
+    const std::vector<ProjectScene> table = {
+        {"no_lights.gltf", 14, {}, 0, 0.0f},
+        {"lights_behind.gltf", 2, {T::Point, T::Spot, T::Directional}, 0, 0.0f},
+        {"spot_and_point.gltf", 38, {T::Spot, T::Point, T::Directional}, 0, 0.0f},
+        {"one_mirror.gltf", 16, {T::Point}, 2, 0.9f},
+        {"facing_mirrors.gltf", 18, {T::Point}, 4, 0.95f},
+        {"shadow_gap.gltf", 4, {T::Point}, 0, 0.0f},
+    };
+    const fs::path dir = project_scenes_dir();
+    for (const ProjectScene& want : table) {
+        SCOPED_TRACE(want.file);
+        canopy::Scene s;
+        ASSERT_NO_THROW(s = canopy::load_gltf(dir / want.file));
+        EXPECT_EQ(s.soup.size(), want.triangles);
+        EXPECT_TRUE(s.camera.has_value());
+        ASSERT_EQ(s.lights.size(), want.lights.size());
+        for (size_t i = 0; i < want.lights.size(); ++i) EXPECT_EQ(s.lights[i].type, want.lights[i]) << "light " << i;
+        size_t mirrors = 0;
+        for (size_t t = 0; t < s.soup.size(); ++t) {
+            const canopy::Material& m = s.materials[s.soup.material[t]];
+            if (m.metallic == 1.0f && m.roughness == 0.0f) {
+                ++mirrors;
+                EXPECT_EQ(m.base_color, glm::vec4(glm::vec3(want.mirror_grey), 1.0f)) << m.name;
+            } else {
+                EXPECT_EQ(m.metallic, 0.0f) << "triangle " << t << " (" << m.name << ")";
+                EXPECT_NEAR(m.roughness, 0.8f, 1e-6) << "triangle " << t << " (" << m.name << ")";
+            }
+        }
+        EXPECT_EQ(mirrors, want.mirror_triangles);
+    }
+
+    // Every light of lights_behind.gltf is on the far side of the floor (y = 0, facing +y) from the camera.
+    canopy::Scene behind = canopy::load_gltf(dir / "lights_behind.gltf");
+    ASSERT_EQ(behind.lights.size(), 3u);
+    for (const canopy::Triangle& t : behind.soup.triangles)
+        for (const glm::vec3& v : t.v) EXPECT_EQ(v.y, 0.0f);
+    ASSERT_TRUE(behind.camera.has_value());
+    EXPECT_GT(behind.camera->eye.y, 0.0f);
+    EXPECT_LT(behind.camera->forward.y, 0.0f);
+    expect_vec(behind.lights[0].position, {0, -1, 0}, "point below the floor");
+    expect_vec(behind.lights[1].position, {0, -2, 0}, "spot below the floor");
+    expect_vec(behind.lights[1].direction, {0, -1, 0}, "spot shining down, away from the floor");
+    expect_vec(behind.lights[2].direction, {0, 1, 0}, "directional light travelling up, into the floor's underside");
+
+    canopy::Scene sp = canopy::load_gltf(dir / "spot_and_point.gltf");
+    ASSERT_EQ(sp.lights.size(), 3u);
+    expect_vec(sp.lights[0].direction, {0, -1, 0}, "spot straight down");
+    EXPECT_NEAR(sp.lights[0].inner_cone, 0.3, kTol);
+    EXPECT_NEAR(sp.lights[0].outer_cone, 0.5, kTol);
+    EXPECT_NEAR(sp.lights[1].range, 3.0, kTol);
+    EXPECT_LT(sp.lights[2].direction.y, -0.5f);
+    EXPECT_GT(std::fabs(sp.lights[2].direction.x) + std::fabs(sp.lights[2].direction.z), 0.5f) << "not slanted";
+    EXPECT_NE(sp.lights[0].color, sp.lights[1].color);
+    EXPECT_NE(sp.lights[1].color, sp.lights[2].color);
+    EXPECT_NE(sp.lights[0].color, sp.lights[2].color);
+
+    canopy::Scene gap = canopy::load_gltf(dir / "shadow_gap.gltf");
+    ASSERT_EQ(gap.lights.size(), 1u);
+    expect_vec(gap.lights[0].position, {0, 5, 0}, "lamp above the occluder");
+    size_t occluder = 0;
+    for (const canopy::Triangle& t : gap.soup.triangles)
+        if (t.v[0].y > 0.0f) {
+            ++occluder;
+            for (const glm::vec3& v : t.v) {
+                EXPECT_EQ(v.y, 0.001f);
+                EXPECT_LE(std::fabs(v.x), 0.5f);
+                EXPECT_LE(std::fabs(v.z), 0.5f);
+            }
+        }
+    EXPECT_EQ(occluder, 2u);
+
+    // The table covers every scene the script writes (step_pyramid.gltf has no lights and a copper slab).
+    for (const auto& entry : fs::directory_iterator(dir)) {
+        const std::string name = entry.path().filename().string();
+        if (entry.path().extension() != ".gltf" || name == "step_pyramid.gltf") continue;
+        EXPECT_TRUE(std::any_of(table.begin(), table.end(), [&](const ProjectScene& p) { return p.file == name; }))
+            << name << " is not in the table";
+    }
+    canopy::Scene pyramid = canopy::load_gltf(dir / "step_pyramid.gltf");
+    EXPECT_EQ(pyramid.soup.size(), 36u);
+    EXPECT_TRUE(pyramid.lights.empty());
 }
 
 // ---------------------------------------------------------------- shared models

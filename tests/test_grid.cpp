@@ -299,7 +299,7 @@ TEST(GridBuilder, ResolutionFollowsTheDensityHeuristic) {
     const Grid e = GridBuilder::build(none);
     EXPECT_EQ(e.cell_count(), 1u);
     EXPECT_TRUE(e.refs.empty());
-    EXPECT_FALSE(is_hit(trace_closest_cpu(flatten_grid(e, none), make_ray(glm::vec3(0.5f, 0.5f, -1), glm::vec3(0, 0, 1)))));
+    EXPECT_FALSE(is_hit(trace_cpu(flatten_grid(e, none), make_ray(glm::vec3(0.5f, 0.5f, -1), glm::vec3(0, 0, 1)))));
 }
 
 TEST(GridBuilder, FlattenedLayout) {
@@ -333,7 +333,7 @@ TEST(GridBuilder, FlattenedLayout) {
 // --- Traversal. ---
 
 Agreement check_against_brute_force(const TriangleSoup& soup, const FlatGrid& flat, const std::vector<Ray>& rays) {
-    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(flat, r); });
 }
 
 // Rays along the axes and the diagonals of two axes (exactly zero components),
@@ -473,7 +473,7 @@ TEST(GridTraversal, MatchesBruteForceOnDuplicateTriangles) {
     Agreement a = check_against_brute_force(soup, flat, test::mixed_rays(soup, 100000, 72));
     EXPECT_GT(a.hits, 40000u) << a.summary();
     // Straight down onto the stack of copies: one of them at t = 1.
-    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(0, -0.2f, 1), glm::vec3(0, 0, -1)));
+    const Hit h = trace_cpu(flat, make_ray(glm::vec3(0, -0.2f, 1), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
     EXPECT_GE(h.triangle, 1000u);
 }
@@ -492,7 +492,7 @@ TEST(GridTraversal, NanAndDegenerateRaysTerminate) {
         make_ray(glm::vec3(0), glm::vec3(nan)),
     };
     for (const Ray& r : nan_rays) {
-        const Hit g = trace_closest_cpu(flat, r);
+        const Hit g = trace_cpu(flat, r);
         EXPECT_FALSE(is_hit(trace_closest_brute_force(soup, r)));
         EXPECT_FALSE(is_hit(g));
         EXPECT_EQ(g.t, inf);
@@ -508,12 +508,12 @@ TEST(GridTraversal, NanAndDegenerateRaysTerminate) {
         make_ray(glm::vec3(0), glm::vec3(1, 0, 0), inf, inf),
     };
     for (const Ray& r : odd_rays) {
-        const Hit g = trace_closest_cpu(flat, r), b = trace_closest_brute_force(soup, r);
+        const Hit g = trace_cpu(flat, r), b = trace_closest_brute_force(soup, r);
         EXPECT_EQ(g.t, b.t);
         EXPECT_EQ(is_hit(g), is_hit(b));
     }
-    trace_closest_cpu(flat, make_ray(glm::vec3(inf, 0, 0), glm::vec3(-1, 0, 0)));
-    trace_closest_cpu(flat, make_ray(glm::vec3(0), glm::vec3(inf, 1, 0)));
+    trace_cpu(flat, make_ray(glm::vec3(inf, 0, 0), glm::vec3(-1, 0, 0)));
+    trace_cpu(flat, make_ray(glm::vec3(0), glm::vec3(inf, 1, 0)));
 }
 
 // --- A real model. ---
@@ -527,8 +527,8 @@ TEST(GridTraversal, MatchesSahBvhOnSharedModel) {
     const FlatBvh bvh = flatten_child_bounds(SahBuilder::build(soup), soup);
     const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 91);
     Agreement agreement = test::expect_traversals_agree(
-        rays, [&](const Ray& r) { return trace_closest_cpu(bvh, r); },
-        [&](const Ray& r) { return trace_closest_cpu(grid, r); });
+        rays, [&](const Ray& r) { return trace_cpu(bvh, r); },
+        [&](const Ray& r) { return trace_cpu(grid, r); });
     EXPECT_GT(agreement.hits, 40000u) << agreement.summary();
 }
 

@@ -79,7 +79,7 @@ Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<
     check_well_formed(bvh, soup, config);
     const FlatBvh flat = flatten_child_bounds(bvh, soup);
     EXPECT_LE(flat.depth, int(gl::kStackSize));
-    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(flat, r); });
 }
 
 // Triangles 0, 1, 2, ... at x = 1, 1.01, 1.01^2, ...: the centroids' x spans
@@ -243,7 +243,7 @@ TEST(LbvhBuilder, EmptyAndSingleTriangle) {
     soup.add(glm::vec3(0, 0, 0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
     const FlatBvh flat = flatten_child_bounds(LbvhBuilder::build(soup), soup);
     ASSERT_EQ(flat.nodes.size(), 1u);
-    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
+    const Hit h = trace_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
     EXPECT_EQ(h.triangle, 0u);
     EXPECT_FLOAT_EQ(h.t, 1.0f);
@@ -360,7 +360,7 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnDuplicateTriangles) {
     const Bvh bvh = LbvhBuilder::build(soup);
     EXPECT_LE(check_well_formed(bvh, soup, LbvhBuilder::Config{}).depth, 30);  // ties split in half
     const Hit h =
-        trace_closest_cpu(flatten_child_bounds(bvh, soup), make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
+        trace_cpu(flatten_child_bounds(bvh, soup), make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
     EXPECT_GE(h.triangle, 800u);
     EXPECT_LT(h.triangle, 2800u);
@@ -429,8 +429,8 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
     const FlatBvh flat_l = flatten_child_bounds(lbvh, soup), flat_s = flatten_child_bounds(sah, soup);
     const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 71);
     Agreement a = test::expect_traversals_agree(
-        rays, [&](const Ray& r) { return trace_closest_cpu(flat_s, r); },
-        [&](const Ray& r) { return trace_closest_cpu(flat_l, r); });
+        rays, [&](const Ray& r) { return trace_cpu(flat_s, r); },
+        [&](const Ray& r) { return trace_cpu(flat_l, r); });
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 

@@ -22,7 +22,7 @@ using test::Agreement;
 // differ only where two triangles give that very t.
 Agreement check_against_brute_force(const TriangleSoup& soup, const std::vector<Ray>& rays) {
     const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
-    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_closest_cpu(flat, r); });
+    return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(flat, r); });
 }
 
 TEST(SahBuilder, WellFormedOnRandomSoup) {
@@ -69,7 +69,7 @@ TEST(SahBuilder, FlatBoundsAndIdenticalCentroids) {
     EXPECT_LE(flat.depth, int(gl::kStackSize));
 
     // A ray down onto the stack of copies hits one of them at t = 1.
-    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
+    const Hit h = trace_cpu(flat, make_ray(glm::vec3(2.2f, 2.2f, 1.0f), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
     EXPECT_GE(h.triangle, 2000u);
     EXPECT_FLOAT_EQ(h.t, 1.0f);
@@ -97,13 +97,13 @@ TEST(SahBuilder, SingleTriangleIsARootLeaf) {
     const FlatBvh flat = flatten_child_bounds(SahBuilder::build(soup), soup);
     ASSERT_EQ(flat.nodes.size(), 1u);
     EXPECT_EQ(flat.nodes[0].right_index, gl::kInvalidChild);
-    const Hit h = trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
+    const Hit h = trace_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, -1)));
     ASSERT_TRUE(is_hit(h));
     EXPECT_EQ(h.triangle, 0u);
     EXPECT_FLOAT_EQ(h.t, 1.0f);
     EXPECT_FLOAT_EQ(h.u, 0.25f);
     EXPECT_FLOAT_EQ(h.v, 0.25f);
-    EXPECT_FALSE(is_hit(trace_closest_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, 1)))));
+    EXPECT_FALSE(is_hit(trace_cpu(flat, make_ray(glm::vec3(0.25f, 0.25f, 1), glm::vec3(0, 0, 1)))));
 }
 
 }  // namespace

@@ -12,7 +12,7 @@ struct Entry {
 
 }  // namespace
 
-Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query) {
     const RayPrep r(ray);
     Hit hit = miss();
     float best = ray.tmax;
@@ -27,6 +27,7 @@ Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray) {
                 if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
                     best = t;
                     hit = Hit{t, tri.id, u, v};
+                    if (query == Query::Any) return hit;
                 }
             }
         } else {

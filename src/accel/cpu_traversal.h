@@ -8,9 +8,9 @@
 
 namespace canopy {
 
-// Stack-based closest hit, nearer child first: the algorithm of
+// Stack-based closest (or any) hit, nearer child first: the algorithm of
 // shaders/traverse_bvh.glsl.
-Hit trace_closest_cpu(const FlatBvh& bvh, const Ray& ray);
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest);
 
 // Every triangle, same triangle test: the definition of the right answer.
 Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray);

@@ -56,8 +56,8 @@ struct FlatGrid {
 
 FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup);
 
-// 3D-DDA closest hit over the flattened grid: the algorithm of
+// 3D-DDA closest (or any) hit over the flattened grid: the algorithm of
 // shaders/traverse_grid.glsl, operation by operation.
-Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray);
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query = Query::Closest);
 
 }  // namespace canopy

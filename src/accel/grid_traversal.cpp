@@ -1,6 +1,6 @@
 // 3D-DDA closest hit over the flattened uniform grid (J. Amanatides and A. Woo,
 // "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987).
-// Mirrors trace_closest_grid in shaders/traverse_grid.glsl operation by
+// Mirrors trace_grid in shaders/traverse_grid.glsl operation by
 // operation; see there for the algorithm's comments.
 #include <cmath>
 
@@ -20,7 +20,7 @@ float cell_plane(float lo, float hi, float cell_size, int res, int i) {
 
 }  // namespace
 
-Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
     const RayPrep r(ray);
     Hit hit = miss();
     float best = r.tmax;
@@ -90,6 +90,7 @@ Hit trace_closest_cpu(const FlatGrid& grid, const Ray& ray) {
             if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
                 best = t;
                 hit = Hit{t, tri.id, u, v};
+                if (query == Query::Any) return hit;
             }
         }
         if (best <= t_exit) break;

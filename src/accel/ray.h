@@ -14,6 +14,11 @@ namespace canopy {
 using Ray = gl::GpuRay;
 using Hit = gl::GpuHit;
 
+// What a trace answers: the closest hit in [tmin, tmax), or any hit there
+// (shadow rays: the walk stops at the first occluder it finds, whose record
+// is returned; which one it is depends on the structure).
+enum class Query { Closest, Any };
+
 inline Ray make_ray(const glm::vec3& o, const glm::vec3& d, float tmin = 0.0f,
                     float tmax = std::numeric_limits<float>::infinity()) {
     return Ray{{o.x, o.y, o.z}, tmin, {d.x, d.y, d.z}, tmax};

@@ -30,6 +30,9 @@ struct StructureOptions {
 // Fails the command (exit 4) when the validation layer reported anything.
 int finish(const gpu::Context& ctx);
 
+// `s` as a JSON string literal, quotes included.
+std::string json_string(const std::string& s);
+
 void add_render_command(CLI::App& app);
 void add_trace_command(CLI::App& app);
 void add_stats_command(CLI::App& app);

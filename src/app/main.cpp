@@ -9,6 +9,19 @@
 
 namespace canopy::app {
 
+std::string json_string(const std::string& s) {
+    std::string out = "\"";
+    for (char c : s) {
+        if (c == '"' || c == '\\') out += '\\', out += c;
+        else if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\u%04x", c);
+            out += buf;
+        } else out += c;
+    }
+    return out + "\"";
+}
+
 void GpuOptions::add_to(CLI::App& cmd) {
     cmd.add_option("--device", device, "Vulkan device index (default: discrete, then integrated, then CPU/lavapipe)")
         ->check(CLI::NonNegativeNumber);

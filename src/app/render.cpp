@@ -1,15 +1,98 @@
 // canopy render [SCENE] [--accel sah|lbvh|grid|embree] [--width W] [--height H] [--out FILE.png]
+//               [--max-depth N] [--no-shadows] [--no-reflections] [--json FILE] [--save-rays DIR]
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
 
 #include "app/commands.h"
 #include "render/renderer.h"
 #include "scene/scene.h"
+#include "trace/ray_io.h"
+#include "trace/tracer.h"
 
 namespace canopy::app {
+namespace {
+
+// A progress bar on stderr, drawn only when stderr is a terminal and the
+// render has run for half a second (short renders stay quiet).
+class ProgressBar {
+public:
+    ProgressBar() : enabled_(isatty(STDERR_FILENO) == 1), start_(std::chrono::steady_clock::now()) {}
+    ~ProgressBar() {
+        if (drawn_) std::fprintf(stderr, "\r%60s\r", "");
+    }
+    void update(double fraction) {
+        if (!enabled_ || ms_since(start_) < 500.0) return;
+        const int width = 40, filled = int(fraction * width + 0.5);
+        std::fprintf(stderr, "\rrendering [%s%s] %3d%%", std::string(size_t(filled), '#').c_str(),
+                     std::string(size_t(width - filled), '.').c_str(), int(fraction * 100.0 + 0.5));
+        std::fflush(stderr);
+        drawn_ = true;
+    }
+
+private:
+    bool enabled_, drawn_ = false;
+    std::chrono::steady_clock::time_point start_;
+};
+
+std::string to_json(const std::string& scene, const RenderOptions& o, const RenderStats& st) {
+    std::ostringstream j;
+    j.precision(9);
+    j << "{\"scene\": " << json_string(scene) << ", \"accel\": " << json_string(accel_name(o.accel))
+      << ", \"width\": " << o.width << ", \"height\": " << o.height;
+    const Effects& fx = st.effects;
+    j << ", \"effects\": {\"shadows\": " << (fx.shadows ? "true" : "false")
+      << ", \"reflections\": " << (fx.reflections ? "true" : "false") << ", \"max_depth\": " << fx.max_depth
+      << ", \"lights\": " << fx.lights << ", \"mirror_materials\": " << fx.mirror_materials << "}";
+    j << ", \"rays\": {\"primary\": " << st.primary_rays << ", \"shadow\": " << st.shadow_rays
+      << ", \"reflection\": " << st.reflection_rays() << ", \"reflection_by_depth\": [";
+    for (size_t d = 0; d < st.reflection_by_depth.size(); ++d) j << (d ? ", " : "") << st.reflection_by_depth[d];
+    j << "]}, \"waves\": [";
+    for (size_t i = 0; i < st.waves.size(); ++i) {
+        const WaveStats& w = st.waves[i];
+        j << (i ? ", " : "") << "{\"kind\": " << json_string(kind_name(w.kind)) << ", \"depth\": " << w.depth
+          << ", \"rays\": " << w.rays << ", \"trace_ms\": " << w.trace_ms << "}";
+    }
+    j << "], \"timings_ms\": {\"build\": " << st.build_ms << ", \"primary\": " << st.primary_ms
+      << ", \"shadow\": " << st.shadow_ms << ", \"reflection\": " << st.reflection_ms << ", \"shade\": " << st.shade_ms
+      << ", \"total\": " << st.total_ms << "}, \"gpu_timed\": " << (st.gpu_timed ? "true" : "false")
+      << ", \"finished_on_cpu\": " << st.finished_on_cpu << "}\n";
+    return j.str();
+}
+
+// Each kind (and depth) of captured rays as one ray file and its hit file:
+// primary, shadow_d<D>, reflection_d<D>.
+void save_rays(const std::string& dir, const std::vector<CapturedWave>& waves) {
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec) throw InputError(dir + ": cannot create the directory (" + ec.message() + ")");
+    std::map<std::string, std::pair<std::vector<Ray>, std::vector<Hit>>> files;
+    for (const CapturedWave& w : waves) {
+        std::string name = kind_name(w.kind);
+        if (w.kind != CapturedWave::Kind::Primary) name += "_d" + std::to_string(w.depth);
+        auto& [rays, hits] = files[name];
+        rays.insert(rays.end(), w.rays.begin(), w.rays.end());
+        hits.insert(hits.end(), w.hits.begin(), w.hits.end());
+    }
+    for (const auto& [name, data] : files) {
+        const std::string base = (std::filesystem::path(dir) / name).string();
+        write_rays(base + ".rays", data.first, false);
+        write_hits(base + ".hits", data.second, false);
+        std::printf("wrote %s.rays and .hits (%zu rays)\n", base.c_str(), data.first.size());
+    }
+}
+
+}  // namespace
 
 void add_render_command(CLI::App& app) {
     struct Args {
-        std::string scene, out = "canopy.png";
+        std::string scene, out = "canopy.png", json, save_rays;
+        bool no_shadows = false, no_reflections = false;
         RenderOptions render;
         StructureOptions structure;
         GpuOptions gpu;
@@ -22,29 +105,68 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--width", args->render.width, "Image width in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--height", args->render.height, "Image height in pixels")->check(CLI::Range(1, 16384))->capture_default_str();
     cmd->add_option("--out", args->out, "Output PNG file")->capture_default_str();
+    cmd->add_option("--max-depth", args->render.effects.max_depth, "Most mirror bounces per path (0: no reflections)")
+        ->check(CLI::Range(0, 64))
+        ->capture_default_str();
+    cmd->add_flag("--no-shadows", args->no_shadows, "Light without shadow rays (every light reaches every surface)");
+    cmd->add_flag("--no-reflections", args->no_reflections, "Trace no reflection rays (mirrors shade as their surface)");
+    cmd->add_option("--json", args->json, "Also write ray counts per kind, waves and timings as JSON to this file");
+    cmd->add_option("--save-rays", args->save_rays,
+                    "Write every wave's rays and hits to this directory (ray and hit files of `canopy trace`)");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
-        args->render.accel = args->structure.accel_enum();
-        args->render.build = args->structure.build();
+        RenderOptions& ro = args->render;
+        ro.accel = args->structure.accel_enum();
+        ro.build = args->structure.build();
+        ro.effects.shadows = !args->no_shadows;
+        ro.effects.reflections = !args->no_reflections;
+        ro.capture = !args->save_rays.empty();
         const Scene scene = load_scene(args->scene);
         gpu::Context ctx(args->gpu.context());
         std::printf("device: %s\n", ctx.description().c_str());
-        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+        std::printf("scene: %s, %zu triangles, %zu lights\n", scene.name.c_str(), scene.soup.size(), scene.lights.size());
         RenderStats st;
-        const Image image = render(ctx, scene, args->render, &st);
+        Image image;
+        {
+            ProgressBar bar;
+            ro.progress = [&bar](double f) { bar.update(f); };
+            image = render(ctx, scene, ro, &st);
+        }
         write_png(args->out, image);
-        const char* accel = accel_name(args->render.accel);
-        const bool embree = args->render.accel == Accel::Embree;
+        const char* accel = accel_name(ro.accel);
+        const char* clock = st.gpu_timed ? "GPU timestamps" : ro.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock";
+        std::printf("effects: %s\n", st.effects.describe().c_str());
         std::printf("build: %.2f ms (%s)\n", st.build_ms, accel);
-        std::printf("trace: %.2f ms (%s, %s)\n", st.trace_ms, accel,
-                    st.gpu_timed ? "GPU timestamps" : embree ? "CPU wall clock, all cores" : "host clock");
-        std::printf("total: %.2f ms\n", st.total_ms);
+        auto rate = [](size_t rays, double ms) { return ms > 0 ? rays / (ms * 1e3) : 0.0; };
+        std::printf("primary rays: %zu, %.2f ms, %.3f Mrays/s (%s, %s)\n", st.primary_rays, st.primary_ms,
+                    rate(st.primary_rays, st.primary_ms), accel, clock);
+        if (st.effects.shadows)
+            std::printf("shadow rays: %zu, %.2f ms, %.3f Mrays/s (any hit)\n", st.shadow_rays, st.shadow_ms,
+                        rate(st.shadow_rays, st.shadow_ms));
+        if (st.effects.reflections) {
+            std::printf("reflection rays: %zu, %.2f ms, %.3f Mrays/s; by depth:", st.reflection_rays(), st.reflection_ms,
+                        rate(st.reflection_rays(), st.reflection_ms));
+            for (size_t d = 0; d < st.reflection_by_depth.size(); ++d)
+                std::printf(" %zu", st.reflection_by_depth[d]);
+            std::printf("\n");
+        }
+        std::printf("waves:");
+        for (const WaveStats& w : st.waves)
+            std::printf(" %s%s %zu (%.2f ms)", kind_name(w.kind),
+                        w.kind == CapturedWave::Kind::Primary ? "" : ("@" + std::to_string(w.depth)).c_str(), w.rays,
+                        w.trace_ms);
+        std::printf("\nshading kernels: %.2f ms; total: %.2f ms\n", st.shade_ms, st.total_ms);
         if (st.finished_on_cpu > 0)
             std::printf("note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
                         st.finished_on_cpu);
-        std::printf("primary rays: %zu, %.3f Mrays/s (%s)\n", st.primary_rays,
-                    st.trace_ms > 0 ? st.primary_rays / (st.trace_ms * 1e3) : 0.0, accel);
         std::printf("wrote %s (%dx%d)\n", args->out.c_str(), image.width, image.height);
+        if (!args->json.empty()) {
+            std::ofstream out(args->json);
+            out << to_json(scene.name, ro, st);
+            if (!out) throw InputError(args->json + ": cannot write");
+            std::printf("wrote %s\n", args->json.c_str());
+        }
+        if (!args->save_rays.empty()) save_rays(args->save_rays, st.captured);
         if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
     });
 }

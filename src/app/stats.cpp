@@ -11,19 +11,6 @@
 namespace canopy::app {
 namespace {
 
-std::string json_string(const std::string& s) {
-    std::string out = "\"";
-    for (char c : s) {
-        if (c == '"' || c == '\\') out += '\\', out += c;
-        else if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof buf, "\\u%04x", c);
-            out += buf;
-        } else out += c;
-    }
-    return out + "\"";
-}
-
 std::string to_json(const std::string& scene, size_t triangles, const std::vector<StructureStats>& rows) {
     std::ostringstream o;
     o.precision(9);

@@ -1,4 +1,4 @@
-// canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--text]
+// canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--any-hit] [--text]
 #include <cstdio>
 #include <memory>
 
@@ -14,7 +14,7 @@ namespace canopy::app {
 void add_trace_command(CLI::App& app) {
     struct Args {
         std::string scene, rays, out;
-        bool text = false, cpu = false;
+        bool text = false, cpu = false, any_hit = false;
         StructureOptions structure;
         GpuOptions gpu;
     };
@@ -28,29 +28,33 @@ void add_trace_command(CLI::App& app) {
     cmd->add_flag("--cpu", args->cpu,
                   "Trace with the CPU reference traversal of the structure (the kernel's algorithm, in C++) "
                   "instead of the GPU");
+    cmd->add_flag("--any-hit", args->any_hit,
+                  "Shadow-ray query: stop at the first hit found (rtcOccluded1 for Embree, whose records of occluded "
+                  "rays carry t = tmin and triangle 0); a record is a hit or a miss, not the closest hit");
     cmd->add_flag("--text", args->text, "Read rays and write hits as whitespace-separated text, one record per line");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         const Accel accel = args->structure.accel_enum();
         if (args->cpu && accel == Accel::Embree) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
+        const Query query = args->any_hit ? Query::Any : Query::Closest;
         const Scene scene = load_scene(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);
         std::vector<Hit> hits;
         if (accel == Accel::Embree) {
             EmbreeTracer tracer(scene.soup);
-            hits = tracer.trace(rays);
+            hits = tracer.trace(rays, query);
             std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (embree, all cores)\n", tracer.build_ms(), tracer.trace_ms());
         } else if (args->cpu) {
             const Structure structure = build_structure(scene.soup, accel, args->structure.build());
             CpuTracer tracer(structure);
-            hits = tracer.trace(rays);
+            hits = tracer.trace(rays, query);
             std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (CPU reference of %s, all cores)\n", tracer.build_ms(),
                          tracer.trace_ms(), accel_name(accel));
         } else {
             gpu::Context ctx(args->gpu.context());
             std::fprintf(stderr, "device: %s\n", ctx.description().c_str());
             GpuTracer tracer(ctx, scene.soup, accel, args->structure.build());
-            hits = tracer.trace(rays);
+            hits = tracer.trace(rays, query);
             std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (%s, GPU timestamps)\n", tracer.build_ms(),
                          tracer.trace_ms(), accel_name(accel));
             if (tracer.finished_on_cpu() > 0)

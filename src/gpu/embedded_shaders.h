@@ -9,8 +9,10 @@
 namespace canopy::shaders {
 
 std::span<const uint32_t> camera();
-std::span<const uint32_t> trace_closest();
+std::span<const uint32_t> trace_bvh();
 std::span<const uint32_t> trace_grid();
 std::span<const uint32_t> shade();
+std::span<const uint32_t> resolve();
+std::span<const uint32_t> finish_image();
 
 }  // namespace canopy::shaders

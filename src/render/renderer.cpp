@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <numeric>
 
 #include "gpu/embedded_shaders.h"
 #include "gpu/pipeline.h"
@@ -11,6 +12,8 @@
 
 namespace canopy {
 namespace {
+
+using Kind = CapturedWave::Kind;
 
 gl::CameraParams camera_params(const Camera& cam, int width, int height) {
     const glm::vec3 forward = glm::normalize(cam.forward);
@@ -30,10 +33,20 @@ size_t tile_pixels(const gpu::Context& ctx) {
                      size_t(limits.maxComputeWorkGroupCount[0]) * gl::kGroupSize, size_t(1) << 22});
 }
 
-// What the shade kernel reads per triangle (id order) and per material.
+uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1) / gl::kGroupSize); }
+
+gl::RangeParams range_params(uint32_t offset, uint32_t count) {
+    gl::RangeParams r{};
+    r.offset = offset;
+    r.count = count;
+    return r;
+}
+
+// What the shade kernel reads per triangle (id order), per material and per light.
 struct ShadeInputs {
     std::vector<gl::GpuShadeTriangle> triangles;
     std::vector<gl::GpuMaterial> materials;
+    std::vector<gl::GpuLight> lights;
 };
 
 ShadeInputs shade_inputs(const Scene& scene) {
@@ -44,18 +57,100 @@ ShadeInputs shade_inputs(const Scene& scene) {
         glm::vec3 n = glm::cross(t.v[1] - t.v[0], t.v[2] - t.v[0]);
         const float len = glm::length(n);
         n = len > 0.0f ? n / len : glm::vec3(0.0f);  // degenerate triangles are never hit
-        in.triangles.push_back(gl::GpuShadeTriangle{to_gl(n), scene.soup.material[i]});
+        gl::GpuShadeTriangle s{};
+        s.v0 = to_gl(t.v[0]);
+        s.v1 = to_gl(t.v[1]);
+        s.v2 = to_gl(t.v[2]);
+        s.normal = to_gl(n);
+        s.material = scene.soup.material[i];
+        in.triangles.push_back(s);
     }
-    for (const Material& m : scene.materials)
-        in.materials.push_back(gl::GpuMaterial{{m.base_color.r, m.base_color.g, m.base_color.b, m.base_color.a},
-                                               {m.emissive.r, m.emissive.g, m.emissive.b, 0.0f}});
-    if (in.materials.empty()) in.materials.push_back(gl::GpuMaterial{{0.8f, 0.8f, 0.8f, 1.0f}, {0, 0, 0, 0}});
+    for (const Material& m : scene.materials) in.materials.push_back(gpu_material(m));
+    if (in.materials.empty()) in.materials.push_back(gpu_material(Material{}));
+    for (const Light& l : scene.lights) in.lights.push_back(gpu_light(l));
     return in;
 }
 
-uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1) / gl::kGroupSize); }
+// One trace step of a wave on whichever tracer renders: our structure on the
+// GPU, or Embree on the host on the rays downloaded from the same buffer.
+class WaveTracer {
+public:
+    WaveTracer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) : ctx_(ctx), time_(ctx) {
+        if (options.accel == Accel::Embree) {
+            embree_ = std::make_unique<EmbreeTracer>(scene.soup);
+            build_ms_ = embree_->build_ms();
+        } else {
+            gpu_ = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build);
+            build_ms_ = gpu_->build_ms();
+        }
+    }
+    double build_ms() const { return build_ms_; }
+    bool gpu_timed() const { return gpu_ && ctx_.has_timestamps(); }
+    size_t finished_on_cpu() const { return finished_on_cpu_; }
+
+    // Traces rays [0, n) of `rays` into `hits`; returns the trace time in ms.
+    double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query) {
+        if (n == 0) return 0.0;
+        if (embree_) {
+            const std::vector<Ray> host_rays = rays.download<Ray>(n);
+            hits.upload(embree_->trace(host_rays, query));
+            return embree_->trace_ms();
+        }
+        ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
+            time_.begin(cmd);
+            gpu_->record(cmd, rays, hits, n, query);
+            time_.end(cmd);
+            gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
+        });
+        if (gpu_->unfinished() > 0) {
+            // The driver cut some rays short: finish them with the CPU reference.
+            const std::vector<Ray> host_rays = rays.download<Ray>(n);
+            std::vector<Hit> host_hits = hits.download<Hit>(n);
+            finished_on_cpu_ += gpu_->finish_on_cpu(host_rays.data(), host_hits.data(), n, query);
+            hits.upload(host_hits);
+        }
+        return gpu_timed() ? time_.ms() : 0.0;
+    }
+
+private:
+    gpu::Context& ctx_;
+    gpu::TimestampPair time_;
+    std::unique_ptr<GpuTracer> gpu_;
+    std::unique_ptr<EmbreeTracer> embree_;
+    double build_ms_ = 0.0;
+    size_t finished_on_cpu_ = 0;
+};
+
+// Submits `record` bracketed by timestamps; returns its GPU time in ms (0 without timestamps).
+template <class F>
+double timed_submit(gpu::Context& ctx, const gpu::TimestampPair& time, F&& record) {
+    ctx.submit_and_wait([&](VkCommandBuffer cmd) {
+        time.begin(cmd);
+        record(cmd);
+        time.end(cmd);
+        gpu::stage_barrier(cmd);  // results before the next kernel or the host reads them
+    });
+    return ctx.has_timestamps() ? time.ms() : 0.0;
+}
+
+// The buffers of one wave: rays, their hits, their paths.
+struct WaveBuffers {
+    gpu::Buffer rays, hits, paths;
+    WaveBuffers(gpu::Context& ctx, size_t n)
+        : rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer"),
+          hits(ctx, n * sizeof(gl::GpuHit), "the hit buffer"),
+          paths(ctx, n * sizeof(gl::GpuPath), "the path buffer") {}
+};
 
 }  // namespace
+
+const char* kind_name(CapturedWave::Kind k) {
+    return k == Kind::Primary ? "primary" : k == Kind::Shadow ? "shadow" : "reflection";
+}
+
+size_t RenderStats::reflection_rays() const {
+    return std::accumulate(reflection_by_depth.begin(), reflection_by_depth.end(), size_t(0));
+}
 
 std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
     const size_t n = size_t(width) * size_t(height);
@@ -80,88 +175,172 @@ std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width,
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats) {
     const auto start = std::chrono::steady_clock::now();
     RenderStats st;
+    st.effects = analyse_effects(scene, options.effects);
+    const Effects& fx = st.effects;
     const size_t n = size_t(options.width) * size_t(options.height);
-    st.primary_rays = n;
 
-    std::unique_ptr<GpuTracer> gpu_tracer;
-    std::unique_ptr<EmbreeTracer> embree;
-    if (options.accel == Accel::Embree) {
-        embree = std::make_unique<EmbreeTracer>(scene.soup);
-        st.build_ms = embree->build_ms();
-    } else {
-        gpu_tracer = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build);
-        st.build_ms = gpu_tracer->build_ms();
-    }
+    WaveTracer tracer(ctx, scene, options);
+    st.build_ms = tracer.build_ms();
+    st.gpu_timed = tracer.gpu_timed();
+    st.reflection_by_depth.assign(fx.max_depth, 0);
 
     const ShadeInputs inputs = shade_inputs(scene);
     gpu::Buffer shade_tris(ctx, inputs.triangles.size() * sizeof(gl::GpuShadeTriangle), "the shading buffer");
     gpu::Buffer materials(ctx, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer");
+    gpu::Buffer lights(ctx, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer");
     shade_tris.upload(inputs.triangles);
     materials.upload(inputs.materials);
-    // One tile of the wave at a time, so an image of any size fits the
-    // device's buffer limit.
+    lights.upload(inputs.lights);
+
+    // One tile of the image at a time, so an image of any size fits the
+    // device's buffer limit. Two sets of wave buffers: the wave being shaded
+    // and the reflection wave it writes.
     const size_t tile = std::min(n, tile_pixels(ctx));
-    gpu::Buffer rays(ctx, tile * sizeof(gl::GpuRay), "the ray buffer");
-    gpu::Buffer hits(ctx, tile * sizeof(gl::GpuHit), "the hit buffer");
+    WaveBuffers waves[2] = {WaveBuffers(ctx, tile), WaveBuffers(ctx, fx.reflections ? tile : 1)};
+    gpu::Buffer accum(ctx, (fx.shadows || fx.reflections ? tile : 1) * sizeof(float) * 4, "the radiance buffer");
     gpu::Buffer image(ctx, tile * sizeof(uint32_t), "the image buffer");
+    gpu::Buffer counters(ctx, sizeof(gl::GpuWaveCounters), "the wave counters");
+    // Shadow rays: at most one per light per wave ray; a shade dispatch covers
+    // as many wave rays as the shadow buffers can take.
+    const size_t ray_limit = std::min<size_t>(ctx.properties().limits.maxStorageBufferRange / sizeof(gl::GpuRay),
+                                              size_t(1) << 22);
+    const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
+    const size_t shade_chunk = fx.shadows ? std::max<size_t>(1, shadow_capacity / fx.lights) : tile;
+    gpu::Buffer shadow_rays(ctx, shadow_capacity * sizeof(gl::GpuRay), "the shadow ray buffer");
+    gpu::Buffer shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer");
+    gpu::Buffer shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer");
+    gpu::Buffer ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer");
 
     gpu::ComputePipeline camera(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
-    camera.bind(gl::kCameraBindingRays, rays);
-    gpu::ComputePipeline shade(ctx, shaders::shade(), 5, sizeof(gl::RangeParams));
-    shade.bind(gl::kShadeBindingRays, rays);
-    shade.bind(gl::kShadeBindingHits, hits);
+    // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
+    const bool write_pixels = !fx.shadows && !fx.reflections;
+    const std::vector<gpu::SpecConstant> spec{{gl::kSpecLighting, fx.lighting ? 1u : 0u},
+                                              {gl::kSpecShadows, fx.shadows ? 1u : 0u},
+                                              {gl::kSpecReflections, fx.reflections ? 1u : 0u},
+                                              {gl::kSpecMaxDepth, fx.max_depth},
+                                              {gl::kSpecWritePixels, write_pixels ? 1u : 0u}};
+    gpu::ComputePipeline shade(ctx, shaders::shade(), gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
+    std::unique_ptr<gpu::ComputePipeline> resolve;
+    if (fx.shadows)
+        resolve = std::make_unique<gpu::ComputePipeline>(ctx, shaders::resolve(), gl::kResolveBindingCount,
+                                                         sizeof(gl::RangeParams));
+    gpu::ComputePipeline finish(ctx, shaders::finish_image(), gl::kFinishBindingCount, sizeof(gl::RangeParams));
     shade.bind(gl::kShadeBindingTriangles, shade_tris);
     shade.bind(gl::kShadeBindingMaterials, materials);
+    shade.bind(gl::kShadeBindingLights, lights);
+    shade.bind(gl::kShadeBindingAccum, accum);
+    shade.bind(gl::kShadeBindingShadowRays, shadow_rays);
+    shade.bind(gl::kShadeBindingShadowLight, shadow_light);
+    shade.bind(gl::kShadeBindingShadowRanges, ranges);
+    shade.bind(gl::kShadeBindingCounters, counters);
     shade.bind(gl::kShadeBindingImage, image);
+    if (resolve) {
+        resolve->bind(gl::kResolveBindingRanges, ranges);
+        resolve->bind(gl::kResolveBindingOcclusion, shadow_hits);
+        resolve->bind(gl::kResolveBindingLight, shadow_light);
+        resolve->bind(gl::kResolveBindingAccum, accum);
+    }
+    finish.bind(gl::kFinishBindingAccum, accum);
+    finish.bind(gl::kFinishBindingImage, image);
 
     gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
     Image out{options.width, options.height, std::vector<uint32_t>(n)};
     gpu::TimestampPair time(ctx);
-    st.gpu_timed = gpu_tracer && ctx.has_timestamps();
+    const size_t tiles = (n + tile - 1) / tile;
+    std::vector<uint32_t> triangle_at;  // capture: per tile pixel, the triangle its current wave ray hit
     for (size_t first = 0; first < n; first += tile) {
+        const size_t tile_index = first / tile;
         const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = count;
-        const gl::RangeParams range{0, count, 0, 0};
-        auto record_shade = [&](VkCommandBuffer cmd) {
-            shade.dispatch(cmd, &range, groups(count));
-            gpu::stage_barrier(cmd);  // the image before the host reads it
-        };
-        if (gpu_tracer) {
-            ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-                camera.dispatch(cmd, &cam, groups(count));
-                gpu::stage_barrier(cmd);  // rays before the trace kernel reads them
-                time.begin(cmd);
-                gpu_tracer->record(cmd, rays, hits, count);
-                time.end(cmd);
-                gpu::stage_barrier(cmd);  // hits before the shade kernel reads them
-                record_shade(cmd);
-            });
-            st.trace_ms += st.gpu_timed ? time.ms() : 0.0;
-            if (gpu_tracer->unfinished() > 0) {
-                // The driver cut some rays short: finish them on the CPU and shade again.
-                const std::vector<Ray> host_rays = rays.download<Ray>(count);
-                std::vector<Hit> host_hits = hits.download<Hit>(count);
-                st.finished_on_cpu += gpu_tracer->finish_on_cpu(host_rays.data(), host_hits.data(), count);
-                hits.upload(host_hits);
-                ctx.submit_and_wait(record_shade);
+        camera.bind(gl::kCameraBindingRays, waves[0].rays);
+        st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { camera.dispatch(cmd, &cam, groups(count)); });
+        if (options.capture) triangle_at.assign(count, gl::kNoHit);
+
+        uint32_t wave_rays = count;
+        for (uint32_t depth = 0, cur = 0; wave_rays > 0; ++depth, cur ^= 1u) {
+            WaveBuffers& w = waves[cur];
+            WaveBuffers& next = waves[cur ^ 1u];
+            const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
+            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest);
+            (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
+            if (depth == 0) st.primary_rays += wave_rays;
+            else st.reflection_by_depth[depth - 1] += wave_rays;
+            st.waves.push_back(WaveStats{kind, int(depth), wave_rays, trace_ms});
+
+            std::vector<Hit> wave_hits;  // capture only
+            if (options.capture) {
+                CapturedWave c{kind, int(depth), w.rays.download<Ray>(wave_rays), w.hits.download<Hit>(wave_rays), {}, {}};
+                std::vector<uint32_t> local(wave_rays);
+                if (depth == 0) std::iota(local.begin(), local.end(), 0u);
+                else {
+                    const std::vector<gl::GpuPath> paths = w.paths.download<gl::GpuPath>(wave_rays);
+                    for (uint32_t i = 0; i < wave_rays; ++i) local[i] = paths[i].pixel;
+                }
+                for (uint32_t i = 0; i < wave_rays; ++i) {
+                    c.pixels.push_back(uint32_t(first) + local[i]);
+                    c.parents.push_back(triangle_at[local[i]]);
+                }
+                for (uint32_t i = 0; i < wave_rays; ++i) triangle_at[local[i]] = c.hits[i].triangle;
+                wave_hits = c.hits;
+                st.captured.push_back(std::move(c));
             }
-        } else {
-            // The same camera kernel writes the rays; Embree traces exactly those.
-            ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-                camera.dispatch(cmd, &cam, groups(count));
-                gpu::stage_barrier(cmd);  // rays before the host reads them
-            });
-            const std::vector<Ray> host_rays = rays.download<Ray>(count);
-            const std::vector<Hit> host_hits = embree->trace(host_rays);
-            st.trace_ms += embree->trace_ms();
-            hits.upload(host_hits);
-            ctx.submit_and_wait(record_shade);
+
+            shade.bind(gl::kShadeBindingRays, w.rays);
+            shade.bind(gl::kShadeBindingHits, w.hits);
+            shade.bind(gl::kShadeBindingPaths, w.paths);
+            shade.bind(gl::kShadeBindingNextRays, next.rays);
+            shade.bind(gl::kShadeBindingNextPaths, next.paths);
+            bool first_chunk = true;
+            for (uint32_t offset = 0; offset < wave_rays; offset += uint32_t(shade_chunk)) {
+                gl::RangeParams params = range_params(offset, std::min<uint32_t>(uint32_t(shade_chunk), wave_rays - offset));
+                params.depth = depth;
+                params.lights = static_cast<uint32_t>(fx.lights);
+                params.capacity = static_cast<uint32_t>(shadow_capacity);
+                st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
+                    // Both counters at a wave's first dispatch, the shadow count at each.
+                    vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);
+                    gpu::stage_barrier(cmd);
+                    shade.dispatch(cmd, &params, groups(params.count));
+                });
+                first_chunk = false;
+                if (!fx.shadows) continue;
+                const uint32_t shadows = counters.download<gl::GpuWaveCounters>(1)[0].shadow;
+                if (shadows == 0) continue;
+                const double shadow_ms = tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any);
+                st.shadow_ms += shadow_ms;
+                st.shadow_rays += shadows;
+                st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
+                if (options.capture) {
+                    CapturedWave c{Kind::Shadow, int(depth), shadow_rays.download<Ray>(shadows),
+                                   shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
+                                   std::vector<uint32_t>(shadows)};
+                    const std::vector<gl::GpuShadowRange> rs = ranges.download<gl::GpuShadowRange>(offset + params.count);
+                    for (uint32_t i = offset; i < offset + params.count; ++i)
+                        for (uint32_t j = rs[i].first; j < rs[i].first + rs[i].count; ++j) {
+                            c.pixels[j] = uint32_t(first) + rs[i].pixel;
+                            c.parents[j] = wave_hits[i].triangle;
+                        }
+                    st.captured.push_back(std::move(c));
+                }
+                st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
+                    resolve->dispatch(cmd, &params, groups(params.count));
+                });
+            }
+            wave_rays = fx.reflections ? counters.download<gl::GpuWaveCounters>(1)[0].reflection : 0u;
+            if (options.progress)
+                options.progress((double(tile_index) + double(depth + 1) / double(fx.max_depth + 1)) / double(tiles));
+        }
+        if (!write_pixels) {
+            const gl::RangeParams params = range_params(0, count);
+            st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish.dispatch(cmd, &params, groups(count)); });
         }
         image.download(out.pixels.data() + first, count * sizeof(uint32_t));
+        if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
     }
+    st.finished_on_cpu = tracer.finished_on_cpu();
     st.total_ms = ms_since(start);
-    if (stats) *stats = st;
+    if (stats) *stats = std::move(st);
     return out;
 }
 

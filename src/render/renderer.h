@@ -1,32 +1,74 @@
-// The wavefront renderer: camera kernel -> ray buffer -> trace (one of our
-// structures on the GPU, or Embree on the CPU on the very same rays) -> hit buffer -> shade
-// kernel -> image. Later issues add the shadow and reflection waves here.
+// The wavefront renderer (Whitted-style): camera kernel -> ray buffer -> trace
+// (one of our structures on the GPU, or Embree on the CPU on the very same
+// rays) -> hit buffer -> shade kernel, which adds emission, ambient or headlight
+// and writes the next rays, compacted: shadow rays (traced any-hit, then
+// resolve.comp adds the contributions of those that reach their light) and
+// reflection rays, the next wave. The image is rendered in tiles that fit the
+// device's buffer and dispatch limits.
 #pragma once
 
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "accel/ray.h"
 #include "accel/structure.h"
 #include "gpu/context.h"
+#include "render/effects.h"
 #include "render/image_io.h"
 #include "scene/scene.h"
 
 namespace canopy {
 
+// The rays of one wave (or one batch of shadow rays) and their hits, kept
+// when RenderOptions::capture is set: tests and benchmarks trace exactly what
+// a render traces.
+struct CapturedWave {
+    enum class Kind { Primary, Shadow, Reflection };
+    Kind kind = Kind::Primary;
+    int depth = 0;                   // reflection depth; a shadow batch has its wave's depth
+    std::vector<Ray> rays;
+    std::vector<Hit> hits;           // closest hits (any-hit results for shadow rays)
+    std::vector<uint32_t> pixels;    // per ray: its pixel (row-major image index)
+    std::vector<uint32_t> parents;   // per ray: the triangle it leaves (kNoHit for primary rays)
+};
+
+const char* kind_name(CapturedWave::Kind k);
+
 struct RenderOptions {
     int width = 800;
     int height = 600;
-    Accel accel = Accel::Sah;  // Embree: traced on the CPU, shaded by the same kernel
+    Accel accel = Accel::Sah;  // Embree: traced on the CPU, shaded by the same kernels
     BuildOptions build;
+    EffectOptions effects;
+    bool capture = false;      // keep every wave's rays and hits (RenderStats::captured)
+    // Called after each wave with the fraction of the render done.
+    std::function<void(double)> progress;
+};
+
+struct WaveStats {
+    CapturedWave::Kind kind = CapturedWave::Kind::Primary;
+    int depth = 0;
+    size_t rays = 0;
+    double trace_ms = 0.0;    // GPU timestamps (our structures) or wall clock (Embree)
 };
 
 struct RenderStats {
-    double build_ms = 0.0;    // structure build (our build + flatten, or Embree's commit)
-    double trace_ms = 0.0;    // primary trace: GPU timestamps, or Embree's wall clock
-    double total_ms = 0.0;    // the whole render(), uploads and downloads included
+    Effects effects;
+    double build_ms = 0.0;     // structure build (our build + flatten, or Embree's commit)
+    double primary_ms = 0.0;   // trace time per kind, summed over tiles
+    double shadow_ms = 0.0;
+    double reflection_ms = 0.0;
+    double shade_ms = 0.0;     // camera, shade, resolve and finish kernels (GPU timestamps)
+    double total_ms = 0.0;     // the whole render(), uploads and downloads included
     size_t primary_rays = 0;
-    bool gpu_timed = false;   // trace_ms came from GPU timestamps
+    size_t shadow_rays = 0;
+    std::vector<size_t> reflection_by_depth;  // [d - 1]: rays of reflection depth d
+    size_t reflection_rays() const;
+    std::vector<WaveStats> waves;             // in the order they ran
+    bool gpu_timed = false;    // trace times came from GPU timestamps
     size_t finished_on_cpu = 0;  // rays the driver cut short, traced by the CPU reference instead
+    std::vector<CapturedWave> captured;       // with RenderOptions::capture
 };
 
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);

@@ -8,7 +8,8 @@ namespace canopy {
 
 // A Cornell box of unit size (x right, y up, open towards +z where the camera
 // is): red left wall, green right wall, white floor, ceiling and back wall, a
-// tall rotated white block, a mirror sphere, and an emissive ceiling panel.
+// tall rotated white block, a mirror sphere, an emissive ceiling panel and a
+// point light under it.
 Scene builtin_cornell_box() {
     Scene s;
     s.name = "built-in Cornell box";
@@ -30,13 +31,22 @@ Scene builtin_cornell_box() {
     add_quad(t, vec3(0, 0, 0), vec3(0, 0, 1), vec3(0, 1, 1), vec3(0, 1, 0), red);    // left wall
     add_quad(t, vec3(1, 0, 0), vec3(1, 1, 0), vec3(1, 1, 1), vec3(1, 0, 1), green);  // right wall
     // The lamp panel hangs just below the ceiling, so it never shares its plane.
-    add_quad(t, vec3(0.4f, 0.998f, 0.4f), vec3(0.4f, 0.998f, 0.6f), vec3(0.6f, 0.998f, 0.6f),
-             vec3(0.6f, 0.998f, 0.4f), lamp);
+    add_quad(t, vec3(0.4f, 0.998f, 0.55f), vec3(0.4f, 0.998f, 0.75f), vec3(0.6f, 0.998f, 0.75f),
+             vec3(0.6f, 0.998f, 0.55f), lamp);
     glm::mat4 block = glm::translate(glm::mat4(1.0f), vec3(0.22f, 0.0f, 0.30f));
     block = glm::rotate(block, glm::radians(18.0f), vec3(0, 1, 0));
     block = glm::scale(block, vec3(0.28f, 0.6f, 0.28f));
     add_box(t, block, white);
     add_uv_sphere(t, vec3(0.70f, 0.20f, 0.62f), 0.20f, 48, 24, mirror);
+
+    // The lamp's light: a point light just below the panel (the panel itself
+    // only glows; the point light casts the shadows).
+    Light lamp_light;
+    lamp_light.name = "lamp";
+    lamp_light.position = vec3(0.5f, 0.96f, 0.65f);
+    lamp_light.color = vec3(1.0f, 0.92f, 0.8f);
+    lamp_light.intensity = 0.8f;
+    s.lights.push_back(lamp_light);
 
     Camera cam;
     cam.eye = vec3(0.5f, 0.5f, 2.05f);

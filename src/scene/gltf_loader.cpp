@@ -1,16 +1,19 @@
 // glTF 2.0 loader: .gltf (external or embedded buffers) and .glb, flattened to
-// world-space triangles. tinygltf parses; everything it does not validate
-// (references, ranges, types, the node tree) is checked here, so a malformed
-// file becomes one InputError naming the file and never a crash.
+// world-space triangles and KHR_lights_punctual lights. tinygltf parses;
+// everything it does not validate (references, ranges, types, the node tree)
+// is checked here, so a malformed file becomes one InputError naming the file
+// and never a crash.
 #include <tiny_gltf.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -60,7 +63,11 @@ private:
     void parse();
     void check_json_depth(const char* data, size_t size) const;
     void build_materials(Scene& scene) const;
+    void build_lights();
     void walk(Scene& scene, uint32_t default_material);
+    void add_light(Scene& scene, int node_index, const tinygltf::Node& node, const glm::dmat4& world) const;
+    void check_extension_is_object(const tinygltf::ExtensionMap& extensions, const std::string& raw,
+                                   const char* name, const std::string& where) const;
     void add_primitive(Scene& scene, int mesh_index, size_t prim_index, const tinygltf::Primitive& prim,
                        const glm::dmat4& world, uint32_t default_material);
 
@@ -78,6 +85,7 @@ private:
     std::filesystem::path file_;
     std::string label_;
     tinygltf::Model model_;
+    std::vector<Light> lights_;  // model_.lights, checked and converted; nodes place them
 };
 
 bool dummy_image_loader(tinygltf::Image*, const int, std::string*, std::string*, int, int,
@@ -158,6 +166,10 @@ void Loader::parse() {
 
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&dummy_image_loader, nullptr);
+    // Keeps each object's "extensions" as written (extensions_json_string):
+    // tinygltf's Value tree silently drops an extension that is not an object
+    // and truncates integers to int, and raw_member recovers both.
+    loader.SetStoreOriginalJSONForExtrasAndExtensions(true);
     std::string err, warn;
     bool ok = false;
     try {
@@ -176,6 +188,73 @@ void Loader::parse() {
 
 bool all_finite(const std::vector<double>& v) {
     return std::all_of(v.begin(), v.end(), [](double d) { return std::isfinite(d); });
+}
+
+// Finite and still finite once stored as a float.
+bool finite_float(double d) {
+    return std::isfinite(d) && std::fabs(d) <= double(std::numeric_limits<float>::max());
+}
+
+std::string number_text(double d) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", d);
+    return buf;
+}
+
+// The raw text of member `key`'s value in the JSON object `text`, or nothing
+// when it has no such member. `text` is tinygltf's re-serialisation of an
+// "extensions" object (valid, compact JSON); keys are compared as written,
+// which is exact for the plain ASCII names looked up here.
+std::optional<std::string> raw_member(const std::string& text, const std::string& key) {
+    size_t depth = 0;
+    for (size_t i = 0; i < text.size(); ++i) {
+        const char c = text[i];
+        if (c == '{' || c == '[') {
+            ++depth;
+        } else if (c == '}' || c == ']') {
+            if (depth > 0) --depth;
+        } else if (c == '"') {
+            size_t end = i + 1;
+            while (end < text.size() && text[end] != '"') end += text[end] == '\\' ? 2 : 1;
+            if (end >= text.size()) return std::nullopt;
+            const size_t colon = text.find_first_not_of(" \t\r\n", end + 1);
+            const bool is_key = depth == 1 && colon != std::string::npos && text[colon] == ':';
+            if (is_key && text.compare(i + 1, end - i - 1, key) == 0) {
+                const size_t start = text.find_first_not_of(" \t\r\n", colon + 1);
+                if (start == std::string::npos) return std::nullopt;
+                size_t j = start, nest = 0;
+                bool in_string = false;
+                for (; j < text.size(); ++j) {
+                    const char v = text[j];
+                    if (in_string) {
+                        if (v == '\\') ++j;
+                        else if (v == '"') in_string = false;
+                    } else if (v == '"') {
+                        in_string = true;
+                    } else if (v == '{' || v == '[') {
+                        ++nest;
+                    } else if (v == '}' || v == ']') {
+                        if (nest == 0) break;
+                        --nest;
+                    } else if (v == ',' && nest == 0) {
+                        break;
+                    }
+                }
+                const size_t last = text.find_last_not_of(" \t\r\n", j - 1);
+                return text.substr(start, last + 1 - start);
+            }
+            i = end;
+        }
+    }
+    return std::nullopt;
+}
+
+// A Value that is an array of exactly 3 numbers.
+bool is_number3(const tinygltf::Value& v) {
+    if (!v.IsArray() || v.ArrayLen() != 3) return false;
+    for (int k = 0; k < 3; ++k)
+        if (!v.Get(k).IsNumber()) return false;
+    return true;
 }
 
 glm::dmat4 Loader::local_transform(int n) const {
@@ -455,7 +534,124 @@ void Loader::walk(Scene& scene, uint32_t default_material) {
             }
         }
 
+        check_extension_is_object(node.extensions, node.extensions_json_string, "KHR_lights_punctual", where);
+        if (node.extensions.count("KHR_lights_punctual")) add_light(scene, n, node, world);
+
         push_all(node.children, world, item.depth + 1, where);
+    }
+}
+
+// tinygltf skips, without a word, an extension whose value is not a JSON
+// object; `raw` (the object's "extensions" as written) still shows it.
+void Loader::check_extension_is_object(const tinygltf::ExtensionMap& extensions, const std::string& raw,
+                                       const char* name, const std::string& where) const {
+    if (extensions.count(name) == 0 && raw_member(raw, name))
+        fail(where + " has a " + name + " extension that is not a JSON object");
+}
+
+// The light a node carries (KHR_lights_punctual), placed by the node's world
+// transform: at its origin, shining down its -z axis.
+void Loader::add_light(Scene& scene, int n, const tinygltf::Node& node, const glm::dmat4& world) const {
+    const std::string where = "node " + std::to_string(n);
+    const tinygltf::Value& ext = node.extensions.at("KHR_lights_punctual");
+    if (!ext.Has("light")) fail(where + " has KHR_lights_punctual without a light index");
+    const tinygltf::Value& ref = ext.Get("light");
+    if (!ref.IsInt()) fail(where + " KHR_lights_punctual light index is not an integer");
+    const int li = ref.GetNumberAsInt();
+    // tinygltf truncates integers to int: compare with what the file says.
+    std::string written = std::to_string(li);
+    if (auto raw_ext = raw_member(node.extensions_json_string, "KHR_lights_punctual"))
+        if (auto raw_ref = raw_member(*raw_ext, "light")) written = *raw_ref;
+    if (lights_.empty())
+        fail(where + " refers to light " + written + ", but the file has no KHR_lights_punctual lights");
+    if (li < 0 || size_t(li) >= lights_.size() || written != std::to_string(li))
+        fail(where + " refers to light " + written + ", which does not exist (" + std::to_string(lights_.size()) +
+             " lights)");
+
+    Light light = lights_[size_t(li)];
+    const std::string lwhere = "light " + std::to_string(li) + " (node " + std::to_string(n) + ")";
+    const glm::dvec3 p = glm::dvec3(world * glm::dvec4(0, 0, 0, 1));
+    light.position = glm::vec3(p);
+    if (!std::isfinite(light.position.x) || !std::isfinite(light.position.y) || !std::isfinite(light.position.z))
+        fail(lwhere + " has a non-finite position");
+    glm::dvec3 d = glm::dvec3(world * glm::dvec4(0, 0, -1, 0));
+    const double m = std::max({std::fabs(d.x), std::fabs(d.y), std::fabs(d.z)});
+    if (std::isfinite(m) && m > 0.0) {
+        d /= m;  // scaled first so that the length cannot overflow or underflow
+        light.direction = glm::vec3(d / glm::length(d));
+    } else if (light.type != Light::Type::Point) {
+        fail(lwhere + " has no direction (its node transform maps -z to a zero or non-finite vector)");
+    }
+    // A point light has no use for a direction: under a degenerate transform it keeps the default.
+    scene.lights.push_back(std::move(light));
+}
+
+// KHR_lights_punctual's top-level list, checked and converted (nodes place
+// the lights). tinygltf requires only a string type (and a "spot" object for
+// spot lights); any other member of the wrong JSON type it skips silently,
+// leaving the default, so the members are checked here on the Value tree it
+// keeps of the extension.
+void Loader::build_lights() {
+    const tinygltf::Value* raw_lights = nullptr;
+    auto ext = model_.extensions.find("KHR_lights_punctual");
+    if (ext != model_.extensions.end() && ext->second.Has("lights")) {
+        const tinygltf::Value& list = ext->second.Get("lights");
+        if (!list.IsArray()) fail("KHR_lights_punctual lights is not an array");
+        if (list.ArrayLen() == model_.lights.size()) raw_lights = &list;  // tinygltf made one light per entry
+    }
+    constexpr double kHalfPi = 1.5707963267948966;
+    lights_.reserve(model_.lights.size());
+    for (size_t i = 0; i < model_.lights.size(); ++i) {
+        const tinygltf::Light& gl = model_.lights[i];
+        const std::string where = "light " + std::to_string(i);
+        const tinygltf::Value* raw = raw_lights ? &raw_lights->Get(int(i)) : nullptr;
+        if (raw && !raw->IsObject()) raw = nullptr;
+        auto number_or_absent = [&](const tinygltf::Value* obj, const char* key, const std::string& what) {
+            if (obj && obj->Has(key) && !obj->Get(key).IsNumber()) fail(where + " " + what + " is not a number");
+        };
+
+        Light light;
+        light.name = gl.name;
+        if (raw && raw->Has("name") && !raw->Get("name").IsString()) fail(where + " name is not a string");
+        if (gl.type == "point") light.type = Light::Type::Point;
+        else if (gl.type == "spot") light.type = Light::Type::Spot;
+        else if (gl.type == "directional") light.type = Light::Type::Directional;
+        else
+            fail(where + " has an unknown type \"" + gl.type.substr(0, 40) + "\" (expected point, spot or directional)");
+
+        if (raw && raw->Has("color") && !is_number3(raw->Get("color"))) fail(where + " color is not an array of 3 numbers");
+        if (!gl.color.empty()) {
+            if (gl.color.size() != 3) fail(where + " color has " + std::to_string(gl.color.size()) + " values, not 3");
+            for (double c : gl.color)
+                if (!finite_float(c) || c < 0.0)
+                    fail(where + " has an invalid color component " + number_text(c) + " (must be finite and >= 0)");
+            light.color = glm::vec3(float(gl.color[0]), float(gl.color[1]), float(gl.color[2]));
+        }
+
+        number_or_absent(raw, "intensity", "intensity");
+        if (!finite_float(gl.intensity) || gl.intensity < 0.0)
+            fail(where + " has an invalid intensity " + number_text(gl.intensity) + " (must be finite and >= 0)");
+        light.intensity = float(gl.intensity);
+
+        // tinygltf's range is 0 when absent; a range written as 0 is invalid.
+        number_or_absent(raw, "range", "range");
+        const bool has_range = (raw && raw->Has("range")) || gl.range != 0.0;
+        if (has_range && !(finite_float(gl.range) && gl.range > 0.0))
+            fail(where + " has an invalid range " + number_text(gl.range) + " (must be finite and > 0)");
+        light.range = has_range ? float(gl.range) : 0.0f;
+
+        if (light.type == Light::Type::Spot) {
+            const tinygltf::Value* spot = raw && raw->Get("spot").IsObject() ? &raw->Get("spot") : nullptr;
+            number_or_absent(spot, "innerConeAngle", "spot innerConeAngle");
+            number_or_absent(spot, "outerConeAngle", "spot outerConeAngle");
+            const double inner = gl.spot.innerConeAngle, outer = gl.spot.outerConeAngle;
+            if (!(std::isfinite(inner) && std::isfinite(outer) && inner >= 0.0 && inner < outer && outer <= kHalfPi))
+                fail(where + " has invalid spot cone angles (inner " + number_text(inner) + ", outer " +
+                     number_text(outer) + "; need 0 <= inner < outer <= pi/2)");
+            light.inner_cone = float(inner);
+            light.outer_cone = float(outer);
+        }
+        lights_.push_back(std::move(light));
     }
 }
 
@@ -480,12 +676,48 @@ void Loader::build_materials(Scene& scene) const {
                 fail(where + " has an invalid emissiveFactor");
             m.emissive = glm::vec3(float(gm.emissiveFactor[0]), float(gm.emissiveFactor[1]), float(gm.emissiveFactor[2]));
         }
+        for (const char* name : {"KHR_materials_emissive_strength", "KHR_materials_specular", "KHR_materials_ior"})
+            check_extension_is_object(gm.extensions, gm.extensions_json_string, name, where);
         auto ext = gm.extensions.find("KHR_materials_emissive_strength");
         if (ext != gm.extensions.end() && ext->second.IsObject() && ext->second.Has("emissiveStrength")) {
             const tinygltf::Value& s = ext->second.Get("emissiveStrength");
             if (!s.IsNumber() || !std::isfinite(s.GetNumberAsDouble()) || s.GetNumberAsDouble() < 0.0)
                 fail(where + " has an invalid emissiveStrength");
             m.emissive *= float(s.GetNumberAsDouble());
+        }
+        ext = gm.extensions.find("KHR_materials_specular");
+        if (ext != gm.extensions.end()) {
+            const tinygltf::Value& spec = ext->second;
+            if (spec.Has("specularFactor")) {
+                const tinygltf::Value& f = spec.Get("specularFactor");
+                const double v = f.IsNumber() ? f.GetNumberAsDouble() : -1.0;
+                if (!(std::isfinite(v) && v >= 0.0 && v <= 1.0))
+                    fail(where + " has an invalid specularFactor (must be a number in [0, 1])");
+                m.specular = float(v);
+            }
+            if (spec.Has("specularColorFactor")) {
+                const tinygltf::Value& c = spec.Get("specularColorFactor");
+                if (!is_number3(c)) fail(where + " specularColorFactor is not an array of 3 numbers");
+                for (int k = 0; k < 3; ++k) {
+                    const double v = c.Get(k).GetNumberAsDouble();
+                    if (!finite_float(v) || v < 0.0)
+                        fail(where + " has an invalid specularColorFactor component " + number_text(v) +
+                             " (must be finite and >= 0)");
+                    m.specular_color[k] = float(v);
+                }
+            }
+        }
+        ext = gm.extensions.find("KHR_materials_ior");
+        if (ext != gm.extensions.end() && ext->second.Has("ior")) {
+            // The extension allows ior >= 1, or exactly 0: a Fresnel term of 1 at
+            // every angle (full weight to the specular layer, as a metal), meant for
+            // the specular-glossiness workflow. 0 is stored as written.
+            const tinygltf::Value& f = ext->second.Get("ior");
+            if (!f.IsNumber()) fail(where + " ior is not a number");
+            const double v = f.GetNumberAsDouble();
+            if (!finite_float(v) || !(v == 0.0 || v >= 1.0))
+                fail(where + " has an invalid ior " + number_text(v) + " (must be 0 or >= 1)");
+            m.ior = float(v);
         }
         scene.materials.push_back(std::move(m));
     }
@@ -499,6 +731,7 @@ Scene Loader::run() {
     Scene scene;
     scene.name = label_;
     build_materials(scene);
+    build_lights();
     walk(scene, uint32_t(scene.materials.size() - 1));
     if (scene.soup.triangles.empty()) fail("no triangles in the default scene");
     return scene;

@@ -11,7 +11,7 @@ class CpuTracer : public Tracer {
 public:
     explicit CpuTracer(const Structure& structure) : structure_(structure) { build_ms_ = structure.stats.build_ms; }
     std::string name() const override { return std::string("cpu-") + accel_name(structure_.accel); }
-    std::vector<Hit> trace(std::span<const Ray> rays) override;
+    std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
 private:
     const Structure& structure_;

@@ -1,6 +1,7 @@
 #include "trace/embree_tracer.h"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -20,6 +21,16 @@ bool embree_accepts(const Ray& r) {
     for (float v : c)
         if (!(std::fabs(v) <= kLarge)) return false;
     return !std::isnan(r.tmin) && !std::isnan(r.tmax);
+}
+
+RTCRay to_embree(const Ray& r) {
+    RTCRay ray{};
+    ray.org_x = r.origin.x; ray.org_y = r.origin.y; ray.org_z = r.origin.z;
+    ray.dir_x = r.dir.x; ray.dir_y = r.dir.y; ray.dir_z = r.dir.z;
+    ray.tnear = r.tmin;
+    ray.tfar = r.tmax;
+    ray.mask = 0xFFFFFFFFu;
+    return ray;
 }
 
 }  // namespace
@@ -63,7 +74,7 @@ EmbreeTracer::~EmbreeTracer() {
     if (device_) rtcReleaseDevice(device_);
 }
 
-std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays) {
+std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays, Query query) {
     std::vector<Hit> hits(rays.size());
     const auto start = std::chrono::steady_clock::now();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size(), 256), [&](const tbb::blocked_range<size_t>& range) {
@@ -75,12 +86,15 @@ std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays) {
                 hits[i] = miss();
                 continue;
             }
+            if (query == Query::Any) {
+                RTCRay ray = to_embree(r);
+                rtcOccluded1(scene_, &context, &ray);
+                // Embree marks an occluded ray by setting tfar to -inf.
+                hits[i] = ray.tfar == -std::numeric_limits<float>::infinity() ? Hit{r.tmin, 0u, 0.0f, 0.0f} : miss();
+                continue;
+            }
             RTCRayHit rh{};
-            rh.ray.org_x = r.origin.x; rh.ray.org_y = r.origin.y; rh.ray.org_z = r.origin.z;
-            rh.ray.dir_x = r.dir.x; rh.ray.dir_y = r.dir.y; rh.ray.dir_z = r.dir.z;
-            rh.ray.tnear = r.tmin;
-            rh.ray.tfar = r.tmax;
-            rh.ray.mask = 0xFFFFFFFFu;
+            rh.ray = to_embree(r);
             rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
             rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
             rtcIntersect1(scene_, &context, &rh);

@@ -1,5 +1,6 @@
-// Embree 3 (rtcIntersect1 on one triangle geometry whose primIDs are our
-// triangle ids), on all cores via TBB: the reference every structure is held to.
+// Embree 3 (rtcIntersect1, or rtcOccluded1 for Query::Any, on one triangle
+// geometry whose primIDs are our triangle ids), on all cores via TBB: the
+// reference every structure is held to.
 #pragma once
 
 #include <embree3/rtcore.h>
@@ -17,7 +18,9 @@ public:
     EmbreeTracer& operator=(const EmbreeTracer&) = delete;
 
     std::string name() const override { return "embree"; }
-    std::vector<Hit> trace(std::span<const Ray> rays) override;
+    // Query::Any: rtcOccluded1, which says only whether something was hit; an
+    // occluded ray's record is {t = tmin, triangle = 0, u = v = 0}.
+    std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
 private:
     RTCDevice device_ = nullptr;

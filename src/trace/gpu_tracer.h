@@ -1,7 +1,9 @@
 // Any of our structures traced on the GPU: the child-bounds BVH (SAH or LBVH)
-// by shaders/trace_closest.comp, the grid by shaders/trace_grid.comp. Both
+// by shaders/trace_bvh.comp, the grid by shaders/trace_grid.comp. Both
 // kernels share one interface (layout.h: rays, hits, structure, triangles;
-// RangeParams), so this class only picks the SPIR-V and uploads the buffers.
+// RangeParams; the kSpecAnyHit specialisation constant), so this class only
+// picks the SPIR-V and uploads the buffers. The any-hit pipeline is created on
+// first use, so a render without shadow rays never compiles it.
 // It runs on ray buffers already on the device (the renderer's waves) or on
 // rays from the host (tests, `canopy trace`).
 #pragma once
@@ -23,18 +25,19 @@ public:
     std::string name() const override { return accel_name(structure_.accel); }
     // Uploads the rays in chunks that fit the device's limits; trace_ms() is
     // the sum of the kernels' GPU timestamps.
-    std::vector<Hit> trace(std::span<const Ray> rays) override;
+    std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
     // Records the trace kernel for rays [0, count) of `rays` into `hits`
     // (resetting the count of unfinished rays first).
-    void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count);
+    void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
+                Query query = Query::Closest);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
     uint32_t unfinished() const;
     // Replaces every kIncomplete hit in hits[0, n) by the CPU reference's
     // answer for the same ray (the kernel's own algorithm); returns how many.
-    size_t finish_on_cpu(const Ray* rays, Hit* hits, size_t n) const;
+    size_t finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query query = Query::Closest) const;
     // Rays that trace() had to finish on the CPU, summed over its calls.
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
@@ -45,7 +48,8 @@ private:
     Structure structure_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
     size_t finished_on_cpu_ = 0;
-    std::unique_ptr<gpu::ComputePipeline> pipeline_;
+    gpu::ComputePipeline& pipeline(Query query);
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[2];  // by Query
 };
 
 }  // namespace canopy

@@ -1,6 +1,6 @@
-// One question, several answerers: closest hits for a batch of rays. The GPU
-// kernels, Embree and the CPU reference traversal implement it, so any two can
-// be compared on identical rays with one loop.
+// One question, several answerers: closest (or any) hits for a batch of rays.
+// The GPU kernels, Embree and the CPU reference traversal implement it, so any
+// two can be compared on identical rays with one loop.
 #pragma once
 
 #include <chrono>
@@ -16,7 +16,9 @@ class Tracer {
 public:
     virtual ~Tracer() = default;
     virtual std::string name() const = 0;
-    virtual std::vector<Hit> trace(std::span<const Ray> rays) = 0;
+    // Query::Any (shadow rays): each hit record is some hit in [tmin, tmax),
+    // not necessarily the closest, or a miss.
+    virtual std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) = 0;
     // Build time of the structure, and the time of the last trace() (GPU
     // timestamps for the GPU tracer, wall clock otherwise), in milliseconds.
     double build_ms() const { return build_ms_; }

@@ -1,7 +1,11 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Closest-hit trace kernel: one ray in, one hit record out.
+// Trace kernel over the child-bounds BVH: one ray in, one hit record out; the
+// closest hit, or with kAnyHit (a specialisation constant: shadow rays) the
+// first hit found.
 #include "layout.h"
+
+layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
 
 layout(local_size_x = kGroupSize) in;
 
@@ -24,7 +28,7 @@ void main() {
     RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
     float t, u, v;
     uint id;
-    if (!trace_closest(r, t, id, u, v)) {
+    if (!trace_bvh(r, t, id, u, v)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }

@@ -1,0 +1,27 @@
+// Secondary-ray origins without a fixed epsilon: C. Wächter and N. Binder, "A
+// Fast and Robust Method for Avoiding Self-Intersection", Ray Tracing Gems
+// (2019), ch. 6. The hit point, computed from the barycentrics, is moved along
+// the geometric normal by a fixed number of ulps (256 * n per axis, in the
+// integer representation of the float), which scales with the point's
+// magnitude; near the origin, where ulps get tiny, by a fixed 2^-16 * n
+// instead. Mirrors src/render/ray_offset.h bit for bit: `precise` keeps the
+// arithmetic from being contracted into FMAs, as the C++ side is built with
+// -ffp-contract=off.
+
+// p = (1-u-v) v0 + u v1 + v v2 (u, v weight v1 and v2: Embree's convention).
+vec3 hit_point(vec3 v0, vec3 v1, vec3 v2, float u, float v) {
+    precise float w = 1.0 - u - v;
+    precise vec3 p = v0 * w + v1 * u + v2 * v;
+    return p;
+}
+
+// `n`: the geometric normal (any length up to 1) on the side the new ray leaves.
+vec3 offset_ray(vec3 p, vec3 n) {
+    const float kOrigin = 1.0 / 32.0;
+    const float kFloatScale = 1.0 / 65536.0;
+    const float kIntScale = 256.0;
+    ivec3 of_i = ivec3(kIntScale * n);
+    vec3 p_i = intBitsToFloat(floatBitsToInt(p) + mix(of_i, -of_i, lessThan(p, vec3(0.0))));
+    precise vec3 p_f = p + kFloatScale * n;
+    return mix(p_i, p_f, lessThan(abs(p), vec3(kOrigin)));
+}

@@ -1,0 +1,42 @@
+// Secondary-ray origins without a fixed epsilon (Wächter and Binder, Ray
+// Tracing Gems 2019, ch. 6): the CPU twin of shaders/ray_offset.glsl, bit for
+// bit (the library is built with -ffp-contract=off, the GLSL uses `precise`).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#include <glm/glm.hpp>
+
+namespace canopy {
+
+// p = (1-u-v) v0 + u v1 + v v2 (u, v weight v1 and v2: Embree's convention).
+inline glm::vec3 hit_point(const glm::vec3& v0, const glm::vec3& v1, const glm::vec3& v2, float u, float v) {
+    const float w = 1.0f - u - v;
+    glm::vec3 p;
+    for (int a = 0; a < 3; ++a) p[a] = v0[a] * w + v1[a] * u + v2[a] * v;
+    return p;
+}
+
+// Moves `p` off its surface along `n` (the geometric normal, length at most
+// 1, on the side the new ray leaves): by 256 * n ulps per axis in the float's
+// integer representation, or by 2^-16 * n where |p| < 1/32.
+inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n) {
+    constexpr float kOrigin = 1.0f / 32.0f;
+    constexpr float kFloatScale = 1.0f / 65536.0f;
+    constexpr float kIntScale = 256.0f;
+    glm::vec3 out;
+    for (int a = 0; a < 3; ++a) {
+        const int32_t of = static_cast<int32_t>(kIntScale * n[a]);
+        int32_t bits;
+        std::memcpy(&bits, &p[a], sizeof bits);
+        bits += p[a] < 0.0f ? -of : of;
+        float p_i;
+        std::memcpy(&p_i, &bits, sizeof p_i);
+        out[a] = std::fabs(p[a]) < kOrigin ? p[a] + kFloatScale * n[a] : p_i;
+    }
+    return out;
+}
+
+}  // namespace canopy
