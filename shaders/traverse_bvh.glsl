@@ -43,7 +43,10 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             }
             if (at < kInfinity) {
                 if (bt < kInfinity) {
-                    stack_index[sp] = bi; stack_count[sp] = bc; stack_t[sp] = bt;
+                    stack_index[sp] = bi; stack_count[sp] = bc;
+                    // Any-hit: best never shrinks before the walk ends, so a
+                    // pushed child is never pruned and its entry need not be kept.
+                    if (!kAnyHit) stack_t[sp] = bt;
                     ++sp;
                 }
                 cur_index = ai; cur_count = ac;
@@ -55,7 +58,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         bool found = false;
         while (sp > 0) {
             --sp;
-            if (stack_t[sp] <= padded(best)) {
+            if (kAnyHit || stack_t[sp] <= padded(best)) {
                 cur_index = stack_index[sp]; cur_count = stack_count[sp];
                 found = true;
                 break;

@@ -1,8 +1,9 @@
 // canopy render [SCENE] [--accel sah|lbvh|grid|embree] [--width W] [--height H] [--out FILE.png]
-//               [--max-depth N] [--no-shadows] [--no-reflections] [--json FILE] [--save-rays DIR]
+//               [--max-depth N] [--no-shadows] [--no-reflections] [--light X,Y,Z[,I]]... [--json FILE] [--save-rays DIR]
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -46,7 +47,7 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
     j << "{\"scene\": " << json_string(scene) << ", \"accel\": " << json_string(accel_name(o.accel))
       << ", \"width\": " << o.width << ", \"height\": " << o.height;
     const Effects& fx = st.effects;
-    j << ", \"effects\": {\"shadows\": " << (fx.shadows ? "true" : "false")
+    j << ", \"effects\": {\"lighting\": " << (fx.lighting ? "true" : "false") << ", \"shadows\": " << (fx.shadows ? "true" : "false")
       << ", \"reflections\": " << (fx.reflections ? "true" : "false") << ", \"max_depth\": " << fx.max_depth
       << ", \"lights\": " << fx.lights << ", \"mirror_materials\": " << fx.mirror_materials << "}";
     j << ", \"rays\": {\"primary\": " << st.primary_rays << ", \"shadow\": " << st.shadow_rays
@@ -61,7 +62,9 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
     j << "], \"timings_ms\": {\"build\": " << st.build_ms << ", \"primary\": " << st.primary_ms
       << ", \"shadow\": " << st.shadow_ms << ", \"reflection\": " << st.reflection_ms << ", \"shade\": " << st.shade_ms
       << ", \"total\": " << st.total_ms << "}, \"gpu_timed\": " << (st.gpu_timed ? "true" : "false")
-      << ", \"finished_on_cpu\": " << st.finished_on_cpu << "}\n";
+      << ", \"finished_on_cpu\": " << st.finished_on_cpu << ", \"kernels\": [";
+    for (size_t i = 0; i < st.kernels.size(); ++i) j << (i ? ", " : "") << json_string(st.kernels[i]);
+    j << "]}\n";
     return j.str();
 }
 
@@ -87,11 +90,37 @@ void save_rays(const std::string& dir, const std::vector<CapturedWave>& waves) {
     }
 }
 
+// "x,y,z" or "x,y,z,intensity": a white point light (intensity in candela, default 1).
+Light parse_light(const std::string& text) {
+    std::vector<float> v;
+    std::stringstream in(text);
+    std::string item;
+    while (std::getline(in, item, ',')) {
+        try {
+            size_t used = 0;
+            v.push_back(std::stof(item, &used));
+            if (used != item.size()) throw std::invalid_argument(item);
+        } catch (const std::exception&) {
+            throw InputError("--light " + text + ": '" + item + "' is not a number");
+        }
+    }
+    if (v.size() != 3 && v.size() != 4) throw InputError("--light " + text + ": expected X,Y,Z or X,Y,Z,INTENSITY");
+    for (float f : v)
+        if (!std::isfinite(f)) throw InputError("--light " + text + ": components must be finite");
+    Light l;
+    l.name = "--light " + text;
+    l.position = glm::vec3(v[0], v[1], v[2]);
+    l.intensity = v.size() == 4 ? v[3] : 1.0f;
+    if (l.intensity < 0.0f) throw InputError("--light " + text + ": intensity must be >= 0");
+    return l;
+}
+
 }  // namespace
 
 void add_render_command(CLI::App& app) {
     struct Args {
         std::string scene, out = "canopy.png", json, save_rays;
+        std::vector<std::string> lights;
         bool no_shadows = false, no_reflections = false;
         RenderOptions render;
         StructureOptions structure;
@@ -110,6 +139,9 @@ void add_render_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_flag("--no-shadows", args->no_shadows, "Light without shadow rays (every light reaches every surface)");
     cmd->add_flag("--no-reflections", args->no_reflections, "Trace no reflection rays (mirrors shade as their surface)");
+    cmd->add_option("--light", args->lights,
+                    "Add a white point light at X,Y,Z (world space) of intensity I candela (default 1); repeatable")
+        ->take_all();
     cmd->add_option("--json", args->json, "Also write ray counts per kind, waves and timings as JSON to this file");
     cmd->add_option("--save-rays", args->save_rays,
                     "Write every wave's rays and hits to this directory (ray and hit files of `canopy trace`)");
@@ -121,7 +153,8 @@ void add_render_command(CLI::App& app) {
         ro.effects.shadows = !args->no_shadows;
         ro.effects.reflections = !args->no_reflections;
         ro.capture = !args->save_rays.empty();
-        const Scene scene = load_scene(args->scene);
+        Scene scene = load_scene(args->scene);
+        for (const std::string& l : args->lights) scene.lights.push_back(parse_light(l));
         gpu::Context ctx(args->gpu.context());
         std::printf("device: %s\n", ctx.description().c_str());
         std::printf("scene: %s, %zu triangles, %zu lights\n", scene.name.c_str(), scene.soup.size(), scene.lights.size());
@@ -136,6 +169,9 @@ void add_render_command(CLI::App& app) {
         const char* accel = accel_name(ro.accel);
         const char* clock = st.gpu_timed ? "GPU timestamps" : ro.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock";
         std::printf("effects: %s\n", st.effects.describe().c_str());
+        std::printf("kernels:");
+        for (size_t i = 0; i < st.kernels.size(); ++i) std::printf("%s %s", i ? "," : "", st.kernels[i].c_str());
+        std::printf("\n");
         std::printf("build: %.2f ms (%s)\n", st.build_ms, accel);
         auto rate = [](size_t rays, double ms) { return ms > 0 ? rays / (ms * 1e3) : 0.0; };
         std::printf("primary rays: %zu, %.2f ms, %.3f Mrays/s (%s, %s)\n", st.primary_rays, st.primary_ms,

@@ -1,4 +1,5 @@
-// canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--any-hit] [--text]
+// canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--any-hit] [--repeat N] [--text]
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -15,6 +16,7 @@ void add_trace_command(CLI::App& app) {
     struct Args {
         std::string scene, rays, out;
         bool text = false, cpu = false, any_hit = false;
+        int repeat = 1;
         StructureOptions structure;
         GpuOptions gpu;
     };
@@ -31,6 +33,9 @@ void add_trace_command(CLI::App& app) {
     cmd->add_flag("--any-hit", args->any_hit,
                   "Shadow-ray query: stop at the first hit found (rtcOccluded1 for Embree, whose records of occluded "
                   "rays carry t = tmin and triangle 0); a record is a hit or a miss, not the closest hit");
+    cmd->add_option("--repeat", args->repeat, "Trace the rays N times and print the median (and fastest) trace time")
+        ->check(CLI::Range(1, 1000))
+        ->capture_default_str();
     cmd->add_flag("--text", args->text, "Read rays and write hits as whitespace-separated text, one record per line");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
@@ -40,23 +45,31 @@ void add_trace_command(CLI::App& app) {
         const Scene scene = load_scene(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);
         std::vector<Hit> hits;
+        // Traces `repeat` times; the printed time is the median (and the fastest) of them.
+        auto run = [&](Tracer& tracer, const char* clock) {
+            std::vector<double> ms;
+            for (int i = 0; i < args->repeat; ++i) {
+                hits = tracer.trace(rays, query);
+                ms.push_back(tracer.trace_ms());
+            }
+            std::sort(ms.begin(), ms.end());
+            std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (%s, %s", tracer.build_ms(), ms[ms.size() / 2],
+                         tracer.name().c_str(), clock);
+            if (args->repeat > 1) std::fprintf(stderr, "; median of %d, fastest %.2f ms", args->repeat, ms[0]);
+            std::fprintf(stderr, ")\n");
+        };
         if (accel == Accel::Embree) {
             EmbreeTracer tracer(scene.soup);
-            hits = tracer.trace(rays, query);
-            std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (embree, all cores)\n", tracer.build_ms(), tracer.trace_ms());
+            run(tracer, "all cores");
         } else if (args->cpu) {
             const Structure structure = build_structure(scene.soup, accel, args->structure.build());
             CpuTracer tracer(structure);
-            hits = tracer.trace(rays, query);
-            std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (CPU reference of %s, all cores)\n", tracer.build_ms(),
-                         tracer.trace_ms(), accel_name(accel));
+            run(tracer, "CPU reference, all cores");
         } else {
             gpu::Context ctx(args->gpu.context());
             std::fprintf(stderr, "device: %s\n", ctx.description().c_str());
             GpuTracer tracer(ctx, scene.soup, accel, args->structure.build());
-            hits = tracer.trace(rays, query);
-            std::fprintf(stderr, "build: %.2f ms, trace: %.2f ms (%s, GPU timestamps)\n", tracer.build_ms(),
-                         tracer.trace_ms(), accel_name(accel));
+            run(tracer, "GPU timestamps");
             if (tracer.finished_on_cpu() > 0)
                 std::fprintf(stderr, "note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
                              tracer.finished_on_cpu());

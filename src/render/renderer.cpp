@@ -85,6 +85,14 @@ public:
         }
     }
     double build_ms() const { return build_ms_; }
+    // The trace pipelines created so far (none for Embree).
+    std::vector<std::string> kernels() const {
+        std::vector<std::string> k;
+        const std::string name = gpu_ && gpu_->structure().bvh() ? "trace_bvh" : "trace_grid";
+        if (gpu_ && gpu_->has_pipeline(Query::Closest)) k.push_back(name + " closest-hit");
+        if (gpu_ && gpu_->has_pipeline(Query::Any)) k.push_back(name + " any-hit");
+        return k;
+    }
     bool gpu_timed() const { return gpu_ && ctx_.has_timestamps(); }
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
@@ -220,11 +228,19 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                                               {gl::kSpecMaxDepth, fx.max_depth},
                                               {gl::kSpecWritePixels, write_pixels ? 1u : 0u}};
     gpu::ComputePipeline shade(ctx, shaders::shade(), gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
+    st.kernels = {"camera", "shade lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
+                                " reflections=" + std::to_string(fx.reflections) +
+                                " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels)};
+    if (fx.shadows) st.kernels.push_back("resolve");
+    if (!write_pixels) st.kernels.push_back("finish_image");
     std::unique_ptr<gpu::ComputePipeline> resolve;
     if (fx.shadows)
         resolve = std::make_unique<gpu::ComputePipeline>(ctx, shaders::resolve(), gl::kResolveBindingCount,
                                                          sizeof(gl::RangeParams));
-    gpu::ComputePipeline finish(ctx, shaders::finish_image(), gl::kFinishBindingCount, sizeof(gl::RangeParams));
+    std::unique_ptr<gpu::ComputePipeline> finish;
+    if (!write_pixels)
+        finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
+                                                        sizeof(gl::RangeParams));
     shade.bind(gl::kShadeBindingTriangles, shade_tris);
     shade.bind(gl::kShadeBindingMaterials, materials);
     shade.bind(gl::kShadeBindingLights, lights);
@@ -240,8 +256,10 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
         resolve->bind(gl::kResolveBindingLight, shadow_light);
         resolve->bind(gl::kResolveBindingAccum, accum);
     }
-    finish.bind(gl::kFinishBindingAccum, accum);
-    finish.bind(gl::kFinishBindingImage, image);
+    if (finish) {
+        finish->bind(gl::kFinishBindingAccum, accum);
+        finish->bind(gl::kFinishBindingImage, image);
+    }
 
     gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
     Image out{options.width, options.height, std::vector<uint32_t>(n)};
@@ -333,12 +351,13 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
         }
         if (!write_pixels) {
             const gl::RangeParams params = range_params(0, count);
-            st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish.dispatch(cmd, &params, groups(count)); });
+            st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish->dispatch(cmd, &params, groups(count)); });
         }
         image.download(out.pixels.data() + first, count * sizeof(uint32_t));
         if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
     }
     st.finished_on_cpu = tracer.finished_on_cpu();
+    for (std::string& k : tracer.kernels()) st.kernels.push_back(std::move(k));
     st.total_ms = ms_since(start);
     if (stats) *stats = std::move(st);
     return out;

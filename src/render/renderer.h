@@ -69,6 +69,9 @@ struct RenderStats {
     bool gpu_timed = false;    // trace times came from GPU timestamps
     size_t finished_on_cpu = 0;  // rays the driver cut short, traced by the CPU reference instead
     std::vector<CapturedWave> captured;       // with RenderOptions::capture
+    // The compute pipelines the render created, with their specialisation,
+    // e.g. "trace_bvh any-hit", "shade lighting=1 shadows=1 reflections=0 max_depth=0 write_pixels=0".
+    std::vector<std::string> kernels;
 };
 
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);

@@ -42,6 +42,8 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     const Structure& structure() const { return structure_; }
+    // Whether the pipeline for `query` has been created (by a trace of that kind).
+    bool has_pipeline(Query query) const { return pipelines_[query == Query::Any ? 1 : 0] != nullptr; }
 
 private:
     gpu::Context& ctx_;
