@@ -279,6 +279,126 @@ TEST_F(Cli, RenderSahAndEmbreeAgree) {
     EXPECT_LT(differ, ia.pixels.size() / 1000) << differ << " of " << ia.pixels.size() << " pixels differ";
 }
 
+// The numbers after `"key": ` in a JSON text, in order of appearance.
+std::vector<double> json_numbers(const std::string& text, const std::string& key) {
+    std::vector<double> v;
+    const std::string pat = "\"" + key + "\": ";
+    for (size_t p = text.find(pat); p != std::string::npos; p = text.find(pat, p + 1))
+        v.push_back(std::strtod(text.c_str() + p + pat.size(), nullptr));
+    return v;
+}
+
+// --json: the counts per kind add up, the waves account for every ray, and a
+// scene with neither lights nor mirrors traces exactly W*H rays.
+TEST_F(Cli, RenderJsonCountsRaysPerKind) {
+    const Result r = run({"render", "--width", "160", "--height", "120", "--out", path("c.png"), "--json", path("c.json")});
+    ASSERT_EQ(r.code, 0) << r;
+    const std::string j = slurp(path("c.json"));
+    for (const char* key : {"\"rays\"", "\"primary\"", "\"shadow\"", "\"reflection\"", "\"reflection_by_depth\"",
+                            "\"waves\"", "\"timings_ms\"", "\"kernels\""})
+        EXPECT_NE(j.find(key), std::string::npos) << key << " missing in " << j;
+    const double primary = json_numbers(j, "primary")[0], shadow = json_numbers(j, "shadow")[0];
+    const double reflection = json_numbers(j, "reflection")[0];
+    EXPECT_EQ(primary, 160.0 * 120.0) << j;
+    EXPECT_GT(shadow, 0.0) << "the built-in scene has a light\n" << j;
+    EXPECT_GT(reflection, 0.0) << "the built-in scene has a mirror sphere\n" << j;
+    // Every wave's rays, summed, are the three counts.
+    const std::vector<double> wave_rays = json_numbers(j, "rays");  // "rays": {...} is not a number: skipped below
+    double waves_total = 0.0;
+    for (double n : wave_rays) waves_total += n;
+    EXPECT_EQ(waves_total, primary + shadow + reflection) << j;
+
+    const Result n = run({"render", (fs::path(CANOPY_SOURCE_DIR) / "scenes" / "no_lights.gltf").string(), "--width", "64",
+                          "--height", "48", "--out", path("n.png"), "--json", path("n.json")});
+    ASSERT_EQ(n.code, 0) << n;
+    const std::string k = slurp(path("n.json"));
+    EXPECT_EQ(json_numbers(k, "primary")[0], 64.0 * 48.0) << k;
+    EXPECT_EQ(json_numbers(k, "shadow")[0], 0.0) << k;
+    EXPECT_EQ(json_numbers(k, "reflection")[0], 0.0) << k;
+    EXPECT_EQ(k.find("any-hit"), std::string::npos) << "no shadow rays, so no any-hit pipeline\n" << k;
+    EXPECT_EQ(k.find("resolve"), std::string::npos) << k;
+}
+
+TEST_F(Cli, RenderMaxDepthBoundsReflections) {
+    const std::string scene = (fs::path(CANOPY_SOURCE_DIR) / "scenes" / "facing_mirrors.gltf").string();
+    for (int depth : {0, 2, 4}) {
+        const Result r = run({"render", scene, "--width", "96", "--height", "72", "--max-depth", std::to_string(depth),
+                              "--out", path("m.png"), "--json", path("m.json")});
+        ASSERT_EQ(r.code, 0) << r;
+        const std::string j = slurp(path("m.json"));
+        const size_t open = j.find("\"reflection_by_depth\": [");
+        ASSERT_NE(open, std::string::npos) << j;
+        const size_t close = j.find(']', open);
+        const std::string list = j.substr(open + 24, close - open - 24);
+        const int entries = list.empty() ? 0 : int(std::count(list.begin(), list.end(), ',')) + 1;
+        EXPECT_EQ(entries, depth) << j;
+        if (depth == 0) EXPECT_EQ(json_numbers(j, "reflection")[0], 0.0) << j;
+        else EXPECT_GT(json_numbers(j, "reflection")[0], 0.0) << j;
+    }
+    EXPECT_EQ(run({"render", scene, "--max-depth", "-1"}).code, 2);
+}
+
+TEST_F(Cli, RenderLightOptionAddsAPointLight) {
+    const std::string scene = (fs::path(CANOPY_SOURCE_DIR) / "scenes" / "no_lights.gltf").string();
+    const Result r = run({"render", scene, "--width", "64", "--height", "48", "--light", "0,3,0,2", "--out", path("l.png"),
+                          "--json", path("l.json")});
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_GT(json_numbers(slurp(path("l.json")), "shadow")[0], 0.0) << r;
+    for (const char* bad : {"1,2", "1,2,x", "1,2,3,-1", "1,2,3,4,5", "nan,0,0"}) {
+        const Result b = run({"render", scene, "--light", bad, "--out", path("bad.png")});
+        EXPECT_EQ(b.code, 2) << bad << "\n" << b;
+        EXPECT_NE(b.err.find("--light"), std::string::npos) << b;
+        EXPECT_FALSE(fs::exists(path("bad.png"))) << bad;
+    }
+}
+
+// The progress bar: quiet when stderr is not a terminal (every run() here),
+// drawn on a pseudo-terminal (util-linux `script`) for a render long enough.
+TEST_F(Cli, ProgressBarOnlyOnATerminal) {
+    const Result quiet = run({"render", "--width", "800", "--height", "600", "--out", path("q.png")});
+    ASSERT_EQ(quiet.code, 0) << quiet;
+    EXPECT_EQ(quiet.err.find("rendering ["), std::string::npos) << quiet;
+    EXPECT_EQ(quiet.out.find("rendering ["), std::string::npos) << quiet;
+    if (std::system("command -v script >/dev/null 2>&1") != 0) GTEST_SKIP() << "util-linux `script` is not installed";
+    const std::string log = path("tty.log");
+    const std::string cmd = "script -qec '" + std::string(CANOPY_BINARY) + " render --width 1600 --height 1200 --out " +
+                            path("t.png") + "' " + log + " >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    const std::string typed = slurp(log);
+    EXPECT_NE(typed.find("rendering ["), std::string::npos) << "no progress bar on a terminal:\n" << typed;
+    EXPECT_NE(typed.find("100%"), std::string::npos) << typed;
+}
+
+// --any-hit: the same hit/miss answer as closest-hit on every structure and on Embree.
+TEST_F(Cli, TraceAnyHitAgreesWithClosestOnHitOrMiss) {
+    const Result s = run({"render", "--width", "80", "--height", "60", "--out", path("s.png"), "--save-rays", path("rays")});
+    ASSERT_EQ(s.code, 0) << s;
+    const std::string rays = path("rays/shadow_d0.rays");
+    ASSERT_TRUE(fs::exists(rays)) << s;
+    const std::vector<canopy::Hit> saved = canopy::read_hits(path("rays/shadow_d0.hits"), false);
+    size_t occluded = 0;
+    for (const canopy::Hit& h : saved) occluded += canopy::is_hit(h);
+    EXPECT_GT(occluded, 0u) << "the built-in scene's shadow rays include occluded ones";
+    EXPECT_LT(occluded, saved.size());
+    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) {
+        const Result c = run({"trace", "builtin", "--accel", accel, "--rays", rays, "--out", path("c.hits")});
+        ASSERT_EQ(c.code, 0) << c;
+        const Result a = run({"trace", "builtin", "--accel", accel, "--any-hit", "--rays", rays, "--out", path("a.hits")});
+        ASSERT_EQ(a.code, 0) << a;
+        const std::vector<canopy::Hit> ch = canopy::read_hits(path("c.hits"), false), ah = canopy::read_hits(path("a.hits"), false);
+        ASSERT_EQ(ch.size(), saved.size());
+        ASSERT_EQ(ah.size(), saved.size());
+        size_t differ = 0, vs_render = 0;
+        for (size_t i = 0; i < ch.size(); ++i) {
+            differ += canopy::is_hit(ch[i]) != canopy::is_hit(ah[i]);
+            vs_render += canopy::is_hit(ah[i]) != canopy::is_hit(saved[i]);
+        }
+        EXPECT_EQ(differ, 0u) << accel;
+        // The render traced these with SAH; another structure may differ only on a rare tie.
+        EXPECT_LE(vs_render * 1000, saved.size()) << accel;
+    }
+}
+
 TEST_F(Cli, RenderHonoursWidthAndHeight) {
     const std::string out = path("small.png");
     const Result r = run({"render", "--width", "64", "--height", "48", "--out", out});
