@@ -176,10 +176,11 @@ CANOPY_GPU_STRUCT(CameraParams) {
 // Push constants of the 1D kernels (trace, shade, resolve, finish): entries
 // [offset, offset + count) of their buffers. `depth` is the wave's reflection
 // depth (0: primary rays) and `lights` the light count, for the shade kernel;
-// `capacity` bounds the shadow rays one shade dispatch may write.
+// `capacity` bounds the shadow rays one shade dispatch may write, and
+// `origin_scale` is the scene's size for the ray-origin offset (ray_offset.glsl).
 CANOPY_GPU_STRUCT(RangeParams) {
     uint offset; uint count; uint depth; uint lights;
-    uint capacity; uint pad0; uint pad1; uint pad2;
+    uint capacity; float origin_scale; uint pad1; uint pad2;
 };
 
 // pbrt's conservative slab test scales each slab's far distance by
@@ -257,7 +258,8 @@ static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) 
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
 static_assert(sizeof(RangeParams) == 32 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, depth) == 8 &&
-              offsetof(RangeParams, lights) == 12 && offsetof(RangeParams, capacity) == 16);
+              offsetof(RangeParams, lights) == 12 && offsetof(RangeParams, capacity) == 16 &&
+              offsetof(RangeParams, origin_scale) == 20);
 }  // namespace canopy::gl
 #undef CANOPY_GPU_STRUCT
 #undef CANOPY_CONST

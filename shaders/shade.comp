@@ -74,7 +74,7 @@ void main() {
         vec3 albedo = materials[m].diffuse.rgb + (mirror ? vec3(0.0) : materials[m].f0.rgb);
         color = weight * materials[m].emissive.rgb;
         vec3 p = hit_point(shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, hits[i].u, hits[i].v);
-        vec3 origin = offset_ray(p, n);
+        vec3 origin = offset_ray(p, n, range.origin_scale);
         if (kLighting && !kShadows) {
             color += weight * kAmbient * albedo;
             for (uint k = 0u; k < range.lights; ++k) {

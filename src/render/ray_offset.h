@@ -1,8 +1,10 @@
 // Secondary-ray origins without a fixed epsilon (Wächter and Binder, Ray
-// Tracing Gems 2019, ch. 6): the CPU twin of shaders/ray_offset.glsl, bit for
+// Tracing Gems 2019, ch. 6, with its constants in units of the scene's size):
+// the CPU twin of shaders/ray_offset.glsl, bit for
 // bit (the library is built with -ffp-contract=off, the GLSL uses `precise`).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -19,13 +21,21 @@ inline glm::vec3 hit_point(const glm::vec3& v0, const glm::vec3& v1, const glm::
     return p;
 }
 
+// The scene's size for offset_ray: the largest extent of its bounds (1 for
+// an empty or point-like scene).
+inline float ray_offset_scale(const glm::vec3& extent) {
+    const float e = std::max(extent.x, std::max(extent.y, extent.z));
+    return e > 0.0f && std::isfinite(e) ? e : 1.0f;
+}
+
 // Moves `p` off its surface along `n` (the geometric normal, length at most
 // 1, on the side the new ray leaves): by 256 * n ulps per axis in the float's
-// integer representation, or by 2^-16 * n where |p| < 1/32.
-inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n) {
-    constexpr float kOrigin = 1.0f / 32.0f;
-    constexpr float kFloatScale = 1.0f / 65536.0f;
+// integer representation, or by 2^-16 * scale * n where |p| < scale / 32
+// (see shaders/ray_offset.glsl for why the paper's constants are scaled).
+inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n, float scale) {
     constexpr float kIntScale = 256.0f;
+    const float near_zero = scale * (1.0f / 32.0f);
+    const float float_scale = scale * (1.0f / 65536.0f);
     glm::vec3 out;
     for (int a = 0; a < 3; ++a) {
         const int32_t of = static_cast<int32_t>(kIntScale * n[a]);
@@ -34,7 +44,7 @@ inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n) {
         bits += p[a] < 0.0f ? -of : of;
         float p_i;
         std::memcpy(&p_i, &bits, sizeof p_i);
-        out[a] = std::fabs(p[a]) < kOrigin ? p[a] + kFloatScale * n[a] : p_i;
+        out[a] = std::fabs(p[a]) < near_zero ? p[a] + float_scale * n[a] : p_i;
     }
     return out;
 }

@@ -7,6 +7,7 @@
 
 #include "gpu/embedded_shaders.h"
 #include "gpu/pipeline.h"
+#include "render/ray_offset.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
 
@@ -261,6 +262,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
         finish->bind(gl::kFinishBindingImage, image);
     }
 
+    const float origin_scale = ray_offset_scale(scene.soup.bounds().extent());
     gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
     Image out{options.width, options.height, std::vector<uint32_t>(n)};
     gpu::TimestampPair time(ctx);
@@ -315,6 +317,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                 params.depth = depth;
                 params.lights = static_cast<uint32_t>(fx.lights);
                 params.capacity = static_cast<uint32_t>(shadow_capacity);
+                params.origin_scale = origin_scale;
                 st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
                     // Both counters at a wave's first dispatch, the shadow count at each.
                     vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);

@@ -1,0 +1,755 @@
+// The wavefront renderer (src/render/renderer.h) on the Vulkan device under the
+// validation layer: which rays it traces on purpose-built scenes (counted
+// again on the CPU, independently of the kernels), its images against the
+// same render traced by Embree, its secondary rays' origins (no self-hits, no
+// light leaks under a close occluder, the CPU twin of the GLSL offset bit for
+// bit) and its progress reports.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <glm/gtc/matrix_transform.hpp>
+
+#include "render/effects.h"
+#include "render/ray_offset.h"
+#include "render/renderer.h"
+#include "scene/generators.h"
+#include "scene/scene.h"
+#include "test_support.h"
+#include "trace/embree_tracer.h"
+#include "trace/gpu_tracer.h"
+
+namespace canopy {
+namespace {
+
+using Kind = CapturedWave::Kind;
+
+constexpr int kWidth = 160, kHeight = 120;  // the small renders: lavapipe is slow
+constexpr Accel kAllAccels[] = {Accel::Sah, Accel::Lbvh, Accel::Grid, Accel::Embree};
+constexpr Accel kGpuAccels[] = {Accel::Sah, Accel::Lbvh, Accel::Grid};
+
+Scene small_scene(const char* name) { return load_gltf(std::filesystem::path(CANOPY_SOURCE_DIR) / "scenes" / name); }
+
+// ---------------------------------------------------------------------------
+// The shade kernel's model, written again here from shaders/shading.glsl and
+// the formulas documented in effects.h (not by calling effects.cpp), in float.
+
+float max3(const glm::vec3& c) { return std::max(c.x, std::max(c.y, c.z)); }
+
+glm::vec3 schlick(const glm::vec3& f0, float f90, float cos_theta) {
+    const float k = 1.0f - std::clamp(cos_theta, 0.0f, 1.0f);
+    const float k2 = k * k;
+    return f0 + (glm::vec3(f90) - f0) * (k2 * k2 * k);
+}
+
+struct ShadeMaterial {
+    glm::vec3 diffuse;
+    float roughness;
+    glm::vec3 f0;
+    float f90;
+};
+
+// f0 = mix(min(((ior-1)/(ior+1))^2 * specular_color, 1) * specular, base, metallic),
+// f90 = mix(specular, 1, metallic), diffuse = base * (1 - metallic).
+ShadeMaterial shade_material(const Material& m) {
+    const glm::vec3 base(m.base_color);
+    const float r = (m.ior - 1.0f) / (m.ior + 1.0f);
+    const glm::vec3 dielectric = glm::min(glm::vec3(r * r) * m.specular_color, glm::vec3(1.0f)) * m.specular;
+    return ShadeMaterial{base * (1.0f - m.metallic), m.roughness, glm::mix(dielectric, base, m.metallic),
+                         m.specular + (1.0f - m.specular) * m.metallic};
+}
+
+// The unit geometric normal exactly as the renderer uploads it (shade_inputs).
+glm::vec3 geometric_normal(const Triangle& t) {
+    const glm::vec3 n = glm::cross(t.v[1] - t.v[0], t.v[2] - t.v[0]);
+    const float len = glm::length(n);
+    return len > 0.0f ? n / len : glm::vec3(0.0f);
+}
+
+// The normal on the side `dir` arrives from, as shade.comp flips it.
+glm::vec3 facing(glm::vec3 n, const glm::vec3& dir) {
+    if (glm::dot(n, glm::normalize(dir)) > 0.0f) n = -n;
+    return n;
+}
+
+// glTF 2.0 Appendix B: Lambert plus GGX with height-correlated Smith visibility.
+glm::vec3 brdf(const ShadeMaterial& m, const glm::vec3& n, const glm::vec3& v, const glm::vec3& l) {
+    constexpr float kPi = 3.14159265358979f;
+    const glm::vec3 h = glm::normalize(l + v);
+    const float n_l = std::clamp(glm::dot(n, l), 0.0f, 1.0f);
+    const float n_v = std::clamp(glm::dot(n, v), 1e-4f, 1.0f);
+    const float n_h = std::clamp(glm::dot(n, h), 0.0f, 1.0f);
+    const glm::vec3 f = schlick(m.f0, m.f90, glm::dot(v, h));
+    const float a = std::max(m.roughness * m.roughness, 1e-3f);
+    const float a2 = a * a;
+    const float dd = n_h * n_h * (a2 - 1.0f) + 1.0f;
+    const float d = a2 / (kPi * dd * dd);
+    const float vis = 0.5f / (n_l * std::sqrt(n_v * n_v * (1.0f - a2) + a2) + n_v * std::sqrt(n_l * n_l * (1.0f - a2) + a2));
+    return (glm::vec3(1.0f) - f) * m.diffuse / kPi + f * (d * vis);
+}
+
+// Whether light `light` gets a shadow ray from p (shading.glsl's light_sample):
+// in front of the surface, inside a spot's cone, within range, and a
+// contribution of at least kMinLightContribution.
+bool light_contributes(const Light& light, const ShadeMaterial& m, const glm::vec3& p, const glm::vec3& n,
+                       const glm::vec3& v, const glm::vec3& weight) {
+    glm::vec3 l;
+    float attenuation = 1.0f;
+    if (light.type == Light::Type::Directional) {
+        l = -glm::normalize(light.direction);
+    } else {
+        const glm::vec3 to_light = light.position - p;
+        const float dist2 = glm::dot(to_light, to_light);
+        const float dist = std::sqrt(dist2);
+        if (!(dist > 0.0f)) return false;
+        l = to_light / dist;
+        if (light.range > 0.0f) {
+            if (dist >= light.range) return false;
+            const float r = dist / light.range;
+            const float r2 = r * r;
+            attenuation = std::clamp(1.0f - r2 * r2, 0.0f, 1.0f);
+        }
+        attenuation /= dist2;
+        if (light.type == Light::Type::Spot) {
+            const float cd = glm::dot(glm::normalize(light.direction), -l);
+            const float cos_outer = std::cos(light.outer_cone), cos_inner = std::cos(light.inner_cone);
+            if (cd <= cos_outer) return false;
+            const float s = std::clamp((cd - cos_outer) / std::max(cos_inner - cos_outer, 1e-6f), 0.0f, 1.0f);
+            attenuation *= s * s;
+        }
+    }
+    const float n_l = glm::dot(n, l);
+    if (n_l <= 0.0f) return false;
+    const glm::vec3 c = weight * brdf(m, n, v, l) * (light.color * light.intensity) * (attenuation * n_l);
+    return max3(c) >= gl::kMinLightContribution;
+}
+
+// ---------------------------------------------------------------------------
+// Small helpers on a render's statistics.
+
+bool has_kernel(const RenderStats& st, const std::string& part) {
+    for (const std::string& k : st.kernels)
+        if (k.find(part) != std::string::npos) return true;
+    return false;
+}
+
+std::string all_kernels(const RenderStats& st) {
+    std::string s;
+    for (const std::string& k : st.kernels) s += (s.empty() ? "" : ", ") + k;
+    return s;
+}
+
+// The shade kernel's specialisation, "shade a=1 b=0 ..." as a map.
+std::map<std::string, std::string> shade_spec(const RenderStats& st) {
+    std::map<std::string, std::string> spec;
+    for (const std::string& k : st.kernels) {
+        if (k.rfind("shade ", 0) != 0) continue;
+        std::istringstream words(k.substr(6));
+        for (std::string w; words >> w;) {
+            const size_t eq = w.find('=');
+            if (eq != std::string::npos) spec[w.substr(0, eq)] = w.substr(eq + 1);
+        }
+    }
+    return spec;
+}
+
+size_t all_rays(const RenderStats& st) { return st.primary_rays + st.shadow_rays + st.reflection_rays(); }
+
+// Per pixel, the index of the captured ray of one wave (every pixel has at most one).
+std::map<uint32_t, size_t> by_pixel(const CapturedWave& w) {
+    std::map<uint32_t, size_t> m;
+    for (size_t i = 0; i < w.pixels.size(); ++i) m[w.pixels[i]] = i;
+    return m;
+}
+
+const CapturedWave* find_wave(const RenderStats& st, Kind kind, int depth) {
+    for (const CapturedWave& w : st.captured)
+        if (w.kind == kind && w.depth == depth) return &w;
+    return nullptr;
+}
+
+bool same_bits(const glm::vec3& a, const gl::vec3& b) {
+    const float bb[3] = {b.x, b.y, b.z};
+    return std::memcmp(&a[0], &bb[0], sizeof(float)) == 0 && std::memcmp(&a[1], &bb[1], sizeof(float)) == 0 &&
+           std::memcmp(&a[2], &bb[2], sizeof(float)) == 0;
+}
+
+// Pixels where some channel differs by more than `tolerance` (of 255).
+size_t differing_pixels(const Image& a, const Image& b, int tolerance) {
+    size_t n = 0;
+    for (size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c) {
+            const int x = int((a.pixels[i] >> (8 * c)) & 0xFFu), y = int((b.pixels[i] >> (8 * c)) & 0xFFu);
+            if (std::abs(x - y) > tolerance) {
+                ++n;
+                break;
+            }
+        }
+    return n;
+}
+
+// ---------------------------------------------------------------------------
+// Scenes built in code.
+
+Material rough(glm::vec3 color) {
+    Material m;
+    m.base_color = glm::vec4(color, 1.0f);
+    m.roughness = 0.8f;
+    return m;
+}
+
+Material mirror_material() {
+    Material m;
+    m.base_color = glm::vec4(0.9f, 0.9f, 0.9f, 1.0f);
+    m.metallic = 1.0f;
+    m.roughness = 0.0f;
+    return m;
+}
+
+Light point_light(const glm::vec3& position, float intensity) {
+    Light l;
+    l.type = Light::Type::Point;
+    l.position = position;
+    l.intensity = intensity;
+    return l;
+}
+
+// Every point of the scene (vertices, lights, camera) mapped p -> s p + t,
+// light intensities times s^2 so the image stays the same.
+void place(Scene& scene, float s, const glm::vec3& t) {
+    for (Triangle& tri : scene.soup.triangles)
+        for (glm::vec3& v : tri.v) v = v * s + t;
+    for (Light& l : scene.lights) {
+        l.position = l.position * s + t;
+        l.intensity *= s * s;
+    }
+    if (scene.camera) scene.camera->eye = scene.camera->eye * s + t;
+}
+
+// A floor, a box resting on it, a mirror sphere, a tilted mirror quad behind
+// them and a point light above, at scale s and offset t.
+Scene self_hit_scene(float s, const glm::vec3& t) {
+    Scene scene;
+    scene.name = "self-hit scene";
+    scene.materials = {rough({0.7f, 0.7f, 0.7f}), rough({0.8f, 0.3f, 0.2f}), mirror_material()};
+    using glm::vec3;
+    add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
+    glm::mat4 box = glm::translate(glm::mat4(1.0f), vec3(-1.6f, 0.0f, -0.4f));
+    box = glm::rotate(box, 0.4f, vec3(0, 1, 0));
+    add_box(scene.soup, glm::scale(box, vec3(0.8f, 1.0f, 0.8f)), 1);
+    add_uv_sphere(scene.soup, vec3(0.6f, 0.7f, 0.2f), 0.6f, 32, 16, 2);
+    add_quad(scene.soup, vec3(-2.8f, 0.3f, -2.6f), vec3(2.8f, 0.3f, -2.6f), vec3(2.8f, 2.8f, -1.6f),
+             vec3(-2.8f, 2.8f, -1.6f), 2);
+    scene.lights.push_back(point_light(vec3(0.3f, 4.0f, 1.2f), 30.0f));
+    Camera cam;
+    cam.eye = vec3(0.8f, 2.3f, 5.5f);
+    cam.forward = glm::normalize(vec3(0.0f, 0.6f, -0.5f) - cam.eye);
+    const vec3 right = glm::normalize(glm::cross(cam.forward, vec3(0, 1, 0)));
+    cam.up = glm::cross(right, cam.forward);
+    cam.yfov = 0.9f;
+    scene.camera = cam;
+    place(scene, s, t);
+    return scene;
+}
+
+// shadow_gap.gltf's layout in code: a 20x20 floor at y = 0, a 1x1 occluder
+// `gap` above it, a point light 5 above; then scaled by s.
+Scene gap_scene(float s, float gap) {
+    Scene scene;
+    scene.name = "gap scene";
+    scene.materials = {rough({0.7f, 0.7f, 0.7f}), rough({0.8f, 0.3f, 0.2f})};
+    using glm::vec3;
+    add_quad(scene.soup, vec3(-10, 0, -10), vec3(-10, 0, 10), vec3(10, 0, 10), vec3(10, 0, -10), 0);
+    add_quad(scene.soup, vec3(-0.5f, gap, -0.5f), vec3(-0.5f, gap, 0.5f), vec3(0.5f, gap, 0.5f), vec3(0.5f, gap, -0.5f),
+             1);
+    scene.lights.push_back(point_light(vec3(0, 5, 0), 25.0f));
+    place(scene, s, vec3(0.0f));
+    return scene;
+}
+
+// ---------------------------------------------------------------------------
+
+class RendererTest : public ::testing::Test {
+protected:
+    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
+    void TearDown() override {
+        ASSERT_TRUE(ctx_->validation_enabled());
+        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
+    }
+
+    RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
+                             const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr) {
+        RenderOptions o;
+        o.width = width;
+        o.height = height;
+        o.accel = accel;
+        o.effects = effects;
+        o.capture = capture;
+        RenderStats st;
+        Image img = render(*ctx_, scene, o, &st);
+        EXPECT_EQ(img.pixels.size(), size_t(width) * size_t(height));
+        if (image) *image = std::move(img);
+        return st;
+    }
+
+    std::unique_ptr<gpu::Context> ctx_;
+};
+
+// 1a. No lights, no mirrors: one wave of W*H primary rays and nothing else;
+// no shadow or reflection code is even compiled.
+TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
+    const Scene scene = small_scene("no_lights.gltf");
+    for (Accel accel : kAllAccels) {
+        SCOPED_TRACE(accel_name(accel));
+        const RenderStats st = render_stats(scene, accel);
+        const size_t pixels = size_t(kWidth) * kHeight;
+        EXPECT_EQ(all_rays(st), pixels);
+        EXPECT_EQ(st.primary_rays, pixels);
+        EXPECT_EQ(st.shadow_rays, 0u);
+        EXPECT_EQ(st.reflection_rays(), 0u);
+        EXPECT_EQ(st.waves.size(), 1u);
+        EXPECT_FALSE(st.effects.lighting);
+        EXPECT_FALSE(st.effects.shadows);
+        EXPECT_FALSE(st.effects.reflections);
+        EXPECT_FALSE(has_kernel(st, "any-hit")) << all_kernels(st);
+        EXPECT_FALSE(has_kernel(st, "resolve")) << all_kernels(st);
+        const auto spec = shade_spec(st);
+        EXPECT_EQ(spec.count("shadows") ? spec.at("shadows") : "?", "0") << all_kernels(st);
+        EXPECT_EQ(spec.count("reflections") ? spec.at("reflections") : "?", "0") << all_kernels(st);
+        if (accel != Accel::Embree) {
+            EXPECT_TRUE(has_kernel(st, "closest-hit")) << all_kernels(st);
+        }
+        std::printf("[ no_lights %s ] %zu rays; kernels: %s\n", accel_name(accel), all_rays(st), all_kernels(st).c_str());
+    }
+}
+
+// 1b. Lights that are all behind every visible surface: lighting and shadows
+// are on, yet no (pixel, light) pair may get a shadow ray.
+TEST_F(RendererTest, LightsBehindTheSurfaceCastNoShadowRays) {
+    const Scene scene = small_scene("lights_behind.gltf");
+    for (Accel accel : kAllAccels) {
+        SCOPED_TRACE(accel_name(accel));
+        const RenderStats st = render_stats(scene, accel);
+        EXPECT_TRUE(st.effects.lighting);
+        EXPECT_TRUE(st.effects.shadows);
+        EXPECT_EQ(st.effects.lights, 3u);
+        EXPECT_EQ(st.shadow_rays, 0u);
+        EXPECT_EQ(st.reflection_rays(), 0u);
+        // The any-hit pipeline is created on first use only.
+        EXPECT_FALSE(has_kernel(st, "any-hit")) << all_kernels(st);
+        std::printf("[ lights_behind %s ] %zu primary, %zu shadow rays\n", accel_name(accel), st.primary_rays,
+                    st.shadow_rays);
+    }
+}
+
+// 1c. Lit, no mirror: shadow rays (traced any-hit) and no reflection rays.
+TEST_F(RendererTest, LitSceneWithoutMirrorsTracesShadowRaysOnly) {
+    const Scene scene = small_scene("spot_and_point.gltf");
+    for (Accel accel : kAllAccels) {
+        SCOPED_TRACE(accel_name(accel));
+        const RenderStats st = render_stats(scene, accel);
+        EXPECT_TRUE(st.effects.shadows);
+        EXPECT_FALSE(st.effects.reflections);
+        EXPECT_GT(st.shadow_rays, 0u);
+        EXPECT_EQ(st.reflection_rays(), 0u);
+        EXPECT_TRUE(has_kernel(st, "resolve")) << all_kernels(st);
+        if (accel != Accel::Embree) {
+            EXPECT_TRUE(has_kernel(st, "any-hit")) << all_kernels(st);
+        }
+        EXPECT_EQ(shade_spec(st)["reflections"], "0") << all_kernels(st);
+        std::printf("[ spot_and_point %s ] %zu shadow rays\n", accel_name(accel), st.shadow_rays);
+    }
+}
+
+// 1d. One flat mirror: one reflection ray per pixel that sees the mirror (with
+// a path weight of at least kMinPathWeight), counted on the CPU by Embree on
+// the camera's own rays; one bounce is all there can be.
+TEST_F(RendererTest, OneMirrorReflectionRaysMatchMirrorPixels) {
+    const Scene scene = small_scene("one_mirror.gltf");
+    const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), kWidth, kHeight);
+    EmbreeTracer embree(scene.soup);
+    const std::vector<Hit> hits = embree.trace(rays);
+    size_t mirror_pixels = 0, expected = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        if (!is_hit(hits[i])) continue;
+        const Material& m = scene.materials[scene.soup.material[hits[i].triangle]];
+        if (!is_mirror(m)) continue;
+        ++mirror_pixels;
+        const glm::vec3 d = glm::normalize(direction(rays[i]));
+        const glm::vec3 n = facing(geometric_normal(scene.soup.triangles[hits[i].triangle]), d);
+        const ShadeMaterial sm = shade_material(m);
+        expected += max3(schlick(sm.f0, sm.f90, glm::dot(n, -d))) >= gl::kMinPathWeight;
+    }
+    ASSERT_GT(expected, 0u) << "the camera must see the mirror";
+    EXPECT_EQ(expected, mirror_pixels) << "this mirror's reflectance is far above kMinPathWeight";
+
+    for (Accel accel : kAllAccels) {
+        SCOPED_TRACE(accel_name(accel));
+        size_t disagree = 0;  // primary rays where Embree and this structure see different triangles
+        if (accel != Accel::Embree) {
+            GpuTracer gpu(*ctx_, scene.soup, accel);
+            const std::vector<Hit> g = gpu.trace(rays);
+            for (size_t i = 0; i < rays.size(); ++i) disagree += g[i].triangle != hits[i].triangle;
+        }
+        const RenderStats st = render_stats(scene, accel, kWidth, kHeight, {}, true);
+        // camera_rays() promises exactly the rays render() traces.
+        const CapturedWave* primary = find_wave(st, Kind::Primary, 0);
+        ASSERT_NE(primary, nullptr);
+        ASSERT_EQ(primary->rays.size(), rays.size());
+        EXPECT_EQ(std::memcmp(primary->rays.data(), rays.data(), rays.size() * sizeof(Ray)), 0);
+
+        const size_t got = st.reflection_rays();
+        const size_t diff = got > expected ? got - expected : expected - got;
+        std::printf("[ one_mirror %s ] reflection rays %zu, CPU count %zu (%zu mirror pixels), "
+                    "%zu primary rays where Embree and the GPU tracer disagree\n",
+                    accel_name(accel), got, expected, mirror_pixels, disagree);
+        EXPECT_LE(diff, disagree) << "got " << got << ", expected " << expected;
+        EXPECT_EQ(st.effects.max_depth, 1u);
+        EXPECT_EQ(st.reflection_by_depth, std::vector<size_t>{got});
+        EXPECT_GT(st.shadow_rays, 0u);
+    }
+}
+
+// 1e. Two facing mirrors: every allowed depth is reached, each wave no larger
+// than the one before (a ray spawns at most one); off means off.
+TEST_F(RendererTest, FacingMirrorsReachEveryDepth) {
+    const Scene scene = small_scene("facing_mirrors.gltf");
+    for (int max_depth : {3, 6}) {
+        for (Accel accel : kAllAccels) {
+            if (max_depth == 6 && (accel == Accel::Lbvh || accel == Accel::Grid)) continue;  // time
+            SCOPED_TRACE(std::string(accel_name(accel)) + " max_depth " + std::to_string(max_depth));
+            EffectOptions fx;
+            fx.max_depth = max_depth;
+            const RenderStats st = render_stats(scene, accel, kWidth, kHeight, fx);
+            EXPECT_EQ(st.effects.max_depth, uint32_t(max_depth));
+            EXPECT_EQ(shade_spec(st)["max_depth"], std::to_string(max_depth)) << all_kernels(st);
+            ASSERT_EQ(st.reflection_by_depth.size(), size_t(max_depth));
+            std::string counts;
+            for (size_t d = 0; d < st.reflection_by_depth.size(); ++d) {
+                counts += ' ';
+                counts += std::to_string(st.reflection_by_depth[d]);
+                EXPECT_GT(st.reflection_by_depth[d], 0u) << "depth " << d + 1;
+                if (d > 0) {
+                    EXPECT_LE(st.reflection_by_depth[d], st.reflection_by_depth[d - 1]) << "depth " << d + 1;
+                }
+            }
+            std::printf("[ facing_mirrors %s max_depth %d ] reflection rays by depth:%s\n", accel_name(accel),
+                        max_depth, counts.c_str());
+        }
+    }
+    EffectOptions off;
+    off.reflections = false;
+    const RenderStats st = render_stats(scene, Accel::Sah, kWidth, kHeight, off);
+    EXPECT_FALSE(st.effects.reflections);
+    EXPECT_EQ(st.reflection_rays(), 0u);
+    EXPECT_TRUE(st.reflection_by_depth.empty());
+    EXPECT_EQ(shade_spec(st)["reflections"], "0") << all_kernels(st);
+    EXPECT_GT(st.shadow_rays, 0u);
+}
+
+// 1f. The shadow-ray count, recomputed on the CPU from the captured primary
+// hits with shading.glsl's conditions (front side, cone, range, contribution).
+TEST_F(RendererTest, ShadowRayCountMatchesTheLightConditions) {
+    const Scene scene = small_scene("spot_and_point.gltf");
+    ASSERT_EQ(scene.lights.size(), 3u);
+    const RenderStats st = render_stats(scene, Accel::Sah, kWidth, kHeight, {}, true);
+    const CapturedWave* primary = find_wave(st, Kind::Primary, 0);
+    ASSERT_NE(primary, nullptr);
+    std::vector<int> expected_at(size_t(kWidth) * kHeight, 0), got_at(expected_at.size(), 0);
+    size_t expected = 0;
+    std::vector<size_t> per_light(scene.lights.size(), 0);
+    for (size_t i = 0; i < primary->rays.size(); ++i) {
+        const Hit& h = primary->hits[i];
+        if (!is_hit(h)) continue;
+        const Triangle& t = scene.soup.triangles[h.triangle];
+        const glm::vec3 d = glm::normalize(direction(primary->rays[i]));
+        const glm::vec3 n = facing(geometric_normal(t), d);
+        const glm::vec3 p = hit_point(t.v[0], t.v[1], t.v[2], h.u, h.v);
+        const ShadeMaterial m = shade_material(scene.materials[scene.soup.material[h.triangle]]);
+        for (size_t k = 0; k < scene.lights.size(); ++k) {
+            if (!light_contributes(scene.lights[k], m, p, n, -d, glm::vec3(1.0f))) continue;
+            ++expected;
+            ++per_light[k];
+            ++expected_at[primary->pixels[i]];
+        }
+    }
+    size_t got = 0;
+    for (const CapturedWave& w : st.captured) {
+        if (w.kind != Kind::Shadow || w.depth != 0) continue;
+        got += w.rays.size();
+        for (uint32_t p : w.pixels) ++got_at[p];
+    }
+    size_t pixels_differ = 0;
+    for (size_t i = 0; i < got_at.size(); ++i) pixels_differ += got_at[i] != expected_at[i];
+    const size_t diff = got > expected ? got - expected : expected - got;
+    std::printf("[ spot_and_point shadow rays ] render %zu (stats %zu), CPU %zu (per light %zu %zu %zu), "
+                "difference %zu, pixels whose count differs %zu\n",
+                got, st.shadow_rays, expected, per_light[0], per_light[1], per_light[2], diff, pixels_differ);
+    EXPECT_EQ(got, st.shadow_rays);
+    for (size_t k = 0; k < per_light.size(); ++k) EXPECT_GT(per_light[k], 0u) << "light " << k << " lights nothing";
+    EXPECT_LE(double(diff), 1e-3 * double(expected));
+}
+
+// 2a. The built-in scene: our SAH BVH and Embree give the same image.
+TEST_F(RendererTest, DefaultSceneImageMatchesEmbree) {
+    const Scene scene = builtin_cornell_box();
+    Image ours, embree;
+    const RenderStats a = render_stats(scene, Accel::Sah, 800, 600, {}, false, &ours);
+    const RenderStats b = render_stats(scene, Accel::Embree, 800, 600, {}, false, &embree);
+    const size_t differ = differing_pixels(ours, embree, 1);
+    std::printf("[ builtin 800x600 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
+                "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
+                differ, ours.pixels.size(), a.primary_rays, a.shadow_rays, a.reflection_rays(), b.primary_rays,
+                b.shadow_rays, b.reflection_rays());
+    EXPECT_LT(differ * 1000, ours.pixels.size());
+    EXPECT_GT(a.shadow_rays, 0u);
+    EXPECT_GT(a.reflection_rays(), 0u);
+}
+
+// 2b. The same on a real model with smooth materials.
+TEST_F(RendererTest, SharedModelImageMatchesEmbree) {
+    const std::filesystem::path file = test::shared_scenes() / "toy_car.glb";
+    if (!std::filesystem::exists(file)) GTEST_SKIP() << file << " is absent (shared scenes not installed)";
+    const Scene scene = load_gltf(file);
+    Image ours, embree;
+    const RenderStats a = render_stats(scene, Accel::Sah, 400, 300, {}, false, &ours);
+    const RenderStats b = render_stats(scene, Accel::Embree, 400, 300, {}, false, &embree);
+    const size_t differ = differing_pixels(ours, embree, 1);
+    std::printf("[ toy_car 400x300 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
+                "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
+                differ, ours.pixels.size(), a.primary_rays, a.shadow_rays, a.reflection_rays(), b.primary_rays,
+                b.shadow_rays, b.reflection_rays());
+    EXPECT_LT(differ * 1000, ours.pixels.size());
+    EXPECT_GT(a.reflection_rays(), 0u) << "toy_car should have mirrors";
+}
+
+// 3. No secondary ray's closest hit is the triangle it leaves, at any scale or
+// far from the origin, for every structure (and Embree) on the render's own rays.
+TEST_F(RendererTest, SecondaryRaysNeverHitTheirOwnTriangle) {
+    struct Case {
+        float scale;
+        glm::vec3 offset;
+    };
+    const Case cases[] = {{1e-3f, glm::vec3(0.0f)}, {1.0f, glm::vec3(0.0f)}, {1e3f, glm::vec3(0.0f)},
+                          {1e5f, glm::vec3(0.0f)},  {1.0f, glm::vec3(1e4f, -2e4f, 3e4f)}};
+    for (const Case& c : cases) {
+        const Scene scene = self_hit_scene(c.scale, c.offset);
+        EmbreeTracer embree(scene.soup);
+        for (Accel accel : kGpuAccels) {
+            char what[160];
+            std::snprintf(what, sizeof what, "scale %g offset (%g, %g, %g) %s", c.scale, c.offset.x, c.offset.y,
+                          c.offset.z, accel_name(accel));
+            SCOPED_TRACE(what);
+            const RenderStats st = render_stats(scene, accel, kWidth, kHeight, {}, true);
+            std::vector<Ray> rays;
+            std::vector<uint32_t> parents;
+            std::vector<Kind> kinds;
+            size_t shadow = 0, reflection = 0;
+            for (const CapturedWave& w : st.captured) {
+                if (w.kind == Kind::Primary) continue;
+                (w.kind == Kind::Shadow ? shadow : reflection) += w.rays.size();
+                rays.insert(rays.end(), w.rays.begin(), w.rays.end());
+                parents.insert(parents.end(), w.parents.begin(), w.parents.end());
+                kinds.insert(kinds.end(), w.rays.size(), w.kind);
+            }
+            EXPECT_GT(shadow, 0u);
+            EXPECT_GT(reflection, 0u);
+            GpuTracer gpu(*ctx_, scene.soup, accel);
+            const std::vector<Hit> e = embree.trace(rays), g = gpu.trace(rays);
+            size_t self_embree = 0, self_gpu = 0, self_gpu_shadow = 0, no_parent = 0;
+            std::string first;
+            for (size_t i = 0; i < rays.size(); ++i) {
+                no_parent += parents[i] >= scene.soup.size();
+                self_embree += e[i].triangle == parents[i];
+                if (g[i].triangle != parents[i]) continue;
+                ++self_gpu;
+                self_gpu_shadow += kinds[i] == Kind::Shadow;
+                if (first.empty()) {
+                    char s[256];
+                    std::snprintf(s, sizeof s, "first: %s ray from (%.9g %.9g %.9g) hits its triangle %u at t %g",
+                                  kind_name(kinds[i]), rays[i].origin.x, rays[i].origin.y, rays[i].origin.z,
+                                  parents[i], g[i].t);
+                    first = s;
+                }
+            }
+            std::printf("[ self-hits, %s ] %zu shadow + %zu reflection rays: %zu self-hits (Embree), %zu (%s, %zu of "
+                        "them shadow rays)\n",
+                        what, shadow, reflection, self_embree, self_gpu, accel_name(accel), self_gpu_shadow);
+            EXPECT_EQ(no_parent, 0u) << "every secondary ray leaves a triangle";
+            EXPECT_EQ(self_embree, 0u);
+            EXPECT_EQ(self_gpu, 0u) << first;
+        }
+    }
+}
+
+// Shadow rays from floor points (y = 0, normal +y) towards `light`, as the
+// shade kernel writes them: from offset_ray(p, n, the scene's size), t in [0, 1).
+std::vector<Ray> floor_shadow_rays(const std::vector<glm::vec2>& xz, const glm::vec3& light, float scale) {
+    std::vector<Ray> rays;
+    for (const glm::vec2& q : xz) {
+        const glm::vec3 o = offset_ray(glm::vec3(q.x, 0.0f, q.y), glm::vec3(0.0f, 1.0f, 0.0f), scale);
+        rays.push_back(make_ray(o, light - o, 0.0f, 1.0f));
+    }
+    return rays;
+}
+
+// 4. Floor points under an occluder just above the floor are in shadow (the
+// origin offset stays below the gap), points well outside its shadow are lit,
+// for every structure and for Embree, at several gaps and scales. The floor
+// is 20 occluder sizes wide, so the gaps are 5e-4 and 5e-5 of the scene's
+// size: above the offset's floor of 2^-16 (1.5e-5) of it near zero
+// (ray_offset.glsl). A gap of 1e-4 occluder sizes (5e-6 of the scene) leaks,
+// at every scale alike: the limit of the offset method, recorded in the notes.
+TEST_F(RendererTest, ShadowUnderACloseOccluder) {
+    struct Case {
+        std::string name;
+        Scene scene;
+        float s;
+    };
+    std::vector<Case> cases;
+    cases.push_back({"shadow_gap.gltf", small_scene("shadow_gap.gltf"), 1.0f});
+    for (float s : {1.0f, 1e-3f, 1e5f})
+        for (float gap : {1e-2f, 1e-3f}) {
+            char name[80];
+            std::snprintf(name, sizeof name, "scale %g gap %g (of the occluder's size)", s, gap);
+            cases.push_back({name, gap_scene(s, gap), s});
+        }
+    for (const Case& c : cases) {
+        SCOPED_TRACE(c.name);
+        ASSERT_EQ(c.scene.lights.size(), 1u);
+        const glm::vec3 light = c.scene.lights[0].position;
+        const float scale = ray_offset_scale(c.scene.soup.bounds().extent());
+        std::vector<glm::vec2> under, outside;
+        for (int i = 0; i <= 10; ++i)
+            for (int j = 0; j <= 10; ++j) under.push_back(c.s * glm::vec2(-0.45f + 0.09f * i, -0.45f + 0.09f * j));
+        for (int i = 0; i <= 12; ++i)
+            for (int j = 0; j <= 12; ++j) {
+                const glm::vec2 q(-9.0f + 1.5f * i, -9.0f + 1.5f * j);
+                if (std::max(std::fabs(q.x), std::fabs(q.y)) >= 1.0f) outside.push_back(c.s * q);
+            }
+        const std::vector<Ray> in_shadow = floor_shadow_rays(under, light, scale),
+                               lit = floor_shadow_rays(outside, light, scale);
+        auto check = [&](const char* tracer, const std::vector<Hit>& a, const std::vector<Hit>& b) {
+            size_t leaks = 0, false_shadow = 0;
+            std::string occluder;  // what the first wrongly occluded ray hit (Embree's record names nothing)
+            for (const Hit& h : a) leaks += !is_hit(h);
+            for (size_t i = 0; i < b.size(); ++i) {
+                if (!is_hit(b[i])) continue;
+                if (false_shadow++ == 0)
+                    occluder = "first: ray from (" + std::to_string(lit[i].origin.x) + ", " +
+                               std::to_string(lit[i].origin.y) + ", " + std::to_string(lit[i].origin.z) +
+                               ") occluded by triangle " + std::to_string(b[i].triangle) + " at t " +
+                               std::to_string(b[i].t) + " (triangles 0, 1: the floor it leaves)";
+            }
+            std::printf("[ %s, %s ] %zu of %zu shadowed rays reach the light, %zu of %zu lit rays occluded\n",
+                        c.name.c_str(), tracer, leaks, a.size(), false_shadow, b.size());
+            EXPECT_EQ(leaks, 0u) << tracer << ": first origin y " << in_shadow[0].origin.y << ", occluder y "
+                                 << c.scene.soup.triangles[2].v[0].y;
+            EXPECT_EQ(false_shadow, 0u) << tracer << ": " << occluder;
+        };
+        EmbreeTracer embree(c.scene.soup);
+        check("embree", embree.trace(in_shadow, Query::Any), embree.trace(lit, Query::Any));
+        for (Accel accel : kGpuAccels) {
+            GpuTracer gpu(*ctx_, c.scene.soup, accel);
+            check(accel_name(accel), gpu.trace(in_shadow, Query::Any), gpu.trace(lit, Query::Any));
+        }
+    }
+}
+
+// 5. The CPU twin of the origin offset (ray_offset.h) is the GLSL's bit for
+// bit: every secondary ray's origin recomputed from its parent's hit.
+TEST_F(RendererTest, SecondaryOriginsMatchTheCpuTwinBitForBit) {
+    Scene one_mirror = small_scene("one_mirror.gltf");
+    Scene builtin = builtin_cornell_box();
+    for (const Scene* scene : {&one_mirror, &builtin}) {
+        SCOPED_TRACE(scene->name);
+        const RenderStats st = render_stats(*scene, Accel::Sah, 320, 240, {}, true);
+        const float scale = ray_offset_scale(scene->soup.bounds().extent());
+        // The origin a ray spawned by wave ray `i` of `w` must have.
+        auto expected_origin = [&](const CapturedWave& w, size_t i) {
+            const Hit& h = w.hits[i];
+            const Triangle& t = scene->soup.triangles[h.triangle];
+            const glm::vec3 n = facing(geometric_normal(t), direction(w.rays[i]));
+            return offset_ray(hit_point(t.v[0], t.v[1], t.v[2], h.u, h.v), n, scale);
+        };
+        size_t compared[2][2] = {}, mismatched[2][2] = {};  // [shadow, reflection][depth 0, deeper]
+        std::string first;
+        for (const CapturedWave& w : st.captured) {
+            if (w.kind == Kind::Primary) continue;
+            // The parent wave: the same depth for shadow rays, the one before for reflections.
+            const int parent_depth = w.kind == Kind::Shadow ? w.depth : w.depth - 1;
+            const CapturedWave* parent =
+                find_wave(st, parent_depth == 0 ? Kind::Primary : Kind::Reflection, parent_depth);
+            ASSERT_NE(parent, nullptr);
+            const std::map<uint32_t, size_t> at = by_pixel(*parent);
+            const int k = w.kind == Kind::Shadow ? 0 : 1, deep = parent_depth > 0;
+            for (size_t j = 0; j < w.rays.size(); ++j) {
+                const auto it = at.find(w.pixels[j]);
+                ASSERT_NE(it, at.end()) << "no parent ray at pixel " << w.pixels[j];
+                ASSERT_EQ(parent->hits[it->second].triangle, w.parents[j]);
+                const glm::vec3 o = expected_origin(*parent, it->second);
+                ++compared[k][deep];
+                if (!same_bits(o, w.rays[j].origin)) {
+                    ++mismatched[k][deep];
+                    if (first.empty()) {
+                        char s[256];
+                        std::snprintf(s, sizeof s, "%s ray at pixel %u: GPU (%.9g %.9g %.9g), CPU (%.9g %.9g %.9g)",
+                                      kind_name(w.kind), w.pixels[j], w.rays[j].origin.x, w.rays[j].origin.y,
+                                      w.rays[j].origin.z, o.x, o.y, o.z);
+                        first = s;
+                    }
+                }
+            }
+        }
+        std::printf("[ origins, %s ] compared: shadow %zu at depth 0 + %zu deeper, reflection %zu at depth 1 + %zu "
+                    "deeper; mismatched %zu + %zu, %zu + %zu\n",
+                    scene->name.c_str(), compared[0][0], compared[0][1], compared[1][0], compared[1][1],
+                    mismatched[0][0], mismatched[0][1], mismatched[1][0], mismatched[1][1]);
+        EXPECT_GT(compared[0][0], 0u);
+        EXPECT_GT(compared[1][0], 0u);
+        EXPECT_EQ(mismatched[0][0] + mismatched[0][1] + mismatched[1][0] + mismatched[1][1], 0u) << first;
+    }
+}
+
+// 6. Progress goes from 0 to exactly 1 and never backwards, with one wave or
+// several.
+TEST_F(RendererTest, ProgressIsMonotonicAndEndsAtOne) {
+    struct Case {
+        const char* file;
+        int max_depth;
+    };
+    for (const Case c : {Case{"no_lights.gltf", 5}, Case{"facing_mirrors.gltf", 4}, Case{"one_mirror.gltf", 5}}) {
+        SCOPED_TRACE(c.file);
+        const Scene scene = small_scene(c.file);
+        std::vector<double> seen;
+        RenderOptions o;
+        o.width = kWidth;
+        o.height = kHeight;
+        o.effects.max_depth = c.max_depth;
+        o.progress = [&](double f) { seen.push_back(f); };
+        RenderStats st;
+        render(*ctx_, scene, o, &st);
+        std::string list;
+        for (double f : seen) {
+            list += ' ';
+            list += std::to_string(f);
+        }
+        std::printf("[ progress %s ] %zu waves, reports:%s\n", c.file, st.waves.size(), list.c_str());
+        ASSERT_FALSE(seen.empty());
+        for (size_t i = 0; i < seen.size(); ++i) {
+            EXPECT_GE(seen[i], 0.0) << list;
+            EXPECT_LE(seen[i], 1.0) << list;
+            if (i > 0) {
+                EXPECT_GE(seen[i], seen[i - 1]) << list;
+            }
+        }
+        EXPECT_EQ(seen.back(), 1.0) << list;
+    }
+}
+
+}  // namespace
+}  // namespace canopy
