@@ -6,10 +6,7 @@
 
 layout(local_size_x = kGroupSize) in;
 
-// The GpuRay records written as two 16-byte vectors each (origin, tmin; dir,
-// tmax: layout.h's offsets), which llvmpipe stores in two wide writes instead
-// of eight scalar ones.
-layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { vec4 ray_words[]; };
+layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { GpuRay rays[]; };
 layout(push_constant) uniform Push { CameraParams cam; };
 
 void main() {
@@ -19,6 +16,8 @@ void main() {
     uint x = pixel % cam.width, y = pixel / cam.width;
     float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
     float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
-    ray_words[2u * i] = vec4(cam.eye, 0.0);
-    ray_words[2u * i + 1u] = vec4(normalize(cam.forward + sx * cam.right + sy * cam.up), uintBitsToFloat(0x7F800000u));
+    rays[i].origin = cam.eye;
+    rays[i].tmin = 0.0;
+    rays[i].dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
+    rays[i].tmax = uintBitsToFloat(0x7F800000u);  // +inf
 }

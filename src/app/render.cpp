@@ -60,7 +60,8 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
           << ", \"rays\": " << w.rays << ", \"trace_ms\": " << w.trace_ms << "}";
     }
     j << "], \"timings_ms\": {\"build\": " << st.build_ms << ", \"primary\": " << st.primary_ms
-      << ", \"shadow\": " << st.shadow_ms << ", \"reflection\": " << st.reflection_ms << ", \"shade\": " << st.shade_ms
+      << ", \"shadow\": " << st.shadow_ms << ", \"reflection\": " << st.reflection_ms << ", \"camera\": " << st.camera_ms
+      << ", \"shade\": " << st.shade_ms
       << ", \"total\": " << st.total_ms << "}, \"gpu_timed\": " << (st.gpu_timed ? "true" : "false")
       << ", \"finished_on_cpu\": " << st.finished_on_cpu << ", \"kernels\": [";
     for (size_t i = 0; i < st.kernels.size(); ++i) j << (i ? ", " : "") << json_string(st.kernels[i]);
@@ -191,7 +192,8 @@ void add_render_command(CLI::App& app) {
             std::printf(" %s%s %zu (%.2f ms)", kind_name(w.kind),
                         w.kind == CapturedWave::Kind::Primary ? "" : ("@" + std::to_string(w.depth)).c_str(), w.rays,
                         w.trace_ms);
-        std::printf("\nshading kernels: %.2f ms; total: %.2f ms\n", st.shade_ms, st.total_ms);
+        std::printf("\ncamera kernel: %.2f ms; shading kernels: %.2f ms; total: %.2f ms\n", st.camera_ms, st.shade_ms,
+                    st.total_ms);
         if (st.finished_on_cpu > 0)
             std::printf("note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
                         st.finished_on_cpu);

@@ -274,7 +274,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = count;
         camera.bind(gl::kCameraBindingRays, waves[0].rays);
-        st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { camera.dispatch(cmd, &cam, groups(count)); });
+        st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { camera.dispatch(cmd, &cam, groups(count)); });
         if (options.capture) triangle_at.assign(count, gl::kNoHit);
 
         uint32_t wave_rays = count;

@@ -59,7 +59,8 @@ struct RenderStats {
     double primary_ms = 0.0;   // trace time per kind, summed over tiles
     double shadow_ms = 0.0;
     double reflection_ms = 0.0;
-    double shade_ms = 0.0;     // camera, shade, resolve and finish kernels (GPU timestamps)
+    double camera_ms = 0.0;    // the camera kernel (GPU timestamps)
+    double shade_ms = 0.0;     // shade, resolve and finish kernels (GPU timestamps)
     double total_ms = 0.0;     // the whole render(), uploads and downloads included
     size_t primary_rays = 0;
     size_t shadow_rays = 0;
