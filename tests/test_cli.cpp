@@ -332,8 +332,11 @@ TEST_F(Cli, RenderMaxDepthBoundsReflections) {
         const std::string list = j.substr(open + 24, close - open - 24);
         const int entries = list.empty() ? 0 : int(std::count(list.begin(), list.end(), ',')) + 1;
         EXPECT_EQ(entries, depth) << j;
-        if (depth == 0) EXPECT_EQ(json_numbers(j, "reflection")[0], 0.0) << j;
-        else EXPECT_GT(json_numbers(j, "reflection")[0], 0.0) << j;
+        if (depth == 0) {
+            EXPECT_EQ(json_numbers(j, "reflection")[0], 0.0) << j;
+        } else {
+            EXPECT_GT(json_numbers(j, "reflection")[0], 0.0) << j;
+        }
     }
     EXPECT_EQ(run({"render", scene, "--max-depth", "-1"}).code, 2);
 }
@@ -745,7 +748,9 @@ TEST_F(Cli, ProjectScenesRenderAndAgreeWithEmbree) {
         ASSERT_EQ(b.code, 0) << b;
         const canopy::Image ia = canopy::read_png(sah), ib = canopy::read_png(embree);
         // lights_behind.gltf is meant to be flat: every light is behind its only surface.
-        if (entry.path().filename() != "lights_behind.gltf") EXPECT_GT(distinct_colours(ia), 10u) << file;
+        if (entry.path().filename() != "lights_behind.gltf") {
+            EXPECT_GT(distinct_colours(ia), 10u) << file;
+        }
         const size_t differ = pixels_differing(ia, ib);
         EXPECT_LT(differ, ia.pixels.size() / 1000) << file << ": " << differ << " pixels differ";
     }
