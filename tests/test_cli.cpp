@@ -363,6 +363,9 @@ TEST_F(Cli, ProgressBarOnlyOnATerminal) {
     EXPECT_EQ(quiet.err.find("rendering ["), std::string::npos) << quiet;
     EXPECT_EQ(quiet.out.find("rendering ["), std::string::npos) << quiet;
     if (std::system("command -v script >/dev/null 2>&1") != 0) GTEST_SKIP() << "util-linux `script` is not installed";
+    // A sandbox without /dev/pts cannot give `script` a terminal at all.
+    if (std::system("script -qec true /dev/null >/dev/null 2>&1") != 0)
+        GTEST_SKIP() << "no pseudo-terminal available here (`script -qec true` fails); the quiet case above was checked";
     const std::string log = path("tty.log");
     const std::string cmd = "script -qec '" + std::string(CANOPY_BINARY) + " render --width 1600 --height 1200 --out " +
                             path("t.png") + "' " + log + " >/dev/null 2>&1";
