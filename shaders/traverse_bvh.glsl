@@ -1,5 +1,6 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
-// child first, ending at the first hit found when kAnyHit; the includer
+// child first; with kAnyHit, farther child first, ending at the first hit
+// found; the includer
 // declares `nodes`, `triangles` and kAnyHit. Mirrors trace_cpu in
 // src/accel/cpu_traversal.cpp.
 
@@ -36,7 +37,12 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
             float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kInfinity;
             float bt = bi != kInvalidChild ? intersect_box(r, nodes[cur_index].right_lo, nodes[cur_index].right_hi, best) : kInfinity;
-            if (bt < at) {
+            // Closest hit: the nearer child first. Any hit: the farther child
+            // first (one the ray misses last): a shadow ray starts on a surface
+            // facing its light, where no occluder can be, and the boxes about
+            // its origin are where a nearest-first walk spends its time.
+            bool swap = kAnyHit ? bt < kInfinity && (at < bt || at == kInfinity) : bt < at;
+            if (swap) {
                 uint si = ai, sc = ac; float st = at;
                 ai = bi; ac = bc; at = bt;
                 bi = si; bc = sc; bt = st;

@@ -7,6 +7,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "accel/cpu_traversal.h"
+#include "accel/intersect.h"
 #include "render/renderer.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
@@ -99,6 +100,81 @@ TEST_P(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
     const std::vector<Ray> rays = camera_rays(*ctx_, cam, 400, 300);
     check(soup, rays, rays.size() / 2, "terrain 100k primary", kPrimaryTolerance);
     check(soup, test::mixed_rays(soup, 100000, 21), 40000, "terrain 100k incoherent", kIncoherentTolerance, true);
+}
+
+// Any-hit (shadow-ray) queries: the same hit-or-miss answer as Embree's
+// rtcOccluded1 and as the CPU reference of the same structure, and every hit
+// reported is a real hit of that ray: a triangle it crosses within [tmin, tmax).
+void check_any_hit(gpu::Context& ctx, const TriangleSoup& soup, const std::vector<Ray>& rays, Accel accel,
+                   const std::string& name) {
+    const std::string what = std::string(accel_name(accel)) + ", " + name;
+    GpuTracer gpu(ctx, soup, accel);
+    EmbreeTracer embree(soup);
+    CpuTracer cpu(gpu.structure());
+    const std::vector<Hit> g = gpu.trace(rays, Query::Any), e = embree.trace(rays, Query::Any),
+                           c = cpu.trace(rays, Query::Any);
+    size_t occluded = 0, vs_embree = 0, vs_cpu = 0, not_real = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        occluded += is_hit(g[i]);
+        vs_embree += is_hit(g[i]) != is_hit(e[i]);
+        vs_cpu += is_hit(g[i]) != is_hit(c[i]) || (is_hit(g[i]) && g[i].triangle != c[i].triangle);
+        if (!is_hit(g[i])) continue;
+        const Triangle& t = soup.triangles[g[i].triangle];
+        float tt, u, v;
+        const RayPrep r(rays[i]);
+        not_real += !(intersect_triangle(r, t.v[0], t.v[1], t.v[2], rays[i].tmax, tt, u, v) && tt == g[i].t);
+    }
+    std::printf("[ %s ] any-hit: %zu rays, %zu occluded; differ from Embree on %zu, from the CPU reference on %zu\n",
+                what.c_str(), rays.size(), occluded, vs_embree, vs_cpu);
+    EXPECT_GE(double(rays.size() - vs_embree), kHitMissAgreement * double(rays.size())) << what;
+    EXPECT_EQ(vs_cpu, 0u) << what;
+    EXPECT_EQ(not_real, 0u) << what;
+    EXPECT_GT(occluded, rays.size() / 10) << what << ": too few occluded rays for the test to mean much";
+    EXPECT_LT(occluded, rays.size() - rays.size() / 10) << what << ": too few unoccluded rays";
+}
+
+// Segments between two random points of the scene's box (t in [0, 1)).
+std::vector<Ray> random_segments(const TriangleSoup& soup, size_t count, uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    const Aabb box = soup.bounds();
+    std::vector<Ray> rays;
+    for (size_t i = 0; i < count; ++i) {
+        const glm::vec3 a = test::random_in(rng, box), b = test::random_in(rng, box);
+        rays.push_back(make_ray(a, b - a, 0.0f, 1.0f));
+    }
+    return rays;
+}
+
+TEST_P(GpuTracerTest, AnyHitAgreesWithEmbreeOnHitOrMiss) {
+    TriangleSoup terrain;
+    add_terrain(terrain, 224, 0);
+    check_any_hit(*ctx_, terrain, random_segments(terrain, 100000, 71), GetParam(), "terrain segments");
+    // The shadow rays of a real render, from surfaces to the light.
+    const Scene scene = builtin_cornell_box();
+    RenderOptions o;
+    o.width = 320;
+    o.height = 240;
+    o.capture = true;
+    RenderStats st;
+    render(*ctx_, scene, o, &st);
+    std::vector<Ray> shadow;
+    for (const CapturedWave& w : st.captured)
+        if (w.kind == CapturedWave::Kind::Shadow) shadow.insert(shadow.end(), w.rays.begin(), w.rays.end());
+    ASSERT_GT(shadow.size(), 10000u);
+    check_any_hit(*ctx_, scene.soup, random_segments(scene.soup, 50000, 72), GetParam(), "cornell segments");
+    // Few of the render's shadow rays are occluded: only agreement is checked for them.
+    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    EmbreeTracer embree(scene.soup);
+    const std::vector<Hit> g = gpu.trace(shadow, Query::Any), e = embree.trace(shadow, Query::Any);
+    size_t differ = 0, occluded = 0;
+    for (size_t i = 0; i < shadow.size(); ++i) {
+        differ += is_hit(g[i]) != is_hit(e[i]);
+        occluded += is_hit(g[i]);
+    }
+    std::printf("[ %s ] cornell shadow rays: %zu, %zu occluded, %zu differ from Embree\n", accel_name(GetParam()),
+                shadow.size(), occluded, differ);
+    EXPECT_GT(occluded, 0u);
+    EXPECT_GE(double(shadow.size() - differ), kHitMissAgreement * double(shadow.size()));
 }
 
 TEST_P(GpuTracerTest, RandomSoupAndSingleLeafTree) {

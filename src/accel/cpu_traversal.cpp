@@ -35,7 +35,11 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query) {
             Entry a{n.left_index, n.left_count, INFINITY}, b{n.right_index, n.right_count, INFINITY};
             if (a.index != gl::kInvalidChild) a.t = intersect_box(r, to_glm(n.left_lo), to_glm(n.left_hi), best);
             if (b.index != gl::kInvalidChild) b.t = intersect_box(r, to_glm(n.right_lo), to_glm(n.right_hi), best);
-            if (b.t < a.t) std::swap(a, b);
+            // Closest hit: nearer child first. Any hit: farther child first, away
+            // from the surface a shadow ray starts on, where no occluder can be
+            // (see shaders/traverse_bvh.glsl).
+            const bool swap = query == Query::Any ? b.t < INFINITY && (a.t < b.t || a.t == INFINITY) : b.t < a.t;
+            if (swap) std::swap(a, b);
             if (a.t < INFINITY) {
                 if (b.t < INFINITY) stack[sp++] = b;
                 cur = a;

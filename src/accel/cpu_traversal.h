@@ -8,8 +8,8 @@
 
 namespace canopy {
 
-// Stack-based closest (or any) hit, nearer child first: the algorithm of
-// shaders/traverse_bvh.glsl.
+// Stack-based closest hit, nearer child first, or any hit, farther child
+// first: the algorithm of shaders/traverse_bvh.glsl.
 Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest);
 
 // Every triangle, same triangle test: the definition of the right answer.
