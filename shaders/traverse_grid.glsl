@@ -68,15 +68,25 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                           frozen.z && (r.org.z < lo.z || r.org.z > hi.z));
     bool walking = !any(outside) && t_enter <= t_leave;
 
-    // Starting cell from the entry point, clamped at the faces (NaN to 0); the
-    // next plane crossing per axis.
-    precise vec3 p = r.org + t_enter * r.dir;
+    // Closest hit: forwards from the entry point. Any hit: backwards from the
+    // segment's far end (a shadow ray's light end first; the cells about its
+    // origin, holding the surface it leaves, come last). t_next holds each
+    // axis' key: forwards the distance to the next plane crossing, backwards
+    // minus the distance to the plane the ray entered the cell through; the
+    // least key is the next plane either way.
+    float key_sign = kAnyHit ? -1.0 : 1.0;
+    float t_start = kAnyHit ? t_leave : t_enter;
+
+    // Starting cell from the start point, clamped at the faces (NaN to 0); the
+    // next plane per axis.
+    precise vec3 p = r.org + t_start * r.dir;
     precise vec3 f = floor((p - lo) * inv_cell);
     f = mix(vec3(0.0), f, greaterThanEqual(f, vec3(0.0)));
     f = min(f, vec3(res - ivec3(1)));
     ivec3 cell = ivec3(f);
     ivec3 step_dir = ivec3(mix(mix(vec3(-1.0), vec3(1.0), greaterThan(r.dir, vec3(0.0))), vec3(0.0), frozen));
-    vec3 t_next = mix(grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
+    if (kAnyHit) step_dir = -step_dir;
+    vec3 t_next = mix(key_sign * grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
                       vec3(kInfinity), frozen);
 
     uvec4 mail_a = uvec4(kNoHit), mail_b = uvec4(kNoHit);
@@ -99,7 +109,9 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                 }
             }
         }
-        if (best <= t_exit) {
+        // Forwards: no later cell can hold a closer hit. Backwards: this cell
+        // holds the segment's start.
+        if (kAnyHit ? -t_exit <= t_enter : best <= t_exit) {
             walking = false;
         } else {
             int a = t_next.x <= t_next.y && t_next.x <= t_next.z ? 0 : (t_next.y <= t_next.z ? 1 : 2);
@@ -108,7 +120,8 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
             if (any(lessThan(cell, ivec3(0))) || any(greaterThanEqual(cell, res))) {
                 walking = false;
             } else {
-                t_next = mix(t_next, grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
+                t_next = mix(t_next,
+                             key_sign * grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
                              pick);
             }
         }

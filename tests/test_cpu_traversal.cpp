@@ -7,7 +7,11 @@
 #include <glm/gtc/matrix_transform.hpp>
 #include <tbb/parallel_for.h>
 
+#include <atomic>
+#include <cmath>
+
 #include "accel/cpu_traversal.h"
+#include "accel/intersect.h"
 #include "accel/structure.h"
 #include "scene/generators.h"
 #include "test_support.h"
@@ -19,7 +23,42 @@ class CpuTraversal : public ::testing::TestWithParam<Accel> {
 protected:
     test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
         const Structure s = build_structure(soup, GetParam());
+        check_any_hit(s, soup, rays);
         return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(s, r); });
+    }
+
+    // The any-hit walk (the grid's runs backwards from the segment's end, the
+    // BVH's takes the farther child first) on the same rays and on segments
+    // cut at the brute-force closest hit: it finds a hit exactly when brute
+    // force does; a segment ending at the closest hit (tmax = t, exclusive)
+    // holds no hit, one ending just past it (1e-5 relative) holds one; a
+    // reported hit is real.
+    void check_any_hit(const Structure& s, const TriangleSoup& soup, const std::vector<Ray>& rays) {
+        std::atomic<size_t> wrong{0}, short_hit{0}, long_miss{0}, not_real{0}, segments{0};
+        tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+            const Hit b = trace_closest_brute_force(soup, rays[i]);
+            const Hit a = trace_cpu(s, rays[i], Query::Any);
+            wrong += is_hit(a) != is_hit(b);
+            if (is_hit(a)) {
+                const Triangle& t = soup.triangles[a.triangle];
+                float tt, u, v;
+                not_real += !(intersect_triangle(RayPrep(rays[i]), t.v[0], t.v[1], t.v[2], rays[i].tmax, tt, u, v) &&
+                              tt == a.t);
+            }
+            if (!is_hit(b) || !(b.t > rays[i].tmin)) return;
+            ++segments;
+            Ray cut = rays[i];
+            cut.tmax = b.t;
+            short_hit += is_hit(trace_cpu(s, cut, Query::Any)) && is_hit(trace_closest_brute_force(soup, cut)) == false;
+            // Just past it: 1e-5 relative, more than the few ulps by which the
+            // box, cell and triangle arithmetic may place the same surface.
+            cut.tmax = b.t + 1e-5f * std::fabs(b.t) + 1e-30f;
+            long_miss += !is_hit(trace_cpu(s, cut, Query::Any));
+        });
+        EXPECT_EQ(wrong.load(), 0u) << "any-hit and brute force disagree on hit or miss";
+        EXPECT_EQ(not_real.load(), 0u);
+        EXPECT_EQ(short_hit.load(), 0u) << "a hit beyond the segment's end, of " << segments.load();
+        EXPECT_EQ(long_miss.load(), 0u) << "the segment's last triangle missed, of " << segments.load();
     }
 };
 

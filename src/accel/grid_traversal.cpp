@@ -50,23 +50,33 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
     }
     if (!(t_enter <= t_leave)) return hit;
 
-    // Starting cell from the entry point, clamped at the faces (NaN to 0); the
-    // next plane crossing per axis.
+    // Closest hit: the walk goes from the entry point forwards. Any hit: from
+    // the far end of the segment backwards (a shadow ray's light end first:
+    // the cells about its origin, which hold the surface it leaves, come last).
+    // key[a] orders the planes: forwards the distance to the next plane's
+    // crossing on axis a, backwards minus the distance to the plane through
+    // which the ray entered the cell; the least key is the next plane either way.
+    const bool reverse = query == Query::Any;
+    const float key_sign = reverse ? -1.0f : 1.0f;
+    const float t_start = reverse ? t_leave : t_enter;
+
+    // Starting cell from the start point, clamped at the faces (NaN to 0); the
+    // next plane per axis.
     int cell[3], step[3];
-    float t_next[3];
+    float key[3];
     for (int a = 0; a < 3; ++a) {
-        const float p = r.org[a] + t_enter * r.dir[a];
+        const float p = r.org[a] + t_start * r.dir[a];
         float f = std::floor((p - lo[a]) * inv_cell[a]);
         if (!(f >= 0.0f)) f = 0.0f;
         if (f > float(res[a] - 1)) f = float(res[a] - 1);
         cell[a] = int(f);
         if (frozen[a]) {
             step[a] = 0;
-            t_next[a] = INFINITY;
+            key[a] = INFINITY;
         } else {
-            step[a] = r.dir[a] > 0.0f ? 1 : -1;
-            const int plane = r.dir[a] > 0.0f ? cell[a] + 1 : cell[a];
-            t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a];
+            step[a] = (r.dir[a] > 0.0f) != reverse ? 1 : -1;
+            const int plane = step[a] > 0 ? cell[a] + 1 : cell[a];
+            key[a] = key_sign * ((cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a]);
         }
     }
 
@@ -75,7 +85,7 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
     uint32_t mail_head = 0;
     const int max_steps = res[0] + res[1] + res[2] + 3;
     for (int s = 0; s < max_steps; ++s) {
-        const float t_exit = std::min(t_next[0], std::min(t_next[1], t_next[2]));
+        const float key_min = std::min(key[0], std::min(key[1], key[2]));
         const uint32_t c = uint32_t(cell[0]) + uint32_t(res[0]) * (uint32_t(cell[1]) + uint32_t(res[1]) * uint32_t(cell[2]));
         const uint32_t begin = grid.data[c], end = grid.data[c + 1u];
         for (uint32_t k = begin; k < end; ++k) {
@@ -93,12 +103,14 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
                 if (query == Query::Any) return hit;
             }
         }
-        if (best <= t_exit) break;
-        const int a = t_next[0] <= t_next[1] && t_next[0] <= t_next[2] ? 0 : (t_next[1] <= t_next[2] ? 1 : 2);
+        // Forwards: no later cell can hold a closer hit. Backwards: this cell
+        // holds the segment's start.
+        if (reverse ? -key_min <= t_enter : best <= key_min) break;
+        const int a = key[0] <= key[1] && key[0] <= key[2] ? 0 : (key[1] <= key[2] ? 1 : 2);
         cell[a] += step[a];
         if (cell[a] < 0 || cell[a] >= res[a]) break;
         const int plane = step[a] > 0 ? cell[a] + 1 : cell[a];
-        t_next[a] = (cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a];
+        key[a] = key_sign * ((cell_plane(lo[a], hi[a], cs[a], res[a], plane) - r.org[a]) * inv[a]);
     }
     return hit;
 }
