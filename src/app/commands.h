@@ -6,6 +6,7 @@
 
 #include "accel/structure.h"
 #include "gpu/context.h"
+#include "scene/scene.h"
 
 namespace canopy::app {
 
@@ -29,6 +30,9 @@ struct StructureOptions {
 
 // Fails the command (exit 4) when the validation layer reported anything.
 int finish(const gpu::Context& ctx);
+
+// load_scene, then each of the scene's warnings on stderr ("warning: ...").
+Scene load_scene_and_warn(const std::string& path);
 
 // `s` as a JSON string literal, quotes included.
 std::string json_string(const std::string& s);

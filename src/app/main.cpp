@@ -22,6 +22,12 @@ std::string json_string(const std::string& s) {
     return out + "\"";
 }
 
+Scene load_scene_and_warn(const std::string& path) {
+    Scene scene = load_scene(path);
+    for (const std::string& w : scene.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+    return scene;
+}
+
 void GpuOptions::add_to(CLI::App& cmd) {
     cmd.add_option("--device", device, "Vulkan device index (default: discrete, then integrated, then CPU/lavapipe)")
         ->check(CLI::NonNegativeNumber);

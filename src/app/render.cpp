@@ -154,7 +154,7 @@ void add_render_command(CLI::App& app) {
         ro.effects.shadows = !args->no_shadows;
         ro.effects.reflections = !args->no_reflections;
         ro.capture = !args->save_rays.empty();
-        Scene scene = load_scene(args->scene);
+        Scene scene = load_scene_and_warn(args->scene);
         for (const std::string& l : args->lights) scene.lights.push_back(parse_light(l));
         gpu::Context ctx(args->gpu.context());
         std::printf("device: %s\n", ctx.description().c_str());

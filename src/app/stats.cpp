@@ -63,7 +63,7 @@ void add_stats_command(CLI::App& app) {
         ->check(CLI::Range(1, 100))
         ->capture_default_str();
     cmd->callback([args, accel] {
-        const Scene scene = load_scene(args->scene);
+        const Scene scene = load_scene_and_warn(args->scene);
         const TriangleSoup& soup = scene.soup;
         const BuildOptions options = args->structure.build();
         std::vector<Accel> ours{Accel::Sah, Accel::Lbvh, Accel::Grid};

@@ -42,7 +42,7 @@ void add_trace_command(CLI::App& app) {
         const Accel accel = args->structure.accel_enum();
         if (args->cpu && accel == Accel::Embree) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
         const Query query = args->any_hit ? Query::Any : Query::Closest;
-        const Scene scene = load_scene(args->scene);
+        const Scene scene = load_scene_and_warn(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);
         std::vector<Hit> hits;
         // Traces `repeat` times; the printed time is the median (and the fastest) of them.

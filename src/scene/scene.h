@@ -61,6 +61,11 @@ struct Scene {
     std::vector<Material> materials;   // never empty once loaded (a default is added)
     std::vector<Light> lights;         // KHR_lights_punctual instances, in node order
     std::optional<Camera> camera;      // the first glTF camera, if any
+    // What the loader skipped or repaired while the scene stayed usable, one
+    // line each naming the file and the object ("... mesh 2 primitive 0: ...");
+    // the programs print them to stderr.
+    std::vector<std::string> warnings;
+    size_t dropped_triangles = 0;      // triangles with a NaN or infinite vertex, left out
 };
 
 // A camera looking at the centre of `bounds` from the +z side (slightly above),
