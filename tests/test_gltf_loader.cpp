@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -607,6 +608,7 @@ TEST_F(GltfLoaderTest, ErrorOnlyPoints) {
     int pos = b.positions({kTriA, kTriB});
     b.scene({b.node(b.mesh({Builder::prim(pos, -1, -1, TINYGLTF_MODE_POINTS)}))});
     expect_error(write(b, "points.gltf"), "no triangles in the default scene");
+    expect_error(write(b, "points.gltf"), "points.gltf: no triangles");
 }
 
 TEST_F(GltfLoaderTest, ErrorIndexOutOfRange) {
@@ -717,11 +719,114 @@ TEST_F(GltfLoaderTest, ErrorOtherBadReferences) {
     }
 }
 
-TEST_F(GltfLoaderTest, ErrorNonFinitePosition) {
-    Tri big = {{{1e30, 0, 0}, {1, 0, 0}, {0, 1, 0}}};
-    Builder b2 = one_mesh({big}, 0);
-    b2.model.nodes[0].scale = {1e20, 1, 1};
-    expect_error(write(b2, "inf.gltf"), "accessor 0");
+// A vertex that is NaN, or infinite or beyond 1e18 once transformed, drops the
+// triangles that use it; the rest of the primitive loads, in order.
+TEST_F(GltfLoaderTest, UnusableVerticesDropTheirTrianglesAndWarn) {
+    const float nan = std::nanf("");
+    {
+        // Non-indexed: triangle 1 has a NaN vertex, triangle 3 one that the
+        // node's scale takes past 1e18 (1e17 * 100), triangle 4 an infinity.
+        Tri far = {{{1e17, 0, 0}, {1, 0, 0}, {0, 1, 0}}};
+        Builder b = one_mesh({kTriA, kTriB, kTriC, far, kTriA}, 0);
+        auto& data = b.model.buffers[0].data;
+        std::memcpy(data.data() + (3 + 2) * 12 + 4, &nan, 4);  // triangle 1, vertex 2, y
+        const float inf = std::numeric_limits<float>::infinity();
+        std::memcpy(data.data() + (12 + 0) * 12 + 8, &inf, 4);  // triangle 4, vertex 0, z
+        b.model.accessors[0].minValues.clear();
+        b.model.accessors[0].maxValues.clear();
+        b.model.nodes[0].scale = {100, 1, 1};
+        canopy::Scene s = canopy::load_gltf(write(b, "nan.gltf"));
+        ASSERT_EQ(s.soup.size(), 2u);
+        EXPECT_EQ(s.dropped_triangles, 3u);
+        Xf scale;
+        scale.m[0][0] = 100;
+        expect_tri(s.soup.triangles[0], scale, kTriA, "triangle 0");
+        expect_tri(s.soup.triangles[1], scale, kTriC, "kept triangle 2");
+        ASSERT_EQ(s.warnings.size(), 1u);
+        const std::string& w = s.warnings[0];
+        EXPECT_NE(w.find("nan.gltf"), std::string::npos) << w;
+        EXPECT_NE(w.find("mesh 0 primitive 0"), std::string::npos) << w;
+        EXPECT_NE(w.find("3 of 5 triangles dropped"), std::string::npos) << w;
+        EXPECT_NE(w.find("vertex 5 of accessor 0"), std::string::npos) << w;
+    }
+    {
+        // Indexed: the NaN vertex is shared by two of three triangles.
+        Builder b;
+        std::vector<std::array<float, 3>> v = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {nan, 0, 0}, {1, 1, 0}};
+        int pos = b.positions(v);
+        b.model.accessors[size_t(pos)].minValues.clear();
+        b.model.accessors[size_t(pos)].maxValues.clear();
+        int idx = b.indices16({0, 3, 1, 0, 1, 2, 3, 4, 2});
+        b.scene({b.node(b.mesh({Builder::prim(pos, idx)}))});
+        canopy::Scene s = canopy::load_gltf(write(b, "nan_indexed.glb", Format::Glb));
+        ASSERT_EQ(s.soup.size(), 1u);
+        EXPECT_EQ(s.dropped_triangles, 2u);
+        expect_tri(s.soup.triangles[0], Xf{}, Tri{{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}}, "kept triangle");
+        ASSERT_EQ(s.warnings.size(), 1u);
+        EXPECT_NE(s.warnings[0].find("2 of 3 triangles dropped"), std::string::npos) << s.warnings[0];
+        EXPECT_NE(s.warnings[0].find("vertex 3 of accessor 0"), std::string::npos) << s.warnings[0];
+    }
+    {
+        // Every triangle unusable: an error that says why.
+        Tri big = {{{1e30, 0, 0}, {1, 0, 0}, {0, 1, 0}}};
+        Builder b = one_mesh({big}, 0);
+        b.model.nodes[0].scale = {1e20, 1, 1};
+        expect_error(write(b, "inf.gltf"), "no usable triangles in the default scene (all 1 have a NaN");
+    }
+}
+
+TEST_F(GltfLoaderTest, PointsLinesAndPositionlessPrimitivesSkippedWithAWarning) {
+    Builder b;
+    int pos = b.positions({kTriA, kTriB});
+    tinygltf::Primitive no_position = Builder::prim(pos);
+    no_position.attributes.clear();
+    no_position.attributes["NORMAL"] = pos;
+    b.scene({b.node(b.mesh({Builder::prim(pos, -1, -1, TINYGLTF_MODE_POINTS), Builder::prim(pos),
+                            Builder::prim(pos, -1, -1, TINYGLTF_MODE_LINE), no_position,
+                            Builder::prim(pos, -1, -1, TINYGLTF_MODE_LINE_STRIP)}))});
+    canopy::Scene s = canopy::load_gltf(write(b, "mixed.gltf"));
+    expect_identity_tris(s, {kTriA, kTriB});
+    EXPECT_EQ(s.dropped_triangles, 0u);
+    ASSERT_EQ(s.warnings.size(), 4u);
+    EXPECT_NE(s.warnings[0].find("mixed.gltf: mesh 0 primitive 0 is POINTS, skipped"), std::string::npos) << s.warnings[0];
+    EXPECT_NE(s.warnings[1].find("mesh 0 primitive 2 is LINES, skipped"), std::string::npos) << s.warnings[1];
+    EXPECT_NE(s.warnings[2].find("mesh 0 primitive 3 has no POSITION attribute, skipped"), std::string::npos)
+        << s.warnings[2];
+    EXPECT_NE(s.warnings[3].find("mesh 0 primitive 4 is LINE_STRIP, skipped"), std::string::npos) << s.warnings[3];
+}
+
+// Textures are never sampled: a missing image file or a dangling texture
+// reference is a warning, and the scene loads.
+TEST_F(GltfLoaderTest, MissingTexturesWarn) {
+    Builder b = one_mesh({kTriA}, 0);
+    tinygltf::Image img;
+    img.uri = "no_such_texture.png";
+    b.model.images.push_back(img);
+    tinygltf::Texture tex;
+    tex.source = 0;
+    b.model.textures.push_back(tex);
+    tinygltf::Texture dangling;
+    dangling.source = 4;
+    b.model.textures.push_back(dangling);
+    tinygltf::Material m;
+    m.pbrMetallicRoughness.baseColorTexture.index = 0;
+    m.normalTexture.index = 9;
+    m.emissiveTexture.index = 1;
+    b.model.materials.push_back(m);
+    b.model.meshes[0].primitives[0].material = 0;
+    const fs::path file = write(b, "textures.gltf");
+    canopy::Scene s = canopy::load_gltf(file);
+    expect_identity_tris(s, {kTriA});
+    std::string all;
+    for (const std::string& w : s.warnings) {
+        EXPECT_EQ(w.rfind(file.string() + ": ", 0), 0u) << w;
+        all += w + "\n";
+    }
+    EXPECT_NE(all.find("image[0]"), std::string::npos) << all;  // tinygltf's: the file is missing
+    EXPECT_NE(all.find("material 0 normalTexture refers to texture 9, which does not exist (2 textures)"),
+              std::string::npos) << all;
+    EXPECT_NE(all.find("texture 1 refers to image 4, which does not exist (1 images)"), std::string::npos) << all;
+    EXPECT_EQ(all.find("baseColorTexture"), std::string::npos) << all;  // texture 0 itself is well formed
 }
 
 TEST_F(GltfLoaderTest, ErrorDeepHierarchy) {

@@ -31,6 +31,9 @@ namespace {
 constexpr size_t kMaxTriangles = size_t{1} << 28;
 constexpr size_t kMaxNodeDepth = 1024;
 constexpr size_t kMaxJsonDepth = 512;
+// The largest usable world-space coordinate: beyond it a box's surface area
+// (2(xy + yz + zx)) overflows float and the builders' costs turn into NaN.
+constexpr double kMaxCoordinate = 1e18;
 
 std::string one_line(std::string s) {
     std::string out;
@@ -59,6 +62,8 @@ private:
     [[noreturn]] void fail(const std::string& problem) const {
         throw InputError(one_line(label_ + ": " + problem));
     }
+    void warn(const std::string& problem) { warnings_.push_back(one_line(label_ + ": " + problem)); }
+    void check_textures();
 
     void parse();
     void check_json_depth(const char* data, size_t size) const;
@@ -86,6 +91,7 @@ private:
     std::string label_;
     tinygltf::Model model_;
     std::vector<Light> lights_;  // model_.lights, checked and converted; nodes place them
+    std::vector<std::string> warnings_;  // what was skipped while the scene stayed usable
 };
 
 bool dummy_image_loader(tinygltf::Image*, const int, std::string*, std::string*, int, int,
@@ -170,14 +176,22 @@ void Loader::parse() {
     // tinygltf's Value tree silently drops an extension that is not an object
     // and truncates integers to int, and raw_member recovers both.
     loader.SetStoreOriginalJSONForExtrasAndExtensions(true);
-    std::string err, warn;
+    std::string err, warn_text;
     bool ok = false;
     try {
-        ok = binary ? loader.LoadBinaryFromFile(&model_, &err, &warn, file_.string())
-                    : loader.LoadASCIIFromFile(&model_, &err, &warn, file_.string());
+        ok = binary ? loader.LoadBinaryFromFile(&model_, &err, &warn_text, file_.string())
+                    : loader.LoadASCIIFromFile(&model_, &err, &warn_text, file_.string());
     } catch (const std::exception& e) {
         err = e.what();
         ok = false;
+    }
+    // tinygltf's warnings (a missing image file, for one) keep the scene usable.
+    for (size_t start = 0; start < warn_text.size();) {
+        size_t end = warn_text.find('\n', start);
+        if (end == std::string::npos) end = warn_text.size();
+        std::string line = warn_text.substr(start, end - start);
+        if (line.find_first_not_of(" \t\r") != std::string::npos) warn(line);
+        start = end + 1;
     }
     if (!ok) {
         err = one_line(err);
@@ -377,6 +391,9 @@ std::vector<uint32_t> Loader::read_indices(int index, size_t vertex_count) const
     return out;
 }
 
+// World-space positions. A vertex that is NaN or infinite, or beyond
+// kMaxCoordinate, after the node transform is kept as NaN: the triangles that
+// use it are dropped (and counted), so it never reaches the structures.
 std::vector<glm::vec3> Loader::read_positions(int index, const glm::dmat4& world) const {
     if (index >= 0 && size_t(index) < model_.accessors.size() &&
         model_.accessors[size_t(index)].componentType != TINYGLTF_COMPONENT_TYPE_FLOAT)
@@ -388,11 +405,9 @@ std::vector<glm::vec3> Loader::read_positions(int index, const glm::dmat4& world
         float f[3];
         std::memcpy(f, v.base + i * v.stride, sizeof f);
         glm::dvec4 w = world * glm::dvec4(double(f[0]), double(f[1]), double(f[2]), 1.0);
-        glm::vec3 p(float(w.x), float(w.y), float(w.z));
-        if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-            fail("accessor " + std::to_string(index) + " (POSITION) has a non-finite position at vertex " +
-                 std::to_string(i) + " after the node transform");
-        out[i] = p;
+        const bool usable = std::fabs(w.x) <= kMaxCoordinate && std::fabs(w.y) <= kMaxCoordinate &&
+                            std::fabs(w.z) <= kMaxCoordinate;  // false for NaN too
+        out[i] = usable ? glm::vec3(float(w.x), float(w.y), float(w.z)) : glm::vec3(std::nanf(""));
     }
     return out;
 }
@@ -412,11 +427,17 @@ void Loader::add_primitive(Scene& scene, int mesh_index, size_t prim_index, cons
     const int mode = prim.mode == -1 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
     if (mode < TINYGLTF_MODE_POINTS || mode > TINYGLTF_MODE_TRIANGLE_FAN)
         fail(where + " has an unknown mode " + std::to_string(prim.mode));
-    if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP && mode != TINYGLTF_MODE_TRIANGLE_FAN)
-        return;  // points and lines have no surface
+    if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP && mode != TINYGLTF_MODE_TRIANGLE_FAN) {
+        static const char* const names[] = {"POINTS", "LINES", "LINE_LOOP", "LINE_STRIP"};
+        warn(where + " is " + names[mode] + ", skipped (only triangles have a surface to hit)");
+        return;
+    }
 
     auto pos_it = prim.attributes.find("POSITION");
-    if (pos_it == prim.attributes.end()) return;  // nothing to draw (the spec says skip it)
+    if (pos_it == prim.attributes.end()) {  // nothing to draw (the spec says skip it)
+        warn(where + " has no POSITION attribute, skipped");
+        return;
+    }
     const int pos_acc = pos_it->second;
     std::vector<glm::vec3> pos = read_positions(pos_acc, world);
 
@@ -446,16 +467,34 @@ void Loader::add_primitive(Scene& scene, int mesh_index, size_t prim_index, cons
     scene.soup.triangles.reserve(scene.soup.triangles.size() + tris);
     scene.soup.material.reserve(scene.soup.material.size() + tris);
 
+    // A triangle with an unusable vertex (see read_positions) is dropped and counted.
+    size_t dropped = 0;
+    size_t first_bad = 0;
+    auto add = [&](size_t a, size_t b, size_t c) {
+        const glm::vec3 &pa = at(a), &pb = at(b), &pc = at(c);
+        if (std::isnan(pa.x) || std::isnan(pb.x) || std::isnan(pc.x)) {
+            if (dropped++ == 0) first_bad = std::isnan(pa.x) ? a : std::isnan(pb.x) ? b : c;
+            return;
+        }
+        scene.soup.add(pa, pb, pc, mat);
+    };
     if (mode == TINYGLTF_MODE_TRIANGLES) {
-        for (size_t t = 0; t < tris; ++t) scene.soup.add(at(3 * t), at(3 * t + 1), at(3 * t + 2), mat);
+        for (size_t t = 0; t < tris; ++t) add(3 * t, 3 * t + 1, 3 * t + 2);
     } else if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
         // glTF: p_i = {v_i, v_{i+(1+i%2)}, v_{i+(2-i%2)}}, keeping the winding consistent.
         for (size_t t = 0; t < tris; ++t) {
-            if (t % 2 == 0) scene.soup.add(at(t), at(t + 1), at(t + 2), mat);
-            else scene.soup.add(at(t), at(t + 2), at(t + 1), mat);
+            if (t % 2 == 0) add(t, t + 1, t + 2);
+            else add(t, t + 2, t + 1);
         }
     } else {  // fan
-        for (size_t t = 0; t < tris; ++t) scene.soup.add(at(0), at(t + 1), at(t + 2), mat);
+        for (size_t t = 0; t < tris; ++t) add(0, t + 1, t + 2);
+    }
+    if (dropped > 0) {
+        const size_t vertex = prim.indices >= 0 ? size_t(idx[first_bad]) : first_bad;
+        warn(where + ": " + std::to_string(dropped) + " of " + std::to_string(tris) +
+             " triangles dropped, their vertices NaN, infinite or beyond 1e18 after the node transform (first: vertex " +
+             std::to_string(vertex) + " of accessor " + std::to_string(pos_acc) + ")");
+        scene.dropped_triangles += dropped;
     }
 }
 
@@ -655,6 +694,32 @@ void Loader::build_lights() {
     }
 }
 
+// canopy shades with material factors only: textures are never sampled, so a
+// broken texture reference is a warning, not an error.
+void Loader::check_textures() {
+    auto check = [&](int index, const std::string& where, const char* slot) {
+        if (index == -1) return;
+        if (index < 0 || size_t(index) >= model_.textures.size()) {
+            warn(where + " " + slot + " refers to texture " + std::to_string(index) + ", which does not exist (" +
+                 std::to_string(model_.textures.size()) + " textures); ignored");
+            return;
+        }
+        const tinygltf::Texture& tex = model_.textures[size_t(index)];
+        if (tex.source != -1 && (tex.source < 0 || size_t(tex.source) >= model_.images.size()))
+            warn("texture " + std::to_string(index) + " refers to image " + std::to_string(tex.source) +
+                 ", which does not exist (" + std::to_string(model_.images.size()) + " images); ignored");
+    };
+    for (size_t i = 0; i < model_.materials.size(); ++i) {
+        const tinygltf::Material& m = model_.materials[i];
+        const std::string where = "material " + std::to_string(i);
+        check(m.pbrMetallicRoughness.baseColorTexture.index, where, "baseColorTexture");
+        check(m.pbrMetallicRoughness.metallicRoughnessTexture.index, where, "metallicRoughnessTexture");
+        check(m.normalTexture.index, where, "normalTexture");
+        check(m.occlusionTexture.index, where, "occlusionTexture");
+        check(m.emissiveTexture.index, where, "emissiveTexture");
+    }
+}
+
 void Loader::build_materials(Scene& scene) const {
     scene.materials.reserve(model_.materials.size() + 1);
     for (size_t i = 0; i < model_.materials.size(); ++i) {
@@ -732,8 +797,15 @@ Scene Loader::run() {
     scene.name = label_;
     build_materials(scene);
     build_lights();
+    check_textures();
     walk(scene, uint32_t(scene.materials.size() - 1));
-    if (scene.soup.triangles.empty()) fail("no triangles in the default scene");
+    if (scene.soup.triangles.empty()) {
+        if (scene.dropped_triangles > 0)
+            fail("no usable triangles in the default scene (all " + std::to_string(scene.dropped_triangles) +
+                 " have a NaN, infinite or out-of-range vertex)");
+        fail("no triangles in the default scene");
+    }
+    scene.warnings = std::move(warnings_);
     return scene;
 }
 
