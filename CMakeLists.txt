@@ -71,6 +71,7 @@ add_library(canopy_lib STATIC
   src/render/effects.cpp
   src/render/renderer.cpp
   src/render/image_io.cpp
+  src/util/output_file.cpp
   ${EMBEDDED_SOURCES})
 target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
 target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)

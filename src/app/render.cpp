@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "app/commands.h"
+#include "util/output_file.h"
 #include "render/renderer.h"
 #include "scene/scene.h"
 #include "trace/ray_io.h"
@@ -71,10 +72,14 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
 
 // Each kind (and depth) of captured rays as one ray file and its hit file:
 // primary, shadow_d<D>, reflection_d<D>.
-void save_rays(const std::string& dir, const std::vector<CapturedWave>& waves) {
+void prepare_ray_folder(const std::string& dir) {
     std::error_code ec;
     std::filesystem::create_directories(dir, ec);
     if (ec) throw InputError(dir + ": cannot create the directory (" + ec.message() + ")");
+    check_output_path((std::filesystem::path(dir) / "primary.rays").string(), "ray");
+}
+
+void save_rays(const std::string& dir, const std::vector<CapturedWave>& waves) {
     std::map<std::string, std::pair<std::vector<Ray>, std::vector<Hit>>> files;
     for (const CapturedWave& w : waves) {
         std::string name = kind_name(w.kind);
@@ -154,6 +159,11 @@ void add_render_command(CLI::App& app) {
         ro.effects.shadows = !args->no_shadows;
         ro.effects.reflections = !args->no_reflections;
         ro.capture = !args->save_rays.empty();
+        // Every output is checked before the render, and each is replaced whole
+        // or not at all.
+        check_output_path(args->out, "PNG");
+        if (!args->json.empty()) check_output_path(args->json, "JSON");
+        if (!args->save_rays.empty()) prepare_ray_folder(args->save_rays);
         Scene scene = load_scene_and_warn(args->scene);
         for (const std::string& l : args->lights) scene.lights.push_back(parse_light(l));
         gpu::Context ctx(args->gpu.context());
@@ -199,9 +209,7 @@ void add_render_command(CLI::App& app) {
                         st.finished_on_cpu);
         std::printf("wrote %s (%dx%d)\n", args->out.c_str(), image.width, image.height);
         if (!args->json.empty()) {
-            std::ofstream out(args->json);
-            out << to_json(scene.name, ro, st);
-            if (!out) throw InputError(args->json + ": cannot write");
+            write_file_atomically(args->json, to_json(scene.name, ro, st));
             std::printf("wrote %s\n", args->json.c_str());
         }
         if (!args->save_rays.empty()) save_rays(args->save_rays, st.captured);

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "app/commands.h"
+#include "util/output_file.h"
 #include "scene/scene.h"
 #include "trace/embree_bvh.h"
 
@@ -63,6 +64,7 @@ void add_stats_command(CLI::App& app) {
         ->check(CLI::Range(1, 100))
         ->capture_default_str();
     cmd->callback([args, accel] {
+        if (!args->json.empty()) check_output_path(args->json, "JSON");
         const Scene scene = load_scene_and_warn(args->scene);
         const TriangleSoup& soup = scene.soup;
         const BuildOptions options = args->structure.build();
@@ -106,9 +108,7 @@ void add_stats_command(CLI::App& app) {
         std::printf("grid: 'nodes' are cells, 'leaves' non-empty cells; 'vs emb-M' is build time over Embree MEDIUM's; "
                     "'vs bvh2' is SAH cost over Embree's binary BVH's (rtcBuildBVH, MEDIUM)\n");
         if (!args->json.empty()) {
-            std::ofstream out(args->json);
-            out << to_json(scene.name, soup.size(), rows);
-            if (!out) throw InputError(args->json + ": cannot write");
+            write_file_atomically(args->json, to_json(scene.name, soup.size(), rows));
             std::printf("wrote %s\n", args->json.c_str());
         }
     });

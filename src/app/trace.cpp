@@ -4,6 +4,7 @@
 #include <memory>
 
 #include "app/commands.h"
+#include "util/output_file.h"
 #include "scene/scene.h"
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
@@ -42,6 +43,7 @@ void add_trace_command(CLI::App& app) {
         const Accel accel = args->structure.accel_enum();
         if (args->cpu && accel == Accel::Embree) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
         const Query query = args->any_hit ? Query::Any : Query::Closest;
+        check_output_path(args->out, "hit");
         const Scene scene = load_scene_and_warn(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);
         std::vector<Hit> hits;

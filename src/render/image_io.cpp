@@ -7,12 +7,18 @@
 #include <stb/stb_image_write.h>
 
 #include "scene/scene.h"
+#include "util/output_file.h"
 
 namespace canopy {
 
 void write_png(const std::string& path, const Image& image) {
-    if (!stbi_write_png(path.c_str(), image.width, image.height, 4, image.pixels.data(), image.width * 4))
-        throw std::runtime_error(path + ": cannot write the PNG (does the folder exist and is it writable?)");
+    std::string png;
+    auto append = [](void* context, void* data, int size) {
+        static_cast<std::string*>(context)->append(static_cast<const char*>(data), size_t(size));
+    };
+    if (!stbi_write_png_to_func(append, &png, image.width, image.height, 4, image.pixels.data(), image.width * 4))
+        throw std::runtime_error(path + ": cannot encode the PNG");
+    write_file_atomically(path, png);
 }
 
 Image read_png(const std::string& path) {

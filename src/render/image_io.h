@@ -12,7 +12,8 @@ struct Image {
     std::vector<uint32_t> pixels;  // 0xAABBGGRR, i.e. bytes R, G, B, A in memory
 };
 
-// Throws std::runtime_error naming the file when it cannot be written.
+// Replaces `path` whole or not at all (write_file_atomically); throws
+// InputError naming the file when it cannot be written.
 void write_png(const std::string& path, const Image& image);
 // Throws InputError naming the file when it cannot be read.
 Image read_png(const std::string& path);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "scene/scene.h"
+#include "util/output_file.h"
 
 namespace canopy {
 namespace {
@@ -22,11 +23,6 @@ std::string read_file(const std::string& path) {
     return ss.str();
 }
 
-void write_file(const std::string& path, const std::string& bytes) {
-    std::ofstream out(path, std::ios::binary);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out) throw InputError(path + ": cannot write (" + std::strerror(errno) + ")");
-}
 
 // Reads records of `fields` numbers (floats; field `uint_field` an integer) per line.
 template <class Record>
@@ -114,12 +110,12 @@ void write_rays(const std::string& path, const std::vector<Ray>& rays, bool text
     std::vector<FileRay> f;
     f.reserve(rays.size());
     for (const Ray& r : rays) f.push_back(to_file(r));
-    if (!text) return write_file(path, to_binary(f));
+    if (!text) return write_file_atomically(path, to_binary(f));
     std::string s;
     for (const FileRay& r : f)
         s += num(r.ox) + ' ' + num(r.oy) + ' ' + num(r.oz) + ' ' + num(r.dx) + ' ' + num(r.dy) + ' ' + num(r.dz) +
              ' ' + num(r.tmin) + ' ' + num(r.tmax) + '\n';
-    write_file(path, s);
+    write_file_atomically(path, s);
 }
 
 std::vector<Hit> read_hits(const std::string& path, bool text) {
@@ -127,11 +123,11 @@ std::vector<Hit> read_hits(const std::string& path, bool text) {
 }
 
 void write_hits(const std::string& path, const std::vector<Hit>& hits, bool text) {
-    if (!text) return write_file(path, to_binary(hits));
+    if (!text) return write_file_atomically(path, to_binary(hits));
     std::string s;
     for (const Hit& h : hits)
         s += num(h.t) + ' ' + std::to_string(h.triangle) + ' ' + num(h.u) + ' ' + num(h.v) + '\n';
-    write_file(path, s);
+    write_file_atomically(path, s);
 }
 
 }  // namespace canopy
