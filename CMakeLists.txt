@@ -23,19 +23,34 @@ find_program(SPIRV_VAL spirv-val REQUIRED)
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
-set(KERNELS camera trace_bvh trace_grid shade resolve finish_image)
+# Each entry is NAME[:SOURCE:DEFINE]: kernel NAME compiled from SOURCE.comp
+# with -DDEFINE (the by-address variants; shaders/layout.h says why).
+set(KERNELS camera trace_bvh trace_grid shade resolve finish_image
+    trace_bvh_by_address:trace_bvh:CANOPY_BY_ADDRESS
+    trace_grid_by_address:trace_grid:CANOPY_BY_ADDRESS
+    shade_by_address:shade:CANOPY_BY_ADDRESS)
 set(EMBEDDED_SOURCES)
-foreach(kernel ${KERNELS})
+foreach(entry ${KERNELS})
+  string(REPLACE ":" ";" parts "${entry}")
+  list(GET parts 0 kernel)
+  list(LENGTH parts nparts)
+  set(source ${kernel})
+  set(defines)
+  if(nparts GREATER 1)
+    list(GET parts 1 source)
+    list(GET parts 2 define)
+    set(defines -D${define})
+  endif()
   set(spv ${CMAKE_BINARY_DIR}/shaders/${kernel}.spv)
   set(cpp ${CMAKE_BINARY_DIR}/shaders/embedded_${kernel}.cpp)
   # vulkan1.2: vulkan1.3 would emit LocalSizeId, which needs maintenance4.
   add_custom_command(
     OUTPUT ${spv}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/shaders
-    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${SHADER_DIR} -o ${spv} ${SHADER_DIR}/${kernel}.comp
+    COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 ${defines} -I${SHADER_DIR} -o ${spv} ${SHADER_DIR}/${source}.comp
     COMMAND ${SPIRV_VAL} --target-env vulkan1.2 ${spv}
-    DEPENDS ${SHADER_DIR}/${kernel}.comp ${SHADER_SOURCES}
-    COMMENT "glslangValidator + spirv-val: ${kernel}.comp"
+    DEPENDS ${SHADER_DIR}/${source}.comp ${SHADER_SOURCES}
+    COMMENT "glslangValidator + spirv-val: ${kernel} (${source}.comp ${defines})"
     VERBATIM)
   add_custom_command(
     OUTPUT ${cpp}

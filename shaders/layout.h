@@ -16,6 +16,8 @@ namespace canopy::gl {
 using uint = uint32_t;
 struct vec3 { float x, y, z; };
 struct vec4 { float x, y, z, w; };
+struct uvec2 { uint x, y; };  // a 64-bit device address as GLSL's GL_EXT_buffer_reference_uvec2 takes it: low, high
+inline uvec2 address(uint64_t a) { return uvec2{uint(a), uint(a >> 32)}; }
 #define CANOPY_GPU_STRUCT(name) struct alignas(16) name
 #define CANOPY_CONST(type, name, value) constexpr type name = value
 #else
@@ -178,9 +180,24 @@ CANOPY_GPU_STRUCT(CameraParams) {
 // depth (0: primary rays) and `lights` the light count, for the shade kernel;
 // `capacity` bounds the shadow rays one shade dispatch may write, and
 // `origin_scale` is the scene's size for the ray-origin offset (ray_offset.glsl).
+//
+// The buffers that grow with the scene can exceed maxStorageBufferRange (128
+// MiB on lavapipe): the scene-reading kernels (trace_bvh, trace_grid, shade)
+// therefore come in two SPIR-V variants. The plain one binds those buffers
+// as descriptors; the `_by_address` one (compiled with CANOPY_BY_ADDRESS)
+// reaches them through the device addresses here (GL_EXT_buffer_reference),
+// which no descriptor range bounds: `nodes` (the BVH's GpuBvhNode array, or
+// the grid buffer: GpuGridHeader then its uint data) and `triangles`
+// (GpuTriangle) for the trace kernels, `shade_triangles` (GpuShadeTriangle)
+// for the shade kernel. The host picks the by-address variant only when a
+// buffer exceeds the range: on lavapipe it traces 2.5 times slower (llvmpipe
+// loads global memory lane by lane). Per-ray buffers are always descriptors:
+// the host tiles them to fit.
 CANOPY_GPU_STRUCT(RangeParams) {
     uint offset; uint count; uint depth; uint lights;
     uint capacity; float origin_scale; uint pad1; uint pad2;
+    uvec2 nodes; uvec2 triangles;
+    uvec2 shade_triangles; uvec2 pad3;
 };
 
 // pbrt's conservative slab test scales each slab's far distance by
@@ -192,11 +209,13 @@ CANOPY_CONST(float, kBoxFarScale, 1.0f + 2.0f * (3.0f * 5.9604644775390625e-8f) 
 // Descriptor bindings, one list per kernel.
 CANOPY_CONST(uint, kCameraBindingRays, 0u);
 
+// (The by-address variants leave the scene buffers' bindings unused.)
 CANOPY_CONST(uint, kTraceBindingRays, 0u);
 CANOPY_CONST(uint, kTraceBindingHits, 1u);
 CANOPY_CONST(uint, kTraceBindingNodes, 2u);      // the structure: BVH nodes, or the grid buffer
 CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
 CANOPY_CONST(uint, kTraceBindingStatus, 4u);     // uint[1]: rays written as kIncomplete (atomic count)
+CANOPY_CONST(uint, kTraceBindingCount, 5u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
 CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits
@@ -257,9 +276,11 @@ static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) 
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
-static_assert(sizeof(RangeParams) == 32 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, depth) == 8 &&
+static_assert(sizeof(RangeParams) == 64 && offsetof(RangeParams, count) == 4 && offsetof(RangeParams, depth) == 8 &&
               offsetof(RangeParams, lights) == 12 && offsetof(RangeParams, capacity) == 16 &&
-              offsetof(RangeParams, origin_scale) == 20);
+              offsetof(RangeParams, origin_scale) == 20 && offsetof(RangeParams, nodes) == 32 &&
+              offsetof(RangeParams, triangles) == 40 && offsetof(RangeParams, shade_triangles) == 48);
+static_assert(sizeof(uvec2) == 8);
 }  // namespace canopy::gl
 #undef CANOPY_GPU_STRUCT
 #undef CANOPY_CONST

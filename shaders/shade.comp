@@ -1,5 +1,9 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#ifdef CANOPY_BY_ADDRESS
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_buffer_reference_uvec2 : require
+#endif
 // Shade kernel, one wave ray per invocation: adds what the ray's hit emits and
 // reflects into its pixel's radiance, and writes the next rays, compacted:
 // - kLighting (the scene has lights) with kShadows: one shadow ray per light
@@ -27,7 +31,6 @@ layout(constant_id = kSpecWritePixels) const bool kWritePixels = false;
 
 layout(std430, set = 0, binding = kShadeBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kShadeBindingHits) readonly buffer Hits { GpuHit hits[]; };
-layout(std430, set = 0, binding = kShadeBindingTriangles) readonly buffer ShadeTriangles { GpuShadeTriangle shade_tris[]; };
 layout(std430, set = 0, binding = kShadeBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
 layout(std430, set = 0, binding = kShadeBindingLights) readonly buffer Lights { GpuLight lights[]; };
 layout(std430, set = 0, binding = kShadeBindingPaths) readonly buffer Paths { GpuPath paths[]; };
@@ -40,6 +43,9 @@ layout(std430, set = 0, binding = kShadeBindingNextPaths) writeonly buffer NextP
 layout(std430, set = 0, binding = kShadeBindingCounters) buffer Counters { GpuWaveCounters counters; };
 layout(std430, set = 0, binding = kShadeBindingImage) writeonly buffer Image { uint pixels[]; };
 layout(push_constant) uniform Push { RangeParams range; };
+
+#define CANOPY_SHADE
+#include "scene_buffers.glsl"
 
 #define kInfinity uintBitsToFloat(0x7F800000u)
 #include "ray_offset.glsl"

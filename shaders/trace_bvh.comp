@@ -1,5 +1,9 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#ifdef CANOPY_BY_ADDRESS
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_buffer_reference_uvec2 : require
+#endif
 // Trace kernel over the child-bounds BVH: one ray in, one hit record out; the
 // closest hit, or with kAnyHit (a specialisation constant: shadow rays) the
 // first hit found.
@@ -11,10 +15,11 @@ layout(local_size_x = kGroupSize) in;
 
 layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
-layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer Nodes { GpuBvhNode nodes[]; };
-layout(std430, set = 0, binding = kTraceBindingTriangles) readonly buffer Triangles { GpuTriangle triangles[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(push_constant) uniform Push { RangeParams range; };
+
+#define CANOPY_TRACE_BVH
+#include "scene_buffers.glsl"
 
 #include "ray.glsl"
 #include "intersect_box.glsl"

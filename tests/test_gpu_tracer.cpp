@@ -44,6 +44,8 @@ protected:
                double tolerance, bool grazing_aware = false) {
         const std::string what = std::string(accel_name(GetParam())) + ", " + name;
         GpuTracer gpu(*ctx_, soup, GetParam());
+        // Scene buffers this small fit a descriptor: by address only when forced.
+        EXPECT_EQ(gpu.by_address(), ctx_->by_address(0)) << what;
         EmbreeTracer embree(soup);
         CpuTracer cpu(gpu.structure());
         const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
@@ -175,6 +177,27 @@ TEST_P(GpuTracerTest, AnyHitAgreesWithEmbreeOnHitOrMiss) {
                 shadow.size(), occluded, differ);
     EXPECT_GT(occluded, 0u);
     EXPECT_GE(double(shadow.size() - differ), kHitMissAgreement * double(shadow.size()));
+}
+
+// The by-address kernels (chosen for scene buffers beyond
+// maxStorageBufferRange) on the same checks, forced on a scene that would fit
+// a descriptor; test_limits traces a scene that really needs them.
+TEST_P(GpuTracerTest, ByAddressKernelsMatchEmbree) {
+    ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true, true});
+    TriangleSoup soup;
+    add_terrain(soup, 224, 0);
+    Camera cam;
+    cam.eye = glm::vec3(0.5f, 0.7f, 1.2f);
+    cam.forward = glm::normalize(glm::vec3(0.0f, -0.7f, -0.7f));
+    cam.up = glm::normalize(glm::vec3(0.0f, 0.7f, -0.7f));
+    cam.yfov = 0.9f;
+    const std::vector<Ray> rays = camera_rays(*ctx_, cam, 320, 240);
+    check(soup, rays, rays.size() / 2, "by address: terrain primary", kPrimaryTolerance);
+    check(soup, test::mixed_rays(soup, 50000, 22), 20000, "by address: terrain incoherent", kIncoherentTolerance, true);
+    check_any_hit(*ctx_, soup, random_segments(soup, 50000, 73), GetParam(), "by address: terrain segments");
+    GpuTracer gpu(*ctx_, soup, GetParam());
+    EXPECT_TRUE(gpu.by_address());
+    EXPECT_NE(gpu.kernel_name().find("_by_address"), std::string::npos) << gpu.kernel_name();
 }
 
 TEST_P(GpuTracerTest, RandomSoupAndSingleLeafTree) {

@@ -178,20 +178,6 @@ bool same_bits(const glm::vec3& a, const gl::vec3& b) {
            std::memcmp(&a[2], &bb[2], sizeof(float)) == 0;
 }
 
-// Pixels where some channel differs by more than `tolerance` (of 255).
-size_t differing_pixels(const Image& a, const Image& b, int tolerance) {
-    size_t n = 0;
-    for (size_t i = 0; i < a.pixels.size(); ++i)
-        for (int c = 0; c < 4; ++c) {
-            const int x = int((a.pixels[i] >> (8 * c)) & 0xFFu), y = int((b.pixels[i] >> (8 * c)) & 0xFFu);
-            if (std::abs(x - y) > tolerance) {
-                ++n;
-                break;
-            }
-        }
-    return n;
-}
-
 // ---------------------------------------------------------------------------
 // Scenes built in code.
 
@@ -500,7 +486,7 @@ TEST_F(RendererTest, DefaultSceneImageMatchesEmbree) {
     Image ours, embree;
     const RenderStats a = render_stats(scene, Accel::Sah, 800, 600, {}, false, &ours);
     const RenderStats b = render_stats(scene, Accel::Embree, 800, 600, {}, false, &embree);
-    const size_t differ = differing_pixels(ours, embree, 1);
+    const size_t differ = test::differing_pixels(ours, embree, 1);
     std::printf("[ builtin 800x600 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
                 "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
                 differ, ours.pixels.size(), a.primary_rays, a.shadow_rays, a.reflection_rays(), b.primary_rays,
@@ -518,7 +504,7 @@ TEST_F(RendererTest, SharedModelImageMatchesEmbree) {
     Image ours, embree;
     const RenderStats a = render_stats(scene, Accel::Sah, 400, 300, {}, false, &ours);
     const RenderStats b = render_stats(scene, Accel::Embree, 400, 300, {}, false, &embree);
-    const size_t differ = differing_pixels(ours, embree, 1);
+    const size_t differ = test::differing_pixels(ours, embree, 1);
     std::printf("[ toy_car 400x300 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
                 "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
                 differ, ours.pixels.size(), a.primary_rays, a.shadow_rays, a.reflection_rays(), b.primary_rays,

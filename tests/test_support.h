@@ -26,6 +26,7 @@
 #include "accel/bvh.h"
 #include "accel/cpu_traversal.h"
 #include "accel/ray.h"
+#include "render/image_io.h"
 #include "scene/triangle_soup.h"
 
 namespace canopy::test {
@@ -353,6 +354,20 @@ inline std::filesystem::path fresh_test_dir(const std::string& prefix) {
 inline std::filesystem::path shared_scenes() {
     if (const char* env = std::getenv("CANOPY_SHARED_SCENES")) return env;
     return std::filesystem::path(CANOPY_SOURCE_DIR) / ".." / "shared" / "scenes";
+}
+
+// Pixels where some channel differs by more than `tolerance` (of 255).
+inline size_t differing_pixels(const Image& a, const Image& b, int tolerance) {
+    size_t n = 0;
+    for (size_t i = 0; i < a.pixels.size(); ++i)
+        for (int c = 0; c < 4; ++c) {
+            const int x = int((a.pixels[i] >> (8 * c)) & 0xFFu), y = int((b.pixels[i] >> (8 * c)) & 0xFFu);
+            if (std::abs(x - y) > tolerance) {
+                ++n;
+                break;
+            }
+        }
+    return n;
 }
 
 }  // namespace canopy::test

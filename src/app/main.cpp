@@ -2,6 +2,7 @@
 // against Embree. Exit codes: 0 success, 2 bad input or usage, 3 GPU failure,
 // 4 validation messages under --validate.
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 
 #include "app/commands.h"
@@ -93,6 +94,13 @@ int main(int argc, char** argv) {
     } catch (const canopy::gpu::DeviceChoiceError& e) {
         std::fprintf(stderr, "canopy: error: %s\n", e.what());
         return 2;
+    } catch (const canopy::gpu::DeviceLostError& e) {
+        // The device may still be running our work: no destructor may touch
+        // it, so the process ends here, without unwinding further.
+        std::fprintf(stderr, "canopy: error: GPU: %s\n", e.what());
+        std::fflush(stderr);
+        std::fflush(stdout);
+        std::_Exit(3);
     } catch (const canopy::gpu::GpuError& e) {
         std::fprintf(stderr, "canopy: error: GPU: %s\n", e.what());
         return 3;

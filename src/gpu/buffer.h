@@ -1,6 +1,11 @@
 // A storage buffer that frees itself. Device-local memory is preferred; where
 // that memory is also host-visible (lavapipe, integrated GPUs) it is mapped and
 // read or written in place, otherwise upload/download go through a staging copy.
+//
+// A buffer is bound to a kernel either through a descriptor (then it may hold at
+// most maxStorageBufferRange bytes) or by its device address (then only the
+// device's largest allocation and buffer sizes bound it): the scene-sized
+// buffers go by address (see RangeParams in shaders/layout.h).
 #pragma once
 
 #include <cstddef>
@@ -12,9 +17,13 @@ namespace canopy::gpu {
 
 class Buffer {
 public:
-    // Throws GpuError when `bytes` exceeds the device's maxStorageBufferRange;
-    // `what` names the buffer in that message.
-    Buffer(Context& ctx, VkDeviceSize bytes, const char* what);
+    enum class Access { Descriptor, Address };
+    // Throws GpuError naming the buffer (`what`) and the limit when `bytes`
+    // exceeds what `access` allows (maxStorageBufferRange for a descriptor;
+    // maxMemoryAllocationSize or maxBufferSize by address), when the device's
+    // memory heap cannot hold it beside the buffers already made, or when the
+    // device is out of memory.
+    Buffer(Context& ctx, VkDeviceSize bytes, const char* what, Access access = Access::Descriptor);
     ~Buffer();
     Buffer(Buffer&& other) noexcept;
     Buffer& operator=(Buffer&&) = delete;
@@ -22,6 +31,8 @@ public:
 
     VkBuffer handle() const { return buffer_; }
     VkDeviceSize size() const { return size_; }
+    // The device address (Access::Address buffers only).
+    VkDeviceAddress address() const { return address_; }
 
     void upload(const void* data, VkDeviceSize bytes, VkDeviceSize offset = 0);
     void download(void* data, VkDeviceSize bytes, VkDeviceSize offset = 0) const;
@@ -42,6 +53,9 @@ private:
     VkBuffer buffer_ = VK_NULL_HANDLE;
     VkDeviceMemory memory_ = VK_NULL_HANDLE;
     VkDeviceSize size_ = 0;
+    VkDeviceAddress address_ = 0;
+    uint32_t type_ = 0;           // memory type, and the bytes reserved in its heap (Context::reserve_memory)
+    VkDeviceSize reserved_ = 0;
     void* mapped_ = nullptr;
 };
 

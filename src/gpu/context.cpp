@@ -1,6 +1,8 @@
 #include "gpu/context.h"
 
 #include <algorithm>
+#include <atomic>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -9,6 +11,23 @@ namespace canopy::gpu {
 namespace {
 
 const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
+
+// Set once any submission timed out or any call reported VK_ERROR_DEVICE_LOST.
+std::atomic<bool> g_device_lost{false};
+
+bool has_device_addresses(VkPhysicalDevice pd) {
+    VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
+    VkPhysicalDeviceFeatures2 f{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2};
+    f.pNext = &f12;
+    vkGetPhysicalDeviceFeatures2(pd, &f);
+    return f12.bufferDeviceAddress == VK_TRUE;
+}
+
+std::string mib(VkDeviceSize bytes) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.1f MiB", double(bytes) / (1024.0 * 1024.0));
+    return buf;
+}
 
 const char* result_name(VkResult r) {
     switch (r) {
@@ -93,13 +112,19 @@ DeviceInfo info_of(VkPhysicalDevice pd) {
     VkPhysicalDeviceProperties p;
     vkGetPhysicalDeviceProperties(pd, &p);
     return DeviceInfo{p.deviceName, type_name(p.deviceType), p.apiVersion,
-                      p.apiVersion >= VK_API_VERSION_1_2 && compute_queue_family(pd) >= 0};
+                      p.apiVersion >= VK_API_VERSION_1_2 && compute_queue_family(pd) >= 0 && has_device_addresses(pd)};
 }
 
 }  // namespace
 
 void check(VkResult result, const char* call) {
-    if (result != VK_SUCCESS) throw GpuError(std::string(call) + " failed: " + result_name(result));
+    if (result == VK_SUCCESS) return;
+    if (result == VK_ERROR_DEVICE_LOST) {
+        g_device_lost = true;
+        throw DeviceLostError(std::string(call) + " failed: VK_ERROR_DEVICE_LOST (the device was lost: a driver "
+                              "reset, a hang or a crash)");
+    }
+    throw GpuError(std::string(call) + " failed: " + result_name(result));
 }
 
 std::vector<DeviceInfo> Context::list_devices() {
@@ -113,6 +138,7 @@ std::vector<DeviceInfo> Context::list_devices() {
 Context::Context(const ContextOptions& options) {
     const char* env = std::getenv("CANOPY_VALIDATION");
     validation_ = options.validation || (env && std::strcmp(env, "0") != 0 && *env);
+    force_by_address_ = options.force_by_address;
     instance_ = create_instance(validation_);
     if (validation_) {
         VkDebugUtilsMessengerCreateInfoEXT m{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
@@ -134,7 +160,8 @@ Context::Context(const ContextOptions& options) {
             throw DeviceChoiceError("--device " + std::to_string(options.device) + ": only " +
                            std::to_string(devices.size()) + " Vulkan device(s) present");
         if (!info_of(devices[options.device]).usable)
-            throw DeviceChoiceError("--device " + std::to_string(options.device) + ": needs Vulkan 1.2 and a compute queue");
+            throw DeviceChoiceError("--device " + std::to_string(options.device) +
+                                    ": needs Vulkan 1.2, a compute queue and bufferDeviceAddress");
         physical_ = devices[options.device];
     } else {
         int best = -1;
@@ -146,11 +173,32 @@ Context::Context(const ContextOptions& options) {
                 physical_ = pd;
             }
         }
-        if (!physical_) throw GpuError("no Vulkan 1.2 device with a compute queue");
+        if (!physical_) throw GpuError("no Vulkan 1.2 device with a compute queue and bufferDeviceAddress");
     }
     vkGetPhysicalDeviceProperties(physical_, &properties_);
     vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
     queue_family_ = static_cast<uint32_t>(compute_queue_family(physical_));
+    heap_used_.assign(memory_.memoryHeapCount, 0);
+    {
+        VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
+        VkPhysicalDeviceMaintenance4Properties m4{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_4_PROPERTIES};
+        const bool has_m4 = properties_.apiVersion >= VK_API_VERSION_1_3;
+        if (has_m4) m3.pNext = &m4;
+        VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+        p2.pNext = &m3;
+        vkGetPhysicalDeviceProperties2(physical_, &p2);
+        max_allocation_ = m3.maxMemoryAllocationSize;
+        // Without maintenance4 no limit is reported; a buffer is then bounded
+        // by the allocation that backs it.
+        max_buffer_ = has_m4 ? m4.maxBufferSize : m3.maxMemoryAllocationSize;
+    }
+    if (const char* t = std::getenv("CANOPY_GPU_TIMEOUT_S")) {
+        char* end = nullptr;
+        const double v = std::strtod(t, &end);
+        if (end == t || *end || !(v > 0.0) || !std::isfinite(v))
+            throw GpuError(std::string("CANOPY_GPU_TIMEOUT_S=") + t + ": expected a positive number of seconds");
+        timeout_s_ = v;
+    }
     {
         uint32_t n = 0;
         vkGetPhysicalDeviceQueueFamilyProperties(physical_, &n, nullptr);
@@ -164,7 +212,10 @@ Context::Context(const ContextOptions& options) {
     q.queueFamilyIndex = queue_family_;
     q.queueCount = 1;
     q.pQueuePriorities = &priority;
+    VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
+    f12.bufferDeviceAddress = VK_TRUE;  // the scene's buffers are reached by address (shaders/layout.h)
     VkDeviceCreateInfo d{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+    d.pNext = &f12;
     d.queueCreateInfoCount = 1;
     d.pQueueCreateInfos = &q;
     check(vkCreateDevice(physical_, &d, nullptr, &device_), "vkCreateDevice");
@@ -179,6 +230,9 @@ Context::Context(const ContextOptions& options) {
 }
 
 Context::~Context() {
+    // A lost or hung device may still be running our work: destroying anything
+    // under it is undefined, so it is all left to the end of the process.
+    if (lost()) return;
     if (device_) {
         vkDeviceWaitIdle(device_);
         vkDestroyFence(device_, fence_, nullptr);
@@ -209,6 +263,37 @@ std::string Context::description() const {
     return std::string(properties_.deviceName) + " (" + type_name(properties_.deviceType) + ", Vulkan " + version + ")";
 }
 
+bool Context::lost() const { return g_device_lost; }
+
+VkDeviceSize Context::device_memory_bytes() const {
+    VkDeviceSize best = 0;
+    for (uint32_t i = 0; i < memory_.memoryHeapCount; ++i)
+        if (memory_.memoryHeaps[i].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) best = std::max(best, memory_.memoryHeaps[i].size);
+    return best;
+}
+
+void Context::reserve_memory(uint32_t type, VkDeviceSize bytes, const std::string& what) {
+    const uint32_t heap = memory_.memoryTypes[type].heapIndex;
+    const VkDeviceSize size = memory_.memoryHeaps[heap].size;
+    if (bytes > size || heap_used_[heap] > size - bytes)
+        throw GpuError(what + " (" + mib(bytes) + ") does not fit in the device's memory: its heap " +
+                       std::to_string(heap) + " holds " + mib(size) + " and " + mib(heap_used_[heap]) +
+                       " of it is already in use (the scene is too large for this device)");
+    heap_used_[heap] += bytes;
+}
+
+void Context::check_fits(VkDeviceSize bytes, const std::string& what) const {
+    const VkDeviceSize heap = device_memory_bytes();
+    if (bytes > heap)
+        throw GpuError(what + " need at least " + mib(bytes) + " of device memory, more than the " + mib(heap) +
+                       " this device has (the scene is too large for this device)");
+}
+
+void Context::release_memory(uint32_t type, VkDeviceSize bytes) {
+    VkDeviceSize& used = heap_used_[memory_.memoryTypes[type].heapIndex];
+    used -= std::min(used, bytes);
+}
+
 uint32_t Context::find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags flags) const {
     for (uint32_t i = 0; i < memory_.memoryTypeCount; ++i)
         if ((type_bits & (1u << i)) && (memory_.memoryTypes[i].propertyFlags & flags) == flags) return i;
@@ -233,9 +318,18 @@ void Context::submit_and_wait(const std::function<void(VkCommandBuffer)>& record
         s.pCommandBuffers = &cmd;
         check(vkResetFences(device_, 1, &fence_), "vkResetFences");
         check(vkQueueSubmit(queue_, 1, &s, fence_), "vkQueueSubmit");
-        check(vkWaitForFences(device_, 1, &fence_, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+        const VkResult waited = vkWaitForFences(device_, 1, &fence_, VK_TRUE, uint64_t(timeout_s_ * 1e9));
+        if (waited == VK_TIMEOUT) {
+            g_device_lost = true;
+            char text[200];
+            std::snprintf(text, sizeof text,
+                          "the device did not finish its work within %g s (CANOPY_GPU_TIMEOUT_S); it is hung or lost",
+                          timeout_s_);
+            throw DeviceLostError(text);
+        }
+        check(waited, "vkWaitForFences");
     } catch (...) {
-        vkFreeCommandBuffers(device_, pool_, 1, &cmd);
+        if (!lost()) vkFreeCommandBuffers(device_, pool_, 1, &cmd);
         throw;
     }
     vkFreeCommandBuffers(device_, pool_, 1, &cmd);

@@ -20,7 +20,16 @@ struct DeviceChoiceError : GpuError {
     using GpuError::GpuError;
 };
 
-// Throws GpuError naming the call when `result` is not VK_SUCCESS.
+// The device stopped answering: a submission did not finish within the
+// timeout (CANOPY_GPU_TIMEOUT_S, default 300 s), or the driver reported
+// VK_ERROR_DEVICE_LOST. Nothing of the device may be destroyed afterwards (it
+// may still be running): the programs report it and end the process at once.
+struct DeviceLostError : GpuError {
+    using GpuError::GpuError;
+};
+
+// Throws GpuError naming the call when `result` is not VK_SUCCESS
+// (DeviceLostError for VK_ERROR_DEVICE_LOST).
 void check(VkResult result, const char* call);
 
 struct ContextOptions {
@@ -28,13 +37,16 @@ struct ContextOptions {
     // Khronos validation layer; every warning or error it reports is counted
     // (and printed). Also switched on by the environment CANOPY_VALIDATION=1.
     bool validation = false;
+    // Reach the scene's buffers by device address even where they fit a
+    // descriptor (tests of the by-address kernels; see shaders/layout.h).
+    bool force_by_address = false;
 };
 
 struct DeviceInfo {
     std::string name;
     std::string type;         // "discrete", "integrated", "virtual", "cpu", "other"
     uint32_t api_version = 0;
-    bool usable = false;      // Vulkan 1.2+ with a compute queue
+    bool usable = false;      // Vulkan 1.2+ with a compute queue and buffer device addresses
 };
 
 class Context {
@@ -54,6 +66,28 @@ public:
     size_t validation_messages() const { return messages_.size(); }
     const std::vector<std::string>& messages() const { return messages_; }
     bool has_timestamps() const { return timestamp_bits_ > 0; }
+    // Whether a scene buffer of `bytes` goes by device address: it exceeds
+    // maxStorageBufferRange, or ContextOptions::force_by_address.
+    bool by_address(VkDeviceSize bytes) const {
+        return force_by_address_ || bytes > properties_.limits.maxStorageBufferRange;
+    }
+    // The largest single allocation and buffer the device allows.
+    VkDeviceSize max_allocation_bytes() const { return max_allocation_; }
+    VkDeviceSize max_buffer_bytes() const { return max_buffer_; }
+    // Size of the device-local memory heap (the largest, where there are several).
+    VkDeviceSize device_memory_bytes() const;
+    // Bookkeeping of the bytes each memory heap holds for this context's buffers:
+    // reserve_memory throws GpuError naming `what` when the heap of memory type
+    // `type` cannot hold `bytes` more, so that a scene larger than the device
+    // fails with that message rather than wherever the driver gives out.
+    void reserve_memory(uint32_t type, VkDeviceSize bytes, const std::string& what);
+    void release_memory(uint32_t type, VkDeviceSize bytes);
+    // Throws GpuError when `bytes` (at least what `what` needs) exceed the
+    // device-local heap: called before a structure is built, so that a scene
+    // too large for the device fails at once.
+    void check_fits(VkDeviceSize bytes, const std::string& what) const;
+    // True once any device was lost (see DeviceLostError): then nothing is freed.
+    bool lost() const;
 
     uint32_t find_memory_type(uint32_t type_bits, VkMemoryPropertyFlags flags) const;
     // Records commands into a fresh command buffer, submits, and waits.
@@ -74,9 +108,13 @@ private:
     VkQueue queue_ = VK_NULL_HANDLE;
     uint32_t queue_family_ = 0;
     uint32_t timestamp_bits_ = 0;
+    VkDeviceSize max_allocation_ = 0, max_buffer_ = 0;
+    std::vector<VkDeviceSize> heap_used_;
+    double timeout_s_ = 300.0;
     VkCommandPool pool_ = VK_NULL_HANDLE;
     VkFence fence_ = VK_NULL_HANDLE;
     bool validation_ = false;
+    bool force_by_address_ = false;
     std::vector<std::string> messages_;
 };
 

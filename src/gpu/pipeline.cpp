@@ -59,6 +59,7 @@ ComputePipeline::ComputePipeline(Context& ctx, std::span<const uint32_t> spirv, 
 }
 
 ComputePipeline::~ComputePipeline() {
+    if (ctx_->lost()) return;  // the device may still be running it (Context::lost)
     VkDevice dev = ctx_->device();
     vkDestroyDescriptorPool(dev, pool_, nullptr);
     vkDestroyPipeline(dev, pipeline_, nullptr);
@@ -94,7 +95,7 @@ TimestampPair::TimestampPair(Context& ctx) : ctx_(&ctx) {
 }
 
 TimestampPair::~TimestampPair() {
-    if (pool_) vkDestroyQueryPool(ctx_->device(), pool_, nullptr);
+    if (pool_ && !ctx_->lost()) vkDestroyQueryPool(ctx_->device(), pool_, nullptr);
 }
 
 void TimestampPair::begin(VkCommandBuffer cmd) const {

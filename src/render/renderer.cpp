@@ -89,7 +89,7 @@ public:
     // The trace pipelines created so far (none for Embree).
     std::vector<std::string> kernels() const {
         std::vector<std::string> k;
-        const std::string name = gpu_ && gpu_->structure().bvh() ? "trace_bvh" : "trace_grid";
+        const std::string name = gpu_ ? gpu_->kernel_name() : "";
         if (gpu_ && gpu_->has_pipeline(Query::Closest)) k.push_back(name + " closest-hit");
         if (gpu_ && gpu_->has_pipeline(Query::Any)) k.push_back(name + " any-hit");
         return k;
@@ -188,13 +188,22 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     const Effects& fx = st.effects;
     const size_t n = size_t(options.width) * size_t(options.height);
 
+    // Before the build: the triangles alone must fit in device memory.
+    const size_t tri_bytes = options.accel == Accel::Embree ? 0 : sizeof(gl::GpuTriangle);
+    ctx.check_fits(VkDeviceSize(scene.soup.size()) * (tri_bytes + sizeof(gl::GpuShadeTriangle)),
+                   "the scene's " + std::to_string(scene.soup.size()) + " triangles (" +
+                       (tri_bytes ? std::to_string(tri_bytes) + " bytes each to trace, " : std::string()) +
+                       std::to_string(sizeof(gl::GpuShadeTriangle)) + " to shade)");
     WaveTracer tracer(ctx, scene, options);
     st.build_ms = tracer.build_ms();
     st.gpu_timed = tracer.gpu_timed();
     st.reflection_by_depth.assign(fx.max_depth, 0);
 
     const ShadeInputs inputs = shade_inputs(scene);
-    gpu::Buffer shade_tris(ctx, inputs.triangles.size() * sizeof(gl::GpuShadeTriangle), "the shading buffer");
+    const size_t shade_bytes = inputs.triangles.size() * sizeof(gl::GpuShadeTriangle);
+    const bool shade_by_address = ctx.by_address(shade_bytes);  // shaders/layout.h
+    gpu::Buffer shade_tris(ctx, shade_bytes, "the shading triangle buffer",
+                           shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor);
     gpu::Buffer materials(ctx, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer");
     gpu::Buffer lights(ctx, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer");
     shade_tris.upload(inputs.triangles);
@@ -228,8 +237,9 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                                               {gl::kSpecReflections, fx.reflections ? 1u : 0u},
                                               {gl::kSpecMaxDepth, fx.max_depth},
                                               {gl::kSpecWritePixels, write_pixels ? 1u : 0u}};
-    gpu::ComputePipeline shade(ctx, shaders::shade(), gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
-    st.kernels = {"camera", "shade lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
+    gpu::ComputePipeline shade(ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(),
+                               gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
+    st.kernels = {"camera", std::string(shade_by_address ? "shade_by_address" : "shade") + " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
                                 " reflections=" + std::to_string(fx.reflections) +
                                 " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels)};
     if (fx.shadows) st.kernels.push_back("resolve");
@@ -242,7 +252,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     if (!write_pixels)
         finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
                                                         sizeof(gl::RangeParams));
-    shade.bind(gl::kShadeBindingTriangles, shade_tris);
+    if (!shade_by_address) shade.bind(gl::kShadeBindingTriangles, shade_tris);
     shade.bind(gl::kShadeBindingMaterials, materials);
     shade.bind(gl::kShadeBindingLights, lights);
     shade.bind(gl::kShadeBindingAccum, accum);
@@ -318,6 +328,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                 params.lights = static_cast<uint32_t>(fx.lights);
                 params.capacity = static_cast<uint32_t>(shadow_capacity);
                 params.origin_scale = origin_scale;
+                if (shade_by_address) params.shade_triangles = gl::address(shade_tris.address());
                 st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
                     // Both counters at a wave's first dispatch, the shadow count at each.
                     vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);

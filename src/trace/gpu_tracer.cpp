@@ -6,36 +6,57 @@
 
 namespace canopy {
 
+namespace {
+
+// The structure, built only once the device is known to have room for the
+// triangles (the build of a scene that cannot fit would be wasted time).
+Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options) {
+    ctx.check_fits(VkDeviceSize(soup.size()) * sizeof(gl::GpuTriangle),
+                   "the scene's " + std::to_string(soup.size()) + " triangles (" +
+                       std::to_string(sizeof(gl::GpuTriangle)) + " bytes each to trace)");
+    return build_structure(soup, accel, options);
+}
+
+}  // namespace
+
 GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options)
-    : GpuTracer(ctx, build_structure(soup, accel, options)) {}
+    : GpuTracer(ctx, build_if_it_fits(ctx, soup, accel, options)) {}
 
 GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure) : ctx_(ctx), structure_(std::move(structure)) {
     build_ms_ = structure_.stats.build_ms;
     status_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace status buffer");
-    if (const FlatBvh* bvh = structure_.bvh()) {
-        nodes_ = std::make_unique<gpu::Buffer>(ctx, bvh->nodes.size() * sizeof(gl::GpuBvhNode), "the BVH node buffer");
+    const FlatBvh* bvh = structure_.bvh();
+    const FlatGrid* grid = structure_.grid();
+    const size_t grid_data_bytes = grid ? grid->data.size() * sizeof(uint32_t) : 0;
+    const size_t node_bytes = bvh ? bvh->nodes.size() * sizeof(gl::GpuBvhNode) : sizeof(grid->header) + grid_data_bytes;
+    const size_t triangle_bytes = (bvh ? bvh->triangles.size() : grid->triangles.size()) * sizeof(gl::GpuTriangle);
+    // The by-address kernel only where a descriptor cannot hold the buffers (layout.h).
+    by_address_ = ctx.by_address(node_bytes) || ctx.by_address(triangle_bytes);
+    const auto access = by_address_ ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor;
+    nodes_ = std::make_unique<gpu::Buffer>(ctx, node_bytes, bvh ? "the BVH node buffer" : "the grid buffer", access);
+    triangles_ = std::make_unique<gpu::Buffer>(ctx, triangle_bytes, "the triangle buffer", access);
+    if (bvh) {
         nodes_->upload(bvh->nodes);
-        triangles_ = std::make_unique<gpu::Buffer>(ctx, bvh->triangles.size() * sizeof(gl::GpuTriangle),
-                                                   "the triangle buffer");
         triangles_->upload(bvh->triangles);
     } else {
-        const FlatGrid& grid = *structure_.grid();
-        const size_t data_bytes = grid.data.size() * sizeof(uint32_t);
-        nodes_ = std::make_unique<gpu::Buffer>(ctx, sizeof(grid.header) + data_bytes, "the grid buffer");
-        nodes_->upload(&grid.header, sizeof(grid.header));
-        nodes_->upload(grid.data.data(), data_bytes, sizeof(grid.header));
-        triangles_ = std::make_unique<gpu::Buffer>(ctx, grid.triangles.size() * sizeof(gl::GpuTriangle),
-                                                   "the triangle buffer");
-        triangles_->upload(grid.triangles);
+        nodes_->upload(&grid->header, sizeof(grid->header));
+        nodes_->upload(grid->data.data(), grid_data_bytes, sizeof(grid->header));
+        triangles_->upload(grid->triangles);
     }
+}
+
+std::string GpuTracer::kernel_name() const {
+    return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (by_address_ ? "_by_address" : "");
 }
 
 gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
     std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[query == Query::Any ? 1 : 0];
     if (!p) {
         const std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
-        p = std::make_unique<gpu::ComputePipeline>(ctx_, structure_.bvh() ? shaders::trace_bvh() : shaders::trace_grid(),
-                                                   5, sizeof(gl::RangeParams), spec);
+        const std::span<const uint32_t> spirv =
+            structure_.bvh() ? (by_address_ ? shaders::trace_bvh_by_address() : shaders::trace_bvh())
+                             : (by_address_ ? shaders::trace_grid_by_address() : shaders::trace_grid());
+        p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::RangeParams), spec);
     }
     return *p;
 }
@@ -45,8 +66,10 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
     gpu::ComputePipeline& kernel = pipeline(query);
     kernel.bind(gl::kTraceBindingRays, rays);
     kernel.bind(gl::kTraceBindingHits, hits);
-    kernel.bind(gl::kTraceBindingNodes, *nodes_);
-    kernel.bind(gl::kTraceBindingTriangles, *triangles_);
+    if (!by_address_) {
+        kernel.bind(gl::kTraceBindingNodes, *nodes_);
+        kernel.bind(gl::kTraceBindingTriangles, *triangles_);
+    }
     kernel.bind(gl::kTraceBindingStatus, *status_);
     vkCmdFillBuffer(cmd, status_->handle(), 0, VK_WHOLE_SIZE, 0);
     gpu::stage_barrier(cmd);  // the cleared count before the kernel adds to it
@@ -55,6 +78,10 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
     const uint32_t per_dispatch = static_cast<uint32_t>(std::min<uint64_t>(uint64_t(max_groups) * gl::kGroupSize, 1u << 30));
     for (uint32_t offset = 0; offset < count; offset += per_dispatch) {
         gl::RangeParams range{};
+        if (by_address_) {
+            range.nodes = gl::address(nodes_->address());
+            range.triangles = gl::address(triangles_->address());
+        }
         range.offset = offset;
         range.count = std::min(per_dispatch, count - offset);
         kernel.dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 
 #include "accel/structure.h"
 #include "gpu/pipeline.h"
@@ -42,6 +43,11 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     const Structure& structure() const { return structure_; }
+    // Whether the structure's buffers exceed maxStorageBufferRange, so the
+    // kernel reaches them by device address (shaders/layout.h), and its name:
+    // trace_bvh or trace_grid, with "_by_address" then.
+    bool by_address() const { return by_address_; }
+    std::string kernel_name() const;
     // Whether the pipeline for `query` has been created (by a trace of that kind).
     bool has_pipeline(Query query) const { return pipelines_[query == Query::Any ? 1 : 0] != nullptr; }
 
@@ -50,6 +56,7 @@ private:
     Structure structure_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
     size_t finished_on_cpu_ = 0;
+    bool by_address_ = false;
     gpu::ComputePipeline& pipeline(Query query);
     std::unique_ptr<gpu::ComputePipeline> pipelines_[2];  // by Query
 };
