@@ -19,6 +19,7 @@
 
 #include <gtest/gtest.h>
 
+#include <glm/glm.hpp>
 #include <glm/gtx/component_wise.hpp>
 
 #include <tbb/parallel_for.h>
