@@ -83,10 +83,12 @@ add_library(canopy_lib STATIC
   src/trace/embree_bvh.cpp
   src/trace/cpu_tracer.cpp
   src/trace/ray_io.cpp
+  src/trace/compare.cpp
   src/render/effects.cpp
   src/render/renderer.cpp
   src/render/image_io.cpp
   src/util/output_file.cpp
+  src/bench/bench.cpp
   ${EMBEDDED_SOURCES})
 target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
 target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)
@@ -94,11 +96,22 @@ target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF:
 # -ffp-contract=off: no FMA contraction, so the CPU reference matches the GLSL (which uses `precise`) bit for bit.
 target_compile_options(canopy_lib PUBLIC -Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 
+# The bench's plot script, embedded so that `canopy bench --plot` runs from anywhere.
+set(PLOT_CPP ${CMAKE_BINARY_DIR}/embedded_plot_bench.cpp)
+add_custom_command(
+  OUTPUT ${PLOT_CPP}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${CMAKE_SOURCE_DIR}/tools/plot_bench.py -DOUTPUT=${PLOT_CPP} -DNAME=plot_bench_py
+          -P ${CMAKE_SOURCE_DIR}/tools/embed_text.cmake
+  DEPENDS ${CMAKE_SOURCE_DIR}/tools/plot_bench.py ${CMAKE_SOURCE_DIR}/tools/embed_text.cmake
+  VERBATIM)
+
 add_executable(canopy
   src/app/main.cpp
   src/app/render.cpp
   src/app/trace.cpp
-  src/app/stats.cpp)
+  src/app/stats.cpp
+  src/app/bench.cpp
+  ${PLOT_CPP})
 target_link_libraries(canopy PRIVATE canopy_lib CLI11::CLI11)
 
 # --- Tests ---

@@ -12,7 +12,7 @@ struct Entry {
 
 }  // namespace
 
-Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query) {
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* counts) {
     const RayPrep r(ray);
     Hit hit = miss();
     float best = ray.tmax;
@@ -22,6 +22,7 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query) {
     for (;;) {
         if (cur.count > 0) {
             for (uint32_t i = cur.index; i < cur.index + cur.count; ++i) {
+                if (counts) ++counts->triangles;
                 const gl::GpuTriangle& tri = bvh.triangles[i];
                 float t, u, v;
                 if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
@@ -31,6 +32,7 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query) {
                 }
             }
         } else {
+            if (counts) ++counts->nodes;
             const gl::GpuBvhNode& n = bvh.nodes[cur.index];
             Entry a{n.left_index, n.left_count, INFINITY}, b{n.right_index, n.right_count, INFINITY};
             if (a.index != gl::kInvalidChild) a.t = intersect_box(r, to_glm(n.left_lo), to_glm(n.left_hi), best);

@@ -10,7 +10,8 @@ namespace canopy {
 
 // Stack-based closest hit, nearer child first, or any hit, farther child
 // first: the algorithm of shaders/traverse_bvh.glsl.
-Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest);
+// With `counts`, adds the interior nodes visited and triangles tested.
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr);
 
 // Every triangle, same triangle test: the definition of the right answer.
 Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray);

@@ -58,6 +58,6 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup);
 
 // 3D-DDA closest (or any) hit over the flattened grid: the algorithm of
 // shaders/traverse_grid.glsl, operation by operation.
-Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query = Query::Closest);
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr);
 
 }  // namespace canopy

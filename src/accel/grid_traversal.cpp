@@ -20,7 +20,7 @@ float cell_plane(float lo, float hi, float cell_size, int res, int i) {
 
 }  // namespace
 
-Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts* counts) {
     const RayPrep r(ray);
     Hit hit = miss();
     float best = r.tmax;
@@ -88,6 +88,7 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
         const float key_min = std::min(key[0], std::min(key[1], key[2]));
         const uint32_t c = uint32_t(cell[0]) + uint32_t(res[0]) * (uint32_t(cell[1]) + uint32_t(res[1]) * uint32_t(cell[2]));
         const uint32_t begin = grid.data[c], end = grid.data[c + 1u];
+        if (counts) ++counts->nodes;
         for (uint32_t k = begin; k < end; ++k) {
             const uint32_t id = grid.data[ref_base + k];
             bool seen = false;
@@ -95,6 +96,7 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query) {
             if (seen) continue;
             mailbox[mail_head & uint32_t(kMailboxSize - 1)] = id;
             ++mail_head;
+            if (counts) ++counts->triangles;
             const gl::GpuTriangle& tri = grid.triangles[id];
             float t, u, v;
             if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {

@@ -19,6 +19,14 @@ using Hit = gl::GpuHit;
 // is returned; which one it is depends on the structure).
 enum class Query { Closest, Any };
 
+// What one traversal did, summed over the rays it is passed to: interior
+// nodes visited (grid: cells visited) and triangles tested (canopy bench's
+// nodes and triangles per ray, from the CPU reference of each kernel).
+struct TraversalCounts {
+    uint64_t nodes = 0;
+    uint64_t triangles = 0;
+};
+
 inline Ray make_ray(const glm::vec3& o, const glm::vec3& d, float tmin = 0.0f,
                     float tmax = std::numeric_limits<float>::infinity()) {
     return Ray{{o.x, o.y, o.z}, tmin, {d.x, d.y, d.z}, tmax};

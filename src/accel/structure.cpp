@@ -63,9 +63,9 @@ Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOpti
     return s;
 }
 
-Hit trace_cpu(const Structure& s, const Ray& ray, Query query) {
-    if (const FlatBvh* b = s.bvh()) return trace_cpu(*b, ray, query);
-    return trace_cpu(*s.grid(), ray, query);
+Hit trace_cpu(const Structure& s, const Ray& ray, Query query, TraversalCounts* counts) {
+    if (const FlatBvh* b = s.bvh()) return trace_cpu(*b, ray, query, counts);
+    return trace_cpu(*s.grid(), ray, query, counts);
 }
 
 }  // namespace canopy

@@ -7,6 +7,7 @@
 #include "accel/structure.h"
 #include "gpu/context.h"
 #include "scene/scene.h"
+#include "util/json.h"
 
 namespace canopy::app {
 
@@ -34,11 +35,10 @@ int finish(const gpu::Context& ctx);
 // load_scene, then each of the scene's warnings on stderr ("warning: ...").
 Scene load_scene_and_warn(const std::string& path);
 
-// `s` as a JSON string literal, quotes included.
-std::string json_string(const std::string& s);
 
 void add_render_command(CLI::App& app);
 void add_trace_command(CLI::App& app);
 void add_stats_command(CLI::App& app);
+void add_bench_command(CLI::App& app);
 
 }  // namespace canopy::app

@@ -1,6 +1,6 @@
 // canopy: a ray tracer on Vulkan compute that compares spatial structures
 // against Embree. Exit codes: 0 success, 2 bad input or usage, 3 GPU failure,
-// 4 validation messages under --validate.
+// 4 validation messages under --validate, 5 a bench kernel's hits differ from Embree's.
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -9,19 +9,6 @@
 #include "scene/scene.h"
 
 namespace canopy::app {
-
-std::string json_string(const std::string& s) {
-    std::string out = "\"";
-    for (char c : s) {
-        if (c == '"' || c == '\\') out += '\\', out += c;
-        else if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof buf, "\\u%04x", c);
-            out += buf;
-        } else out += c;
-    }
-    return out + "\"";
-}
 
 Scene load_scene_and_warn(const std::string& path) {
     Scene scene = load_scene(path);
@@ -75,6 +62,7 @@ int main(int argc, char** argv) {
     canopy::app::add_render_command(app);
     canopy::app::add_trace_command(app);
     canopy::app::add_stats_command(app);
+    canopy::app::add_bench_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

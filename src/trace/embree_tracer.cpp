@@ -35,12 +35,12 @@ RTCRay to_embree(const Ray& r) {
 
 }  // namespace
 
-EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality) {
+EmbreeTracer::EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality, bool robust) {
     device_ = rtcNewDevice(nullptr);
     if (!device_) throw std::runtime_error("rtcNewDevice failed (error " + std::to_string(rtcGetDeviceError(nullptr)) + ")");
     scene_ = rtcNewScene(device_);
     rtcSetSceneBuildQuality(scene_, quality);
-    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    rtcSetSceneFlags(scene_, robust ? RTC_SCENE_FLAG_ROBUST : RTC_SCENE_FLAG_NONE);
     RTCGeometry geom = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
     rtcSetGeometryBuildQuality(geom, quality);
     const size_t n = soup.size();
@@ -100,6 +100,51 @@ std::vector<Hit> EmbreeTracer::trace(std::span<const Ray> rays, Query query) {
             rtcIntersect1(scene_, &context, &rh);
             hits[i] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? miss()
                                                                  : Hit{rh.ray.tfar, rh.hit.primID, rh.hit.u, rh.hit.v};
+        }
+    });
+    trace_ms_ = ms_since(start);
+    return hits;
+}
+
+std::vector<Hit> EmbreeTracer::trace_packets(std::span<const Ray> rays, Query query) {
+    std::vector<Hit> hits(rays.size());
+    const size_t packets = (rays.size() + 7) / 8;
+    const auto start = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, packets, 32), [&](const tbb::blocked_range<size_t>& range) {
+        RTCIntersectContext context;
+        rtcInitIntersectContext(&context);
+        for (size_t p = range.begin(); p != range.end(); ++p) {
+            alignas(32) int valid[8];
+            alignas(32) RTCRayHit8 rh;
+            for (int k = 0; k < 8; ++k) {
+                const size_t i = p * 8 + size_t(k);
+                const bool ok = i < rays.size() && embree_accepts(rays[i]);
+                valid[k] = ok ? -1 : 0;
+                const Ray& r = rays[std::min(i, rays.size() - 1)];
+                rh.ray.org_x[k] = r.origin.x; rh.ray.org_y[k] = r.origin.y; rh.ray.org_z[k] = r.origin.z;
+                rh.ray.dir_x[k] = r.dir.x; rh.ray.dir_y[k] = r.dir.y; rh.ray.dir_z[k] = r.dir.z;
+                rh.ray.tnear[k] = r.tmin;
+                rh.ray.tfar[k] = r.tmax;
+                rh.ray.mask[k] = 0xFFFFFFFFu;
+                rh.ray.time[k] = 0.0f;
+                rh.ray.flags[k] = 0;
+                rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+                rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+            }
+            if (query == Query::Any) rtcOccluded8(valid, scene_, &context, &rh.ray);
+            else rtcIntersect8(valid, scene_, &context, &rh);
+            for (int k = 0; k < 8; ++k) {
+                const size_t i = p * 8 + size_t(k);
+                if (i >= rays.size()) break;
+                if (!valid[k]) hits[i] = miss();
+                else if (query == Query::Any)
+                    hits[i] = rh.ray.tfar[k] == -std::numeric_limits<float>::infinity() ? Hit{rays[i].tmin, 0u, 0.0f, 0.0f}
+                                                                                        : miss();
+                else
+                    hits[i] = rh.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID
+                                  ? miss()
+                                  : Hit{rh.ray.tfar[k], rh.hit.primID[k], rh.hit.u[k], rh.hit.v[k]};
+            }
         }
     });
     trace_ms_ = ms_since(start);

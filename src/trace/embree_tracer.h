@@ -12,7 +12,10 @@ namespace canopy {
 
 class EmbreeTracer : public Tracer {
 public:
-    explicit EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality = RTC_BUILD_QUALITY_MEDIUM);
+    // `robust`: RTC_SCENE_FLAG_ROBUST (watertight, as our kernels; the default
+    // here), else Embree's default, faster mode.
+    explicit EmbreeTracer(const TriangleSoup& soup, RTCBuildQuality quality = RTC_BUILD_QUALITY_MEDIUM,
+                          bool robust = true);
     ~EmbreeTracer() override;
     EmbreeTracer(const EmbreeTracer&) = delete;
     EmbreeTracer& operator=(const EmbreeTracer&) = delete;
@@ -21,6 +24,9 @@ public:
     // Query::Any: rtcOccluded1, which says only whether something was hit; an
     // occluded ray's record is {t = tmin, triangle = 0, u = v = 0}.
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
+    // The same through rtcIntersect8 / rtcOccluded8, packets of 8 consecutive
+    // rays: Embree's packet upper bound for coherent rays (trace_ms() after).
+    std::vector<Hit> trace_packets(std::span<const Ray> rays, Query query = Query::Closest);
 
 private:
     RTCDevice device_ = nullptr;

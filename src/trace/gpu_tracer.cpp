@@ -89,28 +89,38 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
 }
 
 std::vector<Hit> GpuTracer::trace(std::span<const Ray> rays, Query query) {
-    std::vector<Hit> hits(rays.size());
+    std::vector<Hit> hits;
+    const std::vector<double> ms = time_trace(rays, query, 1, hits);
+    trace_ms_ = ms.empty() ? 0.0 : ms[0];
+    return hits;
+}
+
+std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query, int repeats,
+                                          std::vector<Hit>& hits) {
+    hits.assign(rays.size(), Hit{});
+    std::vector<double> ms(size_t(std::max(repeats, 1)), 0.0);
+    if (rays.empty()) return ms;
     const size_t limit = ctx_.properties().limits.maxStorageBufferRange / sizeof(Ray);
     const size_t chunk = std::min<size_t>({rays.size(), limit, size_t(1) << 22});
-    trace_ms_ = 0.0;
-    if (rays.empty()) return hits;
     gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer");
     gpu::Buffer hit_buf(ctx_, chunk * sizeof(Hit), "the hit buffer");
     gpu::TimestampPair time(ctx_);
     for (size_t first = 0; first < rays.size(); first += chunk) {
         const size_t n = std::min(chunk, rays.size() - first);
         ray_buf.upload(rays.data() + first, n * sizeof(Ray));
-        ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
-            time.begin(cmd);
-            record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query);
-            time.end(cmd);
-            gpu::stage_barrier(cmd);  // the hits before the host reads them
-        });
-        trace_ms_ += time.ms();
+        for (double& m : ms) {
+            ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
+                time.begin(cmd);
+                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query);
+                time.end(cmd);
+                gpu::stage_barrier(cmd);  // the hits before the host reads them
+            });
+            m += time.ms();
+        }
         hit_buf.download(hits.data() + first, n * sizeof(Hit));
         if (unfinished() > 0) finished_on_cpu_ += finish_on_cpu(rays.data() + first, hits.data() + first, n, query);
     }
-    return hits;
+    return ms;
 }
 
 uint32_t GpuTracer::unfinished() const { return status_->download<uint32_t>(1)[0]; }

@@ -28,6 +28,12 @@ public:
     // the sum of the kernels' GPU timestamps.
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
+    // Traces `rays` `repeats` times from buffers uploaded once (benchmarks):
+    // one GPU-timestamped submission per repeat and chunk; returns each
+    // repeat's kernel milliseconds, and the hits (of the last repeat, with
+    // unfinished rays finished on the CPU) in `hits`.
+    std::vector<double> time_trace(std::span<const Ray> rays, Query query, int repeats, std::vector<Hit>& hits);
+
     // Records the trace kernel for rays [0, count) of `rays` into `hits`
     // (resetting the count of unfinished rays first).
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,

@@ -1,0 +1,177 @@
+// canopy bench [SCENE...] [--accel LIST] [--rays LIST] [--json FILE] [--markdown FILE] [--plot FILE.png] [--quick]
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <sstream>
+
+#include "app/commands.h"
+#include "bench/bench.h"
+#include "util/output_file.h"
+
+namespace canopy {
+namespace embedded {
+std::string plot_bench_py();  // tools/plot_bench.py, embedded at build time
+}
+
+namespace app {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<std::string> split_list(const std::string& s) {
+    std::vector<std::string> out;
+    std::stringstream in(s);
+    std::string item;
+    while (std::getline(in, item, ','))
+        if (!item.empty()) out.push_back(item);
+    return out;
+}
+
+// The shared models beside the project: CANOPY_SHARED_SCENES, ../shared/scenes
+// from the current folder, or from the folder above the program's (build/).
+std::vector<std::string> default_scenes() {
+    std::vector<fs::path> candidates;
+    if (const char* env = std::getenv("CANOPY_SHARED_SCENES")) candidates.emplace_back(env);
+    candidates.emplace_back(fs::path("..") / "shared" / "scenes");
+    std::error_code ec;
+    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (!ec) candidates.push_back(exe.parent_path() / ".." / ".." / "shared" / "scenes");
+    for (const fs::path& dir : candidates) {
+        if (!fs::is_directory(dir, ec)) continue;
+        std::vector<std::string> files;
+        for (const auto& e : fs::directory_iterator(dir, ec))
+            if (e.path().extension() == ".glb") files.push_back(e.path().string());
+        std::sort(files.begin(), files.end());
+        if (!files.empty()) return files;
+    }
+    return {};
+}
+
+// Runs the embedded plot script on the JSON report (python3 with matplotlib).
+void plot(const std::string& json, const std::string& png) {
+    char dir_template[] = "/tmp/canopy-plot-XXXXXX";
+    if (!::mkdtemp(dir_template)) throw InputError(png + ": cannot make a temporary folder for the plot");
+    const fs::path dir = dir_template;
+    const fs::path script = dir / "plot_bench.py", data = dir / "bench.json", out = dir / "plot.png";
+    write_file_atomically(script.string(), embedded::plot_bench_py());
+    write_file_atomically(data.string(), json);
+    const std::string cmd = "python3 '" + script.string() + "' '" + data.string() + "' '" + out.string() + "'";
+    const int status = std::system(cmd.c_str());
+    std::string bytes;
+    if (status == 0) {
+        std::FILE* f = std::fopen(out.c_str(), "rb");
+        if (f) {
+            char buf[65536];
+            size_t n;
+            while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.append(buf, n);
+            std::fclose(f);
+        }
+    }
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+    if (status != 0 || bytes.empty())
+        throw InputError(png + ": the plot failed (python3 " + "with matplotlib, Debian's python3-matplotlib, runs it; "
+                         "exit status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")");
+    write_file_atomically(png, bytes);
+}
+
+}  // namespace
+
+void add_bench_command(CLI::App& app) {
+    struct Args {
+        std::vector<std::string> scenes;
+        std::string accels = "sah,lbvh,grid", rays = "primary,shadow,reflection,random";
+        std::string json, markdown, plot;
+        bool quick = false;
+        int repeat = 0, width = 0, height = 0;
+        StructureOptions structure;
+        GpuOptions gpu;
+    };
+    auto args = std::make_shared<Args>();
+    CLI::App* cmd = app.add_subcommand(
+        "bench", "Rays per second per structure and ray kind, beside Embree on the same rays (GPU timestamps)");
+    cmd->add_option("scene", args->scenes,
+                    "glTF files, or 'builtin'; default: the models in ../shared/scenes, else the built-in scene");
+    cmd->add_option("--accel", args->accels, "Comma-separated structures of ours: sah, lbvh, grid")->capture_default_str();
+    cmd->add_option("--rays", args->rays, "Comma-separated ray kinds: primary, shadow, reflection, random")
+        ->capture_default_str();
+    cmd->add_option("--json", args->json, "Write the results as JSON to this file");
+    cmd->add_option("--markdown", args->markdown, "Write the results as a markdown table to this file");
+    cmd->add_option("--plot", args->plot, "Write a PNG plot of the results (python3-matplotlib)");
+    cmd->add_flag("--quick", args->quick, "Smaller ray sets and 3 repeats (under a minute on 2 cores with lavapipe)");
+    cmd->add_option("--repeat", args->repeat, "Timed repeats of every trace (default 7; --quick 3)")->check(CLI::Range(1, 100));
+    cmd->add_option("--width", args->width, "Render width for the ray sets (default 1024; --quick 512)")
+        ->check(CLI::Range(16, 8192));
+    cmd->add_option("--height", args->height, "Render height (default 768; --quick 384)")->check(CLI::Range(16, 8192));
+    cmd->add_option("--grid-density", args->structure.grid_density, "Grid cells along the longest axis = D * N^(1/3)")
+        ->check(CLI::Range(0.01f, 100.0f));
+    cmd->add_option("--leaf-size", args->structure.leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
+        ->check(CLI::Range(1, 32));
+    args->gpu.add_to(*cmd);
+    cmd->callback([args] {
+        BenchOptions o = args->quick ? quick_bench_options() : BenchOptions{};
+        if (args->repeat) o.repeats = args->repeat;
+        if (args->width) o.width = args->width;
+        if (args->height) o.height = args->height;
+        o.build = args->structure.build();
+        o.accels.clear();
+        for (const std::string& a : split_list(args->accels)) {
+            const Accel accel = parse_accel(a);
+            if (accel == Accel::Embree)
+                throw InputError("--accel embree: Embree is measured in every run; list only sah, lbvh, grid");
+            o.accels.push_back(accel);
+        }
+        o.kinds.clear();
+        for (const std::string& k : split_list(args->rays)) o.kinds.push_back(parse_ray_kind(k));
+        if (o.kinds.empty()) throw InputError("--rays: no ray kind given");
+        for (const std::string* out : {&args->json, &args->markdown, &args->plot})
+            if (!out->empty()) check_output_path(*out, "report");
+
+        std::vector<std::string> scenes = args->scenes;
+        if (scenes.empty()) scenes = default_scenes();
+        if (scenes.empty()) {
+            std::printf("no ../shared/scenes folder: benchmarking the built-in scene\n");
+            scenes.push_back("builtin");
+        }
+        gpu::Context ctx(args->gpu.context());
+        const std::string device = ctx.description();
+        std::printf("device: %s\n", device.c_str());
+        std::vector<SceneBench> results;
+        size_t wrong = 0;
+        for (const std::string& path : scenes) {
+            const Scene scene = load_scene_and_warn(path);
+            std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+            std::fflush(stdout);
+            results.push_back(bench_scene(ctx, scene, o, [](const std::string& line) {
+                std::printf("  %s\n", line.c_str());
+                std::fflush(stdout);
+            }));
+            for (const BenchRow& r : results.back().rows) wrong += !r.valid;
+        }
+        const std::string json = bench_json(device, results);
+        if (!args->json.empty()) {
+            write_file_atomically(args->json, json);
+            std::printf("wrote %s\n", args->json.c_str());
+        }
+        if (!args->markdown.empty()) {
+            write_file_atomically(args->markdown, bench_markdown(device, results));
+            std::printf("wrote %s\n", args->markdown.c_str());
+        }
+        if (!args->plot.empty()) {
+            plot(json, args->plot);
+            std::printf("wrote %s\n", args->plot.c_str());
+        }
+        if (wrong > 0) {
+            std::fprintf(stderr, "canopy: error: %zu kernel result(s) differ from Embree's beyond the tolerance\n", wrong);
+            throw CLI::RuntimeError(5);
+        }
+        if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
+    });
+}
+
+}  // namespace app
+}  // namespace canopy

@@ -1,0 +1,193 @@
+// canopy bench: its ray sets are what it says they are, its validation
+// catches a wrong kernel, and its report (rows, ratios, JSON, markdown, the
+// plot) is consistent with what it measured. Speed itself is not asserted
+// here: figures belong to the benchmark's output, not to unit tests.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+#include "bench/bench.h"
+#include "cli_support.h"
+#include "render/renderer.h"
+#include "scene/generators.h"
+#include "trace/cpu_tracer.h"
+#include "trace/embree_tracer.h"
+#include "trace/gpu_tracer.h"
+
+namespace canopy {
+namespace {
+
+class BenchTest : public ::testing::Test {
+protected:
+    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
+    void TearDown() override {
+        ASSERT_TRUE(ctx_->validation_enabled());
+        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
+    }
+    static BenchOptions small() {
+        BenchOptions o;
+        o.width = 96;
+        o.height = 72;
+        o.random_rays = 4000;
+        o.repeats = 2;
+        o.count_sample = 500;
+        return o;
+    }
+    std::unique_ptr<gpu::Context> ctx_;
+};
+
+TEST_F(BenchTest, RaySetsAreWhatTheyClaim) {
+    const Scene scene = builtin_cornell_box();  // a light and a mirror of its own
+    const BenchOptions o = small();
+    const std::vector<RaySet> sets = make_ray_sets(*ctx_, scene, o);
+    ASSERT_EQ(sets.size(), 4u);
+    EXPECT_EQ(sets[0].kind, RayKind::Primary);
+    EXPECT_EQ(sets[0].rays.size(), size_t(o.width * o.height));
+    EXPECT_EQ(sets[0].query, Query::Closest);
+    // Shadow rays: a render's own, any-hit, from surfaces towards the light.
+    EXPECT_EQ(sets[1].query, Query::Any);
+    EXPECT_GT(sets[1].rays.size(), sets[0].rays.size() / 2);
+    for (const Ray& r : sets[1].rays) {
+        const glm::vec3 end = origin(r) + r.tmax * direction(r);
+        ASSERT_LT(glm::length(end - scene.lights[0].position), 1e-3f) << "a shadow ray that does not end at the light";
+    }
+    // Reflection rays: every material a mirror, so about one per pixel that
+    // sees the box and more at deeper bounces, none at depth 0.
+    EXPECT_GT(sets[2].rays.size(), sets[0].rays.size() / 2);
+    // Random rays: unit directions, origins in the box.
+    ASSERT_EQ(sets[3].rays.size(), o.random_rays);
+    const Aabb box = scene.soup.bounds();
+    for (const Ray& r : sets[3].rays) {
+        ASSERT_NEAR(glm::length(direction(r)), 1.0f, 1e-5f);
+        ASSERT_TRUE(r.origin.x >= box.lo.x && r.origin.x <= box.hi.x && r.origin.y >= box.lo.y &&
+                    r.origin.y <= box.hi.y && r.origin.z >= box.lo.z && r.origin.z <= box.hi.z);
+    }
+    // A scene without lights gets the bench light for its shadow set only.
+    Scene terrain;
+    terrain.name = "terrain";
+    add_terrain(terrain.soup, 40, 0);
+    terrain.materials.push_back(Material{});
+    BenchOptions only_shadow = o;
+    only_shadow.kinds = {RayKind::Shadow};
+    const std::vector<RaySet> lit = make_ray_sets(*ctx_, terrain, only_shadow);
+    ASSERT_EQ(lit.size(), 1u);
+    EXPECT_GT(lit[0].rays.size(), 100u);
+    const Light l = bench_light(terrain.soup.bounds());
+    EXPECT_LT(glm::length(origin(lit[0].rays[0]) + lit[0].rays[0].tmax * direction(lit[0].rays[0]) - l.position), 1e-3f * glm::length(l.position));
+}
+
+// The validation must be able to fail: a kernel that loses a few hits, or
+// returns a t one ulp off, or agrees with its CPU twin but not with Embree.
+TEST_F(BenchTest, ValidationCatchesAWrongKernel) {
+    const Scene scene = builtin_cornell_box();
+    BenchOptions o = small();
+    o.kinds = {RayKind::Primary, RayKind::Shadow};
+    const std::vector<RaySet> sets = make_ray_sets(*ctx_, scene, o);
+    GpuTracer gpu(*ctx_, scene.soup, Accel::Sah);
+    EmbreeTracer embree(scene.soup);
+    for (const RaySet& set : sets) {
+        const std::vector<Hit> hits = gpu.trace(set.rays, set.query);
+        const std::vector<Hit> cpu = CpuTracer(gpu.structure()).trace(set.rays, set.query);
+        const std::vector<Hit> ref = embree.trace(set.rays, set.query);
+        const Validation good = validate_hits(set, scene.soup, hits, cpu, ref);
+        EXPECT_TRUE(good.valid) << good.summary;
+
+        std::vector<Hit> lost = hits;  // 1 hit in 20 lost
+        size_t n = 0;
+        for (Hit& h : lost)
+            if (is_hit(h) && n++ % 20 == 0) h = miss();
+        ASSERT_GT(n, 100u);
+        EXPECT_FALSE(validate_hits(set, scene.soup, lost, cpu, ref).valid) << ray_kind_name(set.kind);
+        // ... and the same loss in the CPU twin too: Embree still catches it.
+        EXPECT_FALSE(validate_hits(set, scene.soup, lost, lost, ref).valid) << ray_kind_name(set.kind);
+
+        std::vector<Hit> ulp = hits;
+        for (Hit& h : ulp)
+            if (is_hit(h)) {
+                h.t = std::nextafter(h.t, INFINITY);
+                break;
+            }
+        EXPECT_FALSE(validate_hits(set, scene.soup, ulp, cpu, ref).valid) << ray_kind_name(set.kind);
+    }
+}
+
+TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
+    const Scene scene = builtin_cornell_box();
+    BenchOptions o = small();
+    o.accels = {Accel::Sah, Accel::Grid};
+    std::vector<std::string> log;
+    const SceneBench sb = bench_scene(*ctx_, scene, o, [&](const std::string& l) { log.push_back(l); });
+    ASSERT_EQ(sb.embree.size(), 4u);
+    ASSERT_EQ(sb.rows.size(), 8u);
+    EXPECT_EQ(log.size(), 12u);
+    for (const BenchRow& r : sb.rows) {
+        const EmbreeRow* e = nullptr;
+        for (const EmbreeRow& x : sb.embree)
+            if (x.kind == r.kind) e = &x;
+        ASSERT_NE(e, nullptr);
+        EXPECT_EQ(r.rays, e->rays);
+        EXPECT_TRUE(r.valid) << r.accel << " " << ray_kind_name(r.kind) << ": " << r.validation;
+        EXPECT_GT(r.time.median_ms, 0.0);
+        EXPECT_LE(r.time.min_ms, r.time.median_ms);
+        EXPECT_LE(r.time.median_ms, r.time.max_ms);
+        const double ratio = mrays_per_s(r.rays, r.time.median_ms) / mrays_per_s(e->rays, e->robust1.median_ms);
+        EXPECT_NEAR(r.ratio_vs_embree, ratio, 1e-9 * ratio);
+        EXPECT_GT(r.nodes_per_ray, 0.0) << r.accel << " " << ray_kind_name(r.kind);
+        EXPECT_EQ(r.sah_cost.has_value(), r.accel != "grid");
+    }
+    const std::string json = bench_json("test device", {sb});
+    const std::string md = bench_markdown("test device", {sb});
+    size_t results = 0;
+    for (size_t at = json.find("\"accel\": "); at != std::string::npos; at = json.find("\"accel\": ", at + 1)) ++results;
+    EXPECT_EQ(results, 8u);
+    for (const char* key : {"\"device\": \"test device\"", "\"results\": [", "\"embree\": [", "\"mrays_s\": ",
+                            "\"mrays_s_min\": ", "\"mrays_s_max\": ", "\"ratio_vs_embree\": ", "\"nodes_per_ray\": ",
+                            "\"tris_per_ray\": ", "\"rays\": \"primary\"", "\"rays\": \"shadow\"",
+                            "\"rays\": \"reflection\"", "\"rays\": \"random\"", "\"mrays_s_packet8\": "})
+        EXPECT_NE(json.find(key), std::string::npos) << key;
+    EXPECT_EQ(std::count(md.begin(), md.end(), '\n'), 4 + 12) << md;
+}
+
+// The program end to end: the files it writes, and its exit code.
+class BenchCli : public cli_test::Cli {};
+
+TEST_F(BenchCli, WritesJsonMarkdownAndPlot) {
+    const cli_test::Result r =
+        run({"bench", "builtin", "--quick", "--accel", "sah", "--rays", "primary,shadow", "--width", "64", "--height",
+             "48", "--json", path("b.json"), "--markdown", path("b.md")},
+            300);
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.out.find("sah primary: "), std::string::npos) << r;
+    EXPECT_NE(r.out.find("sah shadow: "), std::string::npos) << r;
+    const std::string json = cli_test::slurp(path("b.json"));
+    EXPECT_NE(json.find("\"accel\": \"sah\""), std::string::npos) << json;
+    if (std::system("python3 -c '' 2>/dev/null") == 0) {  // the JSON parses, with one row per measurement
+        const std::string check = "python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); "
+                                  "sys.exit(0 if len(r[\"results\"]) == 2 and len(r[\"embree\"]) == 2 else 1)' '" +
+                                  path("b.json") + "'";
+        EXPECT_EQ(std::system(check.c_str()), 0) << json;
+    }
+    EXPECT_NE(cli_test::slurp(path("b.md")).find("| sah |"), std::string::npos);
+
+    if (std::system("python3 -c 'import matplotlib' 2>/dev/null") != 0)
+        GTEST_SKIP() << "python3-matplotlib is not installed: the --plot half of this test is skipped";
+    const cli_test::Result p = run({"bench", "builtin", "--quick", "--accel", "grid", "--rays", "random", "--plot",
+                                    path("b.png")},
+                                   300);
+    ASSERT_EQ(p.code, 0) << p;
+    const Image im = read_png(path("b.png"));
+    EXPECT_GT(im.width, 100);
+    EXPECT_GT(im.height, 100);
+}
+
+TEST_F(BenchCli, BadListsAreUsageErrors) {
+    cli_test::Result r = run({"bench", "builtin", "--rays", "primary,sideways"});
+    expect_input_error(r, "--rays sideways", {"expected primary, shadow, reflection or random"});
+    r = run({"bench", "builtin", "--accel", "sah,embree"});
+    expect_input_error(r, "--accel embree", {"Embree is measured in every run"});
+}
+
+}  // namespace
+}  // namespace canopy

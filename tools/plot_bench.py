@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Plot a `canopy bench --json` report: Mrays/s per structure and ray kind,
+Embree beside it, one panel per scene.
+
+    python3 tools/plot_bench.py BENCH.json OUT.png
+
+(`canopy bench --plot OUT.png` runs this same script, embedded in the binary.)
+Needs matplotlib (Debian: python3-matplotlib)."""
+import json
+import os
+import sys
+
+
+def main():
+    if len(sys.argv) != 3:
+        sys.exit("usage: plot_bench.py BENCH.json OUT.png")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        sys.exit("plot_bench.py: matplotlib is not installed (Debian: python3-matplotlib)")
+    with open(sys.argv[1]) as f:
+        report = json.load(f)
+    scenes = []
+    for r in report["results"] + report["embree"]:
+        if r["scene"] not in scenes:
+            scenes.append(r["scene"])
+    kinds = ["primary", "shadow", "reflection", "random"]
+    series = []  # (label, colour, lookup)
+    accels = []
+    for r in report["results"]:
+        if r["accel"] not in accels:
+            accels.append(r["accel"])
+    colours = {"sah": "#1f77b4", "lbvh": "#2ca02c", "grid": "#ff7f0e"}
+    for a in accels:
+        series.append((a, colours.get(a, "#7f7f7f"),
+                       lambda s, k, a=a: next((r for r in report["results"] if r["scene"] == s and r["rays"] == k and r["accel"] == a), None),
+                       "mrays_s"))
+    embree = lambda s, k: next((r for r in report["embree"] if r["scene"] == s and r["rays"] == k), None)
+    series.append(("Embree rtcIntersect1", "#555555", embree, "mrays_s"))
+    series.append(("Embree rtcIntersect8", "#aaaaaa", embree, "mrays_s_packet8"))
+
+    fig, axes = plt.subplots(len(scenes), 1, figsize=(10, 3.2 * len(scenes)), squeeze=False)
+    width = 0.8 / len(series)
+    for ax, scene in zip(axes[:, 0], scenes):
+        present = [k for k in kinds if embree(scene, k)]
+        for i, (label, colour, lookup, field) in enumerate(series):
+            xs, ys, wrong = [], [], []
+            for j, k in enumerate(present):
+                r = lookup(scene, k)
+                if r and r.get(field) is not None:
+                    xs.append(j + (i - (len(series) - 1) / 2) * width)
+                    ys.append(r[field])
+                    wrong.append(not r.get("valid", True))
+            bars = ax.bar(xs, ys, width, label=label, color=colour)
+            for b, w in zip(bars, wrong):
+                if w:
+                    b.set_hatch("xx")
+                    b.set_edgecolor("red")
+        ax.set_xticks(range(len(present)))
+        ax.set_xticklabels(present)
+        ax.set_ylabel("Mrays/s")
+        ax.set_yscale("log")
+        ax.set_title(os.path.basename(scene), fontsize=10)
+        ax.grid(axis="y", which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=8, ncol=3)
+    fig.suptitle("canopy bench on " + report["device"] + " (hatched red: hits differ from Embree's)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(sys.argv[2], dpi=100)
+
+
+if __name__ == "__main__":
+    main()
