@@ -1200,11 +1200,41 @@ TEST_F(GltfLoaderTest, ErrorMaterialSpecularIor) {
         {"ior_not_object", mat(R"("KHR_materials_ior":1.5)"), "material 1 has a KHR_materials_ior extension that is not a JSON object"},
         {"emissive_not_object", mat(R"("KHR_materials_emissive_strength":[2])"),
          "material 1 has a KHR_materials_emissive_strength extension that is not a JSON object"},
+        // Finite doubles that overflow a float (found by fuzz_scene's checks).
+        {"emissive_strength_huge", mat(R"("KHR_materials_emissive_strength":{"emissiveStrength":1e39})"),
+         "material 1 has an invalid emissiveStrength"},
+        {"base_color_huge", raw_gltf({}, std::nullopt, R"([{"pbrMetallicRoughness":{"baseColorFactor":[1e39,1,1,1]}}])"),
+         "material 0 has an invalid baseColorFactor component 1e+39 (not a finite float)"},
+        {"metallic_huge", raw_gltf({}, std::nullopt, R"([{"pbrMetallicRoughness":{"metallicFactor":1e300}}])"),
+         "material 0 has an invalid metallicFactor 1e+300"},
+        {"emissive_huge", raw_gltf({}, std::nullopt, R"([{"emissiveFactor":[0,-1e40,0]}])"),
+         "material 0 has an invalid emissiveFactor component -1e+40"},
     };
     for (const BadFile& c : cases) {
         SCOPED_TRACE(c.name);
         expect_error(write_text(c.name + ".gltf", c.text), c.needle);
     }
+}
+
+// Factors outside glTF's [0, 1] are clamped, each with a warning.
+TEST_F(GltfLoaderTest, MaterialFactorsOutsideTheirRangeAreClampedWithAWarning) {
+    const std::string text = raw_gltf(
+        {}, std::nullopt,
+        R"([{"pbrMetallicRoughness":{"baseColorFactor":[1.5,0.5,-0.25,1],"metallicFactor":2,"roughnessFactor":-1},)"
+        R"("emissiveFactor":[0,3,0]}])");
+    const fs::path file = write_text("clamped.gltf", text);
+    const canopy::Scene s = canopy::load_gltf(file);
+    ASSERT_GE(s.materials.size(), 1u);
+    const canopy::Material& m = s.materials[0];
+    EXPECT_EQ(m.base_color, glm::vec4(1.0f, 0.5f, 0.0f, 1.0f));
+    EXPECT_EQ(m.metallic, 1.0f);
+    EXPECT_EQ(m.roughness, 0.0f);
+    EXPECT_EQ(m.emissive, glm::vec3(0.0f, 1.0f, 0.0f));
+    ASSERT_EQ(s.warnings.size(), 5u);
+    EXPECT_NE(s.warnings[0].find("material 0 baseColorFactor component 1.5 is outside [0, 1]; clamped"), std::string::npos)
+        << s.warnings[0];
+    EXPECT_NE(s.warnings[3].find("material 0 roughnessFactor -1 is outside [0, 1]; clamped"), std::string::npos)
+        << s.warnings[3];
 }
 
 // ---------------------------------------------------------------- the project's own scenes

@@ -67,7 +67,7 @@ private:
 
     void parse();
     void check_json_depth(const char* data, size_t size) const;
-    void build_materials(Scene& scene) const;
+    void build_materials(Scene& scene);
     void build_lights();
     void walk(Scene& scene, uint32_t default_material);
     void add_light(Scene& scene, int node_index, const tinygltf::Node& node, const glm::dmat4& world) const;
@@ -720,7 +720,7 @@ void Loader::check_textures() {
     }
 }
 
-void Loader::build_materials(Scene& scene) const {
+void Loader::build_materials(Scene& scene) {
     scene.materials.reserve(model_.materials.size() + 1);
     for (size_t i = 0; i < model_.materials.size(); ++i) {
         const tinygltf::Material& gm = model_.materials[i];
@@ -728,27 +728,32 @@ void Loader::build_materials(Scene& scene) const {
         Material m;
         m.name = gm.name;
         const auto& pbr = gm.pbrMetallicRoughness;
-        if (pbr.baseColorFactor.size() != 4 || !all_finite(pbr.baseColorFactor))
-            fail(where + " has an invalid baseColorFactor");
-        m.base_color = glm::vec4(float(pbr.baseColorFactor[0]), float(pbr.baseColorFactor[1]),
-                                 float(pbr.baseColorFactor[2]), float(pbr.baseColorFactor[3]));
-        if (!std::isfinite(pbr.metallicFactor) || !std::isfinite(pbr.roughnessFactor))
-            fail(where + " has an invalid metallic or roughness factor");
-        m.metallic = float(pbr.metallicFactor);
-        m.roughness = float(pbr.roughnessFactor);
+        // glTF factors lie in [0, 1]: one that is not a finite float is an
+        // error, one outside the range is clamped with a warning.
+        auto unit = [&](double v, const std::string& what) {
+            if (!finite_float(v)) fail(where + " has an invalid " + what + " " + number_text(v) + " (not a finite float)");
+            if (v < 0.0 || v > 1.0) {
+                warn(where + " " + what + " " + number_text(v) + " is outside [0, 1]; clamped");
+                v = std::clamp(v, 0.0, 1.0);
+            }
+            return float(v);
+        };
+        if (pbr.baseColorFactor.size() != 4) fail(where + " has an invalid baseColorFactor (not 4 numbers)");
+        for (int k = 0; k < 4; ++k) m.base_color[k] = unit(pbr.baseColorFactor[size_t(k)], "baseColorFactor component");
+        m.metallic = unit(pbr.metallicFactor, "metallicFactor");
+        m.roughness = unit(pbr.roughnessFactor, "roughnessFactor");
         if (!gm.emissiveFactor.empty()) {
-            if (gm.emissiveFactor.size() != 3 || !all_finite(gm.emissiveFactor))
-                fail(where + " has an invalid emissiveFactor");
-            m.emissive = glm::vec3(float(gm.emissiveFactor[0]), float(gm.emissiveFactor[1]), float(gm.emissiveFactor[2]));
+            if (gm.emissiveFactor.size() != 3) fail(where + " has an invalid emissiveFactor (not 3 numbers)");
+            for (int k = 0; k < 3; ++k) m.emissive[k] = unit(gm.emissiveFactor[size_t(k)], "emissiveFactor component");
         }
         for (const char* name : {"KHR_materials_emissive_strength", "KHR_materials_specular", "KHR_materials_ior"})
             check_extension_is_object(gm.extensions, gm.extensions_json_string, name, where);
         auto ext = gm.extensions.find("KHR_materials_emissive_strength");
         if (ext != gm.extensions.end() && ext->second.IsObject() && ext->second.Has("emissiveStrength")) {
             const tinygltf::Value& s = ext->second.Get("emissiveStrength");
-            if (!s.IsNumber() || !std::isfinite(s.GetNumberAsDouble()) || s.GetNumberAsDouble() < 0.0)
+            if (!s.IsNumber() || !finite_float(s.GetNumberAsDouble()) || s.GetNumberAsDouble() < 0.0)
                 fail(where + " has an invalid emissiveStrength");
-            m.emissive *= float(s.GetNumberAsDouble());
+            m.emissive *= float(s.GetNumberAsDouble());  // finite: factors are at most 1
         }
         ext = gm.extensions.find("KHR_materials_specular");
         if (ext != gm.extensions.end()) {

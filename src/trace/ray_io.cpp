@@ -71,7 +71,7 @@ std::vector<Record> read_binary(const std::string& path, const char* what) {
         throw InputError(path + ": size " + std::to_string(bytes.size()) + " bytes is not a multiple of " +
                          std::to_string(sizeof(Record)) + " (one " + what + ")");
     std::vector<Record> out(bytes.size() / sizeof(Record));
-    std::memcpy(out.data(), bytes.data(), bytes.size());
+    if (!bytes.empty()) std::memcpy(out.data(), bytes.data(), bytes.size());  // (an empty vector's data() may be null)
     return out;
 }
 
