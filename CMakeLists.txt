@@ -20,6 +20,22 @@ pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 find_program(SPIRV_VAL spirv-val REQUIRED)
 
+# --- Sanitizers and fuzzing (see README.md, "Fuzzing and sanitizers"). ---
+# CANOPY_SANITIZE: a list such as "address;undefined", applied to everything
+# built below (the `asan` preset in CMakePresets.json sets it).
+# CANOPY_FUZZ: the libFuzzer targets in fuzz/ (clang only; tools/fuzz.sh).
+set(CANOPY_SANITIZE "" CACHE STRING "Sanitizers for every target, e.g. address;undefined")
+option(CANOPY_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(CANOPY_SANITIZE)
+  list(JOIN CANOPY_SANITIZE "," canopy_sanitizers)
+  add_compile_options(-fsanitize=${canopy_sanitizers} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=${canopy_sanitizers})
+endif()
+if(CANOPY_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+# --- End of sanitizers and fuzzing. ---
+
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
