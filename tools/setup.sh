@@ -2,7 +2,8 @@
 # Set up canopy on Debian 12 and build it; then render or test.
 #
 #   bash tools/setup.sh render   # install what is missing, build (Release), render the built-in scene to canopy.png
-#   bash tools/setup.sh test     # install what is missing, build (Release), run the whole test suite (ctest)
+#   bash tools/setup.sh test     # install what is missing, build (Release), run the whole test suite (ctest),
+#                                # then the fuzz smoke run (tools/fuzz.sh 60: each libFuzzer target for 60 s)
 #
 # Installs only the Debian packages that are missing: as root directly, otherwise
 # through sudo. Works on a bare Debian 12 (no compiler, no CMake, no git).
@@ -22,6 +23,9 @@ packages=(
   glslang-tools spirv-tools                  # glslangValidator and spirv-val, run on every shader at build time
   libglm-dev libembree-dev libtbb-dev libtinygltf-dev libstb-dev libcli11-dev libgtest-dev
 )
+if [ "$mode" = test ]; then
+  packages+=(clang-14 libclang-rt-14-dev python3)  # tools/fuzz.sh: libFuzzer, ASan, UBSan; the seed corpus
+fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -54,4 +58,5 @@ if [ "$mode" = render ]; then
   ./build/canopy render --out canopy.png
 else
   ctest --test-dir build --output-on-failure -j2
+  bash tools/fuzz.sh 60
 fi
