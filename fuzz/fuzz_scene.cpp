@@ -36,6 +36,15 @@ void check_scene(const canopy::Scene& s) {
         for (const glm::vec3& v : s.soup.triangles[i].v)
             if (!finite3(v)) bug("load_gltf", "triangle " + std::to_string(i) + " has a non-finite vertex");
     }
+    // The loader refuses non-finite material factors; they must stay finite as floats too.
+    for (size_t i = 0; i < s.materials.size(); ++i) {
+        const canopy::Material& m = s.materials[i];
+        const glm::vec4& b = m.base_color;
+        if (!std::isfinite(b.x) || !std::isfinite(b.y) || !std::isfinite(b.z) || !std::isfinite(b.w) ||
+            !std::isfinite(m.metallic) || !std::isfinite(m.roughness) || !finite3(m.emissive) ||
+            !std::isfinite(m.specular) || !finite3(m.specular_color) || !std::isfinite(m.ior))
+            bug("load_gltf", "material " + std::to_string(i) + " has a non-finite member");
+    }
     for (size_t i = 0; i < s.lights.size(); ++i) {
         const canopy::Light& l = s.lights[i];
         const std::string where = "light " + std::to_string(i);
