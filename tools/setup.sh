@@ -25,6 +25,7 @@ packages=(
 )
 if [ "$mode" = test ]; then
   packages+=(clang-14 libclang-rt-14-dev python3)  # tools/fuzz.sh: libFuzzer, ASan, UBSan; the seed corpus
+  packages+=(python3-matplotlib)                   # canopy bench --plot (tested)
 fi
 
 missing=()

@@ -103,10 +103,10 @@ void add_bench_command(CLI::App& app) {
     cmd->add_option("--markdown", args->markdown, "Write the results as a markdown table to this file");
     cmd->add_option("--plot", args->plot, "Write a PNG plot of the results (python3-matplotlib)");
     cmd->add_flag("--quick", args->quick, "Smaller ray sets and 3 repeats (under a minute on 2 cores with lavapipe)");
-    cmd->add_option("--repeat", args->repeat, "Timed repeats of every trace (default 7; --quick 3)")->check(CLI::Range(1, 100));
-    cmd->add_option("--width", args->width, "Render width for the ray sets (default 1024; --quick 512)")
+    cmd->add_option("--repeat", args->repeat, "Timed repeats of every trace (default 5; --quick 3)")->check(CLI::Range(1, 100));
+    cmd->add_option("--width", args->width, "Render width for the ray sets (default 800; --quick 512)")
         ->check(CLI::Range(16, 8192));
-    cmd->add_option("--height", args->height, "Render height (default 768; --quick 384)")->check(CLI::Range(16, 8192));
+    cmd->add_option("--height", args->height, "Render height (default 600; --quick 384)")->check(CLI::Range(16, 8192));
     cmd->add_option("--grid-density", args->structure.grid_density, "Grid cells along the longest axis = D * N^(1/3)")
         ->check(CLI::Range(0.01f, 100.0f));
     cmd->add_option("--leaf-size", args->structure.leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")

@@ -44,9 +44,9 @@ constexpr int kReflectionDepth = 3;
 struct BenchOptions {
     std::vector<Accel> accels{Accel::Sah, Accel::Lbvh, Accel::Grid};
     std::vector<RayKind> kinds{RayKind::Primary, RayKind::Shadow, RayKind::Reflection, RayKind::Random};
-    int width = 1024, height = 768;  // the renders (primary rays: width * height)
-    size_t random_rays = size_t(1) << 19;
-    int repeats = 7;
+    int width = 800, height = 600;   // the renders (primary rays: width * height)
+    size_t random_rays = size_t(1) << 18;
+    int repeats = 5;
     size_t count_sample = 20000;     // rays per set whose nodes and triangles are counted on the CPU
     BuildOptions build;
     uint64_t seed = 1;
