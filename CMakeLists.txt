@@ -100,6 +100,7 @@ add_library(canopy_lib STATIC
   src/trace/cpu_tracer.cpp
   src/trace/ray_io.cpp
   src/trace/compare.cpp
+  src/trace/ray_order.cpp
   src/render/effects.cpp
   src/render/renderer.cpp
   src/render/image_io.cpp

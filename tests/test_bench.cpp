@@ -15,6 +15,7 @@
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
+#include "trace/ray_order.h"
 
 namespace canopy {
 namespace {
@@ -121,7 +122,7 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
     const SceneBench sb = bench_scene(*ctx_, scene, o, [&](const std::string& l) { log.push_back(l); });
     ASSERT_EQ(sb.embree.size(), 4u);
     ASSERT_EQ(sb.rows.size(), 8u);
-    EXPECT_EQ(log.size(), 12u);
+    EXPECT_EQ(log.size(), 4u + 8u + 6u);  // Embree per kind, each row, each sorted row
     for (const BenchRow& r : sb.rows) {
         const EmbreeRow* e = nullptr;
         for (const EmbreeRow& x : sb.embree)
@@ -136,6 +137,8 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
         EXPECT_NEAR(r.ratio_vs_embree, ratio, 1e-9 * ratio);
         EXPECT_GT(r.nodes_per_ray, 0.0) << r.accel << " " << ray_kind_name(r.kind);
         EXPECT_EQ(r.sah_cost.has_value(), r.accel != "grid");
+        EXPECT_EQ(r.sorted_time.has_value(), r.kind != RayKind::Primary);
+        EXPECT_TRUE(r.sorted_valid) << r.validation;
     }
     const std::string json = bench_json("test device", {sb});
     const std::string md = bench_markdown("test device", {sb});
@@ -148,6 +151,34 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
                             "\"rays\": \"reflection\"", "\"rays\": \"random\"", "\"mrays_s_packet8\": "})
         EXPECT_NE(json.find(key), std::string::npos) << key;
     EXPECT_EQ(std::count(md.begin(), md.end(), '\n'), 4 + 12) << md;
+}
+
+// morton_order: a permutation, octants in order and, within an octant, origins
+// in Morton order (checked here on a lattice where the code is known), stable.
+TEST(RayOrder, MortonOrderSortsByOctantThenOrigin) {
+    std::vector<Ray> rays;
+    // Origins on the corners of the unit cube, two directions, each twice.
+    for (int rep = 0; rep < 2; ++rep)
+        for (int dz : {1, -1})
+            for (int c = 7; c >= 0; --c)
+                rays.push_back(make_ray(glm::vec3(float(c & 1), float((c >> 1) & 1), float((c >> 2) & 1)),
+                                        glm::vec3(0.0f, 0.0f, float(dz))));
+    rays.push_back(make_ray(glm::vec3(NAN, 0.0f, 0.0f), glm::vec3(0.0f, 0.0f, 1.0f)));
+    const std::vector<uint32_t> order = morton_order(rays);
+    ASSERT_EQ(order.size(), rays.size());
+    std::vector<uint32_t> sorted = order;
+    std::sort(sorted.begin(), sorted.end());
+    for (uint32_t k = 0; k < sorted.size(); ++k) ASSERT_EQ(sorted[k], k);
+    // Octant of dir z < 0 (key 0) before z > 0 (key 1); within one, corner c's
+    // Morton code is c itself (x bit 0, y bit 1, z bit 2), each corner twice in
+    // input order.
+    std::vector<uint32_t> expect;
+    for (int c = 0; c < 8; ++c) expect.insert(expect.end(), {uint32_t(8 + 7 - c), uint32_t(24 + 7 - c)});
+    for (int c = 0; c < 8; ++c) {
+        expect.insert(expect.end(), {uint32_t(7 - c), uint32_t(16 + 7 - c)});
+        if (c == 0) expect.push_back(32);  // the NaN origin: cell 0 of the z > 0 octant, after the real corner 0s
+    }
+    EXPECT_EQ(order, expect);
 }
 
 // The program end to end: the files it writes, and its exit code.

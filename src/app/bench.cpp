@@ -150,7 +150,7 @@ void add_bench_command(CLI::App& app) {
                 std::printf("  %s\n", line.c_str());
                 std::fflush(stdout);
             }));
-            for (const BenchRow& r : results.back().rows) wrong += !r.valid;
+            for (const BenchRow& r : results.back().rows) wrong += !r.valid || !r.sorted_valid;
         }
         const std::string json = bench_json(device, results);
         if (!args->json.empty()) {

@@ -1,6 +1,7 @@
 #include "bench/bench.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -11,6 +12,7 @@
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
+#include "trace/ray_order.h"
 #include "util/json.h"
 
 namespace canopy {
@@ -253,6 +255,21 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             row.valid = v.valid;
             row.validation = v.summary;
 
+            if (options.sorted && set.kind != RayKind::Primary) {
+                const auto start = std::chrono::steady_clock::now();
+                const std::vector<uint32_t> order = morton_order(set.rays);
+                std::vector<Ray> sorted(set.rays.size());
+                for (size_t k = 0; k < order.size(); ++k) sorted[k] = set.rays[order[k]];
+                row.sort_ms = ms_since(start);
+                std::vector<Hit> sorted_hits;
+                row.sorted_time = summarize(gpu.time_trace(sorted, set.query, repeats, sorted_hits));
+                std::vector<Hit> unsorted(sorted_hits.size());
+                for (size_t k = 0; k < order.size(); ++k) unsorted[order[k]] = sorted_hits[k];
+                const Validation sv = validate_hits(set, scene.soup, unsorted, cpu, reference[s]);
+                row.sorted_valid = sv.valid;
+                if (!sv.valid) row.validation += "; sorted: " + sv.summary;
+            }
+
             // Work per ray, from the CPU reference of the same kernel on a sample.
             TraversalCounts counts;
             const size_t step = std::max<size_t>(1, set.rays.size() / std::max<size_t>(options.count_sample, 1));
@@ -269,7 +286,14 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
                           mrays_per_s(row.rays, row.time.min_ms), row.ratio_vs_embree, row.nodes_per_ray,
                           row.tris_per_ray, row.valid ? "" : " -- WRONG: hits differ from Embree's");
             say(line);
-            if (!row.valid) say("  " + row.validation);
+            if (row.sorted_time) {
+                std::snprintf(line, sizeof line, "  in Morton order: %.3f Mrays/s (%.2f x unsorted; the sort: %.1f ms on the CPU)%s",
+                              mrays_per_s(row.rays, row.sorted_time->median_ms),
+                              row.sorted_time->median_ms > 0 ? row.time.median_ms / row.sorted_time->median_ms : 0.0,
+                              row.sort_ms, row.sorted_valid ? "" : " -- WRONG");
+                say(line);
+            }
+            if (!row.valid || !row.sorted_valid) say("  " + row.validation);
             out.rows.push_back(row);
         }
     }
@@ -302,7 +326,11 @@ std::string bench_json(const std::string& device, const std::vector<SceneBench>&
               << ", \"tris_per_ray\": " << num(r.tris_per_ray) << ", \"build_ms\": " << num(r.build_ms)
               << ", \"bytes\": " << r.bytes << ", \"sah_cost\": " << (r.sah_cost ? num(*r.sah_cost) : "null")
               << ", \"valid\": " << (r.valid ? "true" : "false") << ", \"validation\": " << json_string(r.validation)
-              << ", \"finished_on_cpu\": " << r.finished_on_cpu << "}";
+              << ", \"finished_on_cpu\": " << r.finished_on_cpu;
+            if (r.sorted_time)
+                j << ", \"mrays_s_sorted\": " << num(mrays_per_s(r.rays, r.sorted_time->median_ms))
+                  << ", \"sort_ms\": " << num(r.sort_ms) << ", \"sorted_valid\": " << (r.sorted_valid ? "true" : "false");
+            j << "}";
             first = false;
         }
     j << "\n], \"embree\": [";
@@ -337,26 +365,28 @@ std::string bench_json(const std::string& device, const std::vector<SceneBench>&
 std::string bench_markdown(const std::string& device, const std::vector<SceneBench>& scenes) {
     std::ostringstream m;
     m << "Device: " << device << ". Mrays/s, median of the repeats (GPU timestamps; Embree: wall clock, all cores).\n\n";
-    m << "| scene | rays | count | structure | Mrays/s | min-max | vs Embree | nodes/ray | tris/ray | build ms | MiB | SAH | valid |\n";
-    m << "|---|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|\n";
+    m << "| scene | rays | count | structure | Mrays/s | min-max | vs Embree | Morton-sorted Mrays/s | nodes/ray | tris/ray | build ms | MiB | SAH | valid |\n";
+    m << "|---|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
     char buf[512];
     for (const SceneBench& sb : scenes) {
         const std::string name = sb.scene.substr(sb.scene.find_last_of('/') + 1);
         for (const EmbreeRow& e : sb.embree) {
             std::snprintf(buf, sizeof buf,
-                          "| %s | %s | %zu | embree (robust; default flags %.2f; 8-packets %.2f) | %.2f | %.2f-%.2f | 1 | | | %.1f | | | |\n",
+                          "| %s | %s | %zu | embree (robust; default flags %.2f; 8-packets %.2f) | %.2f | %.2f-%.2f | 1 | | | | %.1f | | | |\n",
                           name.c_str(), ray_kind_name(e.kind), e.rays, mrays_per_s(e.rays, e.default1.median_ms),
                           mrays_per_s(e.rays, e.robust8.median_ms), mrays_per_s(e.rays, e.robust1.median_ms),
                           mrays_per_s(e.rays, e.robust1.max_ms), mrays_per_s(e.rays, e.robust1.min_ms), e.build_ms);
             m << buf;
             for (const BenchRow& r : sb.rows) {
                 if (r.kind != e.kind) continue;
-                std::snprintf(buf, sizeof buf, "| %s | %s | %zu | %s | %.2f | %.2f-%.2f | %.3f | %.1f | %.1f | %.1f | %.1f | %s | %s |\n",
+                char sorted[32] = "-";
+                if (r.sorted_time) std::snprintf(sorted, sizeof sorted, "%.2f", mrays_per_s(r.rays, r.sorted_time->median_ms));
+                std::snprintf(buf, sizeof buf, "| %s | %s | %zu | %s | %.2f | %.2f-%.2f | %.3f | %s | %.1f | %.1f | %.1f | %.1f | %s | %s |\n",
                               name.c_str(), ray_kind_name(r.kind), r.rays, r.accel.c_str(),
                               mrays_per_s(r.rays, r.time.median_ms), mrays_per_s(r.rays, r.time.max_ms),
-                              mrays_per_s(r.rays, r.time.min_ms), r.ratio_vs_embree, r.nodes_per_ray, r.tris_per_ray,
+                              mrays_per_s(r.rays, r.time.min_ms), r.ratio_vs_embree, sorted, r.nodes_per_ray, r.tris_per_ray,
                               r.build_ms, double(r.bytes) / 1048576.0, r.sah_cost ? num(*r.sah_cost).c_str() : "-",
-                              r.valid ? "yes" : "**WRONG**");
+                              r.valid && r.sorted_valid ? "yes" : "**WRONG**");
                 m << buf;
             }
         }

@@ -48,6 +48,7 @@ struct BenchOptions {
     size_t random_rays = size_t(1) << 18;
     int repeats = 5;
     size_t count_sample = 20000;     // rays per set whose nodes and triangles are counted on the CPU
+    bool sorted = true;              // also trace secondary and random rays in Morton order
     BuildOptions build;
     uint64_t seed = 1;
 };
@@ -81,6 +82,12 @@ struct BenchRow {
     RayKind kind = RayKind::Primary;
     size_t rays = 0;
     Timing time;
+    // Secondary and random rays only: the same rays in morton_order
+    // (trace/ray_order.h), sorted on the CPU in `sort_ms`, traced in
+    // `sorted_time`; their hits, put back in ray order, are validated too.
+    std::optional<Timing> sorted_time;
+    double sort_ms = 0.0;
+    bool sorted_valid = true;
     double ratio_vs_embree = 0.0;    // our median Mrays/s over Embree rtcIntersect1/rtcOccluded1 (robust)
     double nodes_per_ray = 0.0;      // interior nodes (grid: cells) visited, mean over the counted sample
     double tris_per_ray = 0.0;       // triangles tested
