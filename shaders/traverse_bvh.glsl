@@ -9,6 +9,23 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
     return intersect_triangle(r, triangles[i].v0, triangles[i].v1, triangles[i].v2, tmax, t, u, v);
 }
 
+// Pops the nearest pending child that can still hold a closer hit into cur,
+// or ends the walk (returns true) when none is left. A macro, not a function:
+// GLSL passes arrays by copy.
+#define CANOPY_POP_OR_RETURN()                                              \
+    {                                                                       \
+        bool found = false;                                                 \
+        while (sp > 0) {                                                    \
+            --sp;                                                           \
+            if (kAnyHit || stack_t[sp] <= padded(best)) {                   \
+                cur_index = stack_index[sp]; cur_count = stack_count[sp];   \
+                found = true;                                               \
+                break;                                                      \
+            }                                                               \
+        }                                                                   \
+        if (!found) return true;                                            \
+    }
+
 // Returns false when the walk did not end by itself: llvmpipe ends every loop
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
@@ -21,18 +38,12 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     float stack_t[kStackSize];
     int sp = 0;
     uint cur_index = 0u, cur_count = 0u;  // the root is always an interior node
+    // While-while (Aila and Laine 2009): each lane descends through interior
+    // nodes until it reaches a leaf, and only then tests triangles, so the
+    // lanes of a SIMD packet (lavapipe runs 8 rays as one) tend to test their
+    // leaves together. Each ray still visits its nodes in the same order.
     for (;;) {
-        bool descend = false;
-        if (cur_count > 0u) {
-            for (uint i = cur_index; i < cur_index + cur_count; ++i) {
-                float t, u, v;
-                if (intersect_leaf_triangle(r, i, best, t, u, v)) {
-                    best = t;
-                    hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v;
-                    if (kAnyHit) return true;
-                }
-            }
-        } else {
+        while (cur_count == 0u) {
             uint ai = nodes[cur_index].left_index, ac = nodes[cur_index].left_count;
             uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
             float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kInfinity;
@@ -56,21 +67,19 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
                     ++sp;
                 }
                 cur_index = ai; cur_count = ac;
-                descend = true;
+                continue;
+            }
+            CANOPY_POP_OR_RETURN();
+        }
+        for (uint i = cur_index; i < cur_index + cur_count; ++i) {
+            float t, u, v;
+            if (intersect_leaf_triangle(r, i, best, t, u, v)) {
+                best = t;
+                hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v;
+                if (kAnyHit) return true;
             }
         }
-        if (descend) continue;
-        // Pop the nearest pending child that can still hold a closer hit.
-        bool found = false;
-        while (sp > 0) {
-            --sp;
-            if (kAnyHit || stack_t[sp] <= padded(best)) {
-                cur_index = stack_index[sp]; cur_count = stack_count[sp];
-                found = true;
-                break;
-            }
-        }
-        if (!found) return true;
+        CANOPY_POP_OR_RETURN();
     }
     return false;
 }
