@@ -90,16 +90,21 @@ TEST_P(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
     check(scene.soup, rays, rays.size() * 9 / 10, "cornell primary", kPrimaryTolerance);
 }
 
-TEST_P(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
-    TriangleSoup soup;
-    add_terrain(soup, 224, 0);  // 100,352 triangles
-    ASSERT_GE(soup.size(), 100000u);
-    Camera cam;  // above the terrain, looking down at 45 degrees
+// Above add_terrain's unit square, looking down at 45 degrees.
+Camera terrain_camera() {
+    Camera cam;
     cam.eye = glm::vec3(0.5f, 0.7f, 1.2f);
     cam.forward = glm::normalize(glm::vec3(0.0f, -0.7f, -0.7f));
     cam.up = glm::normalize(glm::vec3(0.0f, 0.7f, -0.7f));
     cam.yfov = 0.9f;
-    const std::vector<Ray> rays = camera_rays(*ctx_, cam, 400, 300);
+    return cam;
+}
+
+TEST_P(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
+    TriangleSoup soup;
+    add_terrain(soup, 224, 0);  // 100,352 triangles
+    ASSERT_GE(soup.size(), 100000u);
+    const std::vector<Ray> rays = camera_rays(*ctx_, terrain_camera(), 400, 300);
     check(soup, rays, rays.size() / 2, "terrain 100k primary", kPrimaryTolerance);
     check(soup, test::mixed_rays(soup, 100000, 21), 40000, "terrain 100k incoherent", kIncoherentTolerance, true);
 }
@@ -186,12 +191,7 @@ TEST_P(GpuTracerTest, ByAddressKernelsMatchEmbree) {
     ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true, true});
     TriangleSoup soup;
     add_terrain(soup, 224, 0);
-    Camera cam;
-    cam.eye = glm::vec3(0.5f, 0.7f, 1.2f);
-    cam.forward = glm::normalize(glm::vec3(0.0f, -0.7f, -0.7f));
-    cam.up = glm::normalize(glm::vec3(0.0f, 0.7f, -0.7f));
-    cam.yfov = 0.9f;
-    const std::vector<Ray> rays = camera_rays(*ctx_, cam, 320, 240);
+    const std::vector<Ray> rays = camera_rays(*ctx_, terrain_camera(), 320, 240);
     check(soup, rays, rays.size() / 2, "by address: terrain primary", kPrimaryTolerance);
     check(soup, test::mixed_rays(soup, 50000, 22), 20000, "by address: terrain incoherent", kIncoherentTolerance, true);
     check_any_hit(*ctx_, soup, random_segments(soup, 50000, 73), GetParam(), "by address: terrain segments");
