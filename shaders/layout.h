@@ -163,6 +163,11 @@ CANOPY_CONST(uint, kSpecShadows, 1u);      // bool: lights are tested for occlus
 CANOPY_CONST(uint, kSpecReflections, 2u);  // bool: the scene has mirrors, reflection rays are spawned
 CANOPY_CONST(uint, kSpecMaxDepth, 3u);     // uint: reflection rays end at this depth
 CANOPY_CONST(uint, kSpecWritePixels, 5u);  // bool: one wave is all there is, shade writes the final pixels
+CANOPY_CONST(uint, kSpecPackedStack, 6u);  // bool, trace_bvh: a stack entry is one uint, index << 6 | count
+// The packed stack holds a child as index << kPackedCountBits | count; the
+// host picks it when every index is below 2^(32 - kPackedCountBits) and every
+// leaf holds fewer than 2^kPackedCountBits triangles.
+CANOPY_CONST(uint, kPackedCountBits, 6u);
 
 // Push constants of camera.comp. The kernel writes the rays of pixels
 // [first_pixel, first_pixel + count) (row-major, row 0 at the top) to ray

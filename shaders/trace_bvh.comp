@@ -10,6 +10,7 @@
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
+layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 
 layout(local_size_x = kGroupSize) in;
 

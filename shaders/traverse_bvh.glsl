@@ -1,7 +1,7 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
 // child first; with kAnyHit, farther child first, ending at the first hit
 // found; the includer
-// declares `nodes`, `triangles` and kAnyHit. Mirrors trace_cpu in
+// declares `nodes`, `triangles`, kAnyHit and kPackedStack. Mirrors trace_cpu in
 // src/accel/cpu_traversal.cpp.
 
 // Reads one triangle's vertices field by field (no struct copies; see layout.h).
@@ -18,7 +18,9 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
         while (sp > 0) {                                                    \
             --sp;                                                           \
             if (kAnyHit || stack_t[sp] <= padded(best)) {                   \
-                cur_index = stack_index[sp]; cur_count = stack_count[sp];   \
+                cur_index = kPackedStack ? stack_index[sp] >> kPackedCountBits : stack_index[sp]; \
+                cur_count = kPackedStack ? stack_index[sp] & ((1u << kPackedCountBits) - 1u)      \
+                                         : stack_count[sp];                                        \
                 found = true;                                               \
                 break;                                                      \
             }                                                               \
@@ -60,7 +62,13 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             }
             if (at < kInfinity) {
                 if (bt < kInfinity) {
-                    stack_index[sp] = bi; stack_count[sp] = bc;
+                    // Packed (layout.h): one scattered store per push, not two
+                    // (the host packs closest-hit walks only; see GpuTracer).
+                    if (kPackedStack) {
+                        stack_index[sp] = (bi << kPackedCountBits) | bc;
+                    } else {
+                        stack_index[sp] = bi; stack_count[sp] = bc;
+                    }
                     // Any-hit: best never shrinks before the walk ends, so a
                     // pushed child is never pruned and its entry need not be kept.
                     if (!kAnyHit) stack_t[sp] = bt;

@@ -44,8 +44,10 @@ protected:
                double tolerance, bool grazing_aware = false) {
         const std::string what = std::string(accel_name(GetParam())) + ", " + name;
         GpuTracer gpu(*ctx_, soup, GetParam());
-        // Scene buffers this small fit a descriptor: by address only when forced.
+        // Scene buffers this small fit a descriptor: by address only when forced;
+        // and every BVH built with the default leaf size packs its stack.
         EXPECT_EQ(gpu.by_address(), ctx_->by_address(0)) << what;
+        EXPECT_EQ(gpu.packed_stack(), GetParam() != Accel::Grid) << what;
         EmbreeTracer embree(soup);
         CpuTracer cpu(gpu.structure());
         const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
@@ -295,6 +297,29 @@ TEST_P(GpuTracerTest, AllTrianglesInOneAxisPlane) {
 TEST_P(GpuTracerTest, ThousandsOfDuplicateTriangles) {
     const TriangleSoup soup = test::with_duplicates(2000, 4000, 65);
     check(soup, test::mixed_rays(soup, 100000, 66), 30000, "duplicates", kIncoherentTolerance, true);
+}
+
+// Leaves of 64 or more triangles do not fit the packed stack entry: the
+// kernel's unpacked variant traces them, with the same answers.
+TEST(GpuTracerPackedStack, LeavesTooLargeForIt) {
+    gpu::Context ctx(gpu::ContextOptions{-1, true});
+    const TriangleSoup soup = test::with_duplicates(2000, 4000, 67);
+    const std::vector<Ray> rays = test::mixed_rays(soup, 50000, 68);
+    const std::vector<Hit> e = EmbreeTracer(soup).trace(rays);
+    BuildOptions big;
+    big.sah.max_leaf_size = 200;
+    big.lbvh.max_leaf_size = 200;
+    for (Accel a : {Accel::Sah, Accel::Lbvh}) {
+        GpuTracer gpu(ctx, soup, a, big);
+        ASSERT_FALSE(gpu.packed_stack()) << accel_name(a);
+        const std::vector<Hit> g = gpu.trace(rays), c = CpuTracer(gpu.structure()).trace(rays);
+        const test::Agreement vs_cpu = test::compare_hits(rays, c, g, 0.0);
+        EXPECT_EQ(vs_cpu.hit_miss_differ + vs_cpu.id_differ_not_tie + vs_cpu.t_differ, 0u) << vs_cpu.summary();
+        const test::Agreement vs_embree = test::compare_hits(rays, e, g, kIncoherentTolerance, &soup, true);
+        EXPECT_GE(vs_embree.hit_miss_agreement(), kHitMissAgreement) << vs_embree.summary();
+        EXPECT_GT(vs_embree.hits, 10000u);
+    }
+    EXPECT_EQ(ctx.validation_messages(), 0u) << (ctx.messages().empty() ? "" : ctx.messages()[0]);
 }
 
 TEST_P(GpuTracerTest, TeapotInAStadium) {

@@ -32,6 +32,13 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure) : ctx_(ctx), struct
     const size_t triangle_bytes = (bvh ? bvh->triangles.size() : grid->triangles.size()) * sizeof(gl::GpuTriangle);
     // The by-address kernel only where a descriptor cannot hold the buffers (layout.h).
     by_address_ = ctx.by_address(node_bytes) || ctx.by_address(triangle_bytes);
+    if (bvh) {  // the packed stack where every reference fits it (layout.h)
+        const size_t index_limit = size_t(1) << (32 - gl::kPackedCountBits);
+        uint32_t max_count = 0;
+        for (const gl::GpuBvhNode& n : bvh->nodes) max_count = std::max({max_count, n.left_count, n.right_count});
+        packed_stack_ = bvh->nodes.size() < index_limit && bvh->triangles.size() < index_limit &&
+                        max_count < (1u << gl::kPackedCountBits);
+    }
     const auto access = by_address_ ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor;
     nodes_ = std::make_unique<gpu::Buffer>(ctx, node_bytes, bvh ? "the BVH node buffer" : "the grid buffer", access);
     triangles_ = std::make_unique<gpu::Buffer>(ctx, triangle_bytes, "the triangle buffer", access);
@@ -52,7 +59,12 @@ std::string GpuTracer::kernel_name() const {
 gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
     std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[query == Query::Any ? 1 : 0];
     if (!p) {
-        const std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
+        std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
+        // Packed for closest hits only: measured on lavapipe (dragon, fastest of 8
+        // alternating runs) -7% primary, -8% random, -6% LBVH primary, but +3-4%
+        // for any-hit shadow rays, which keep no entry distances anyway.
+        const bool packed = packed_stack_ && query == Query::Closest;
+        if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed ? 1u : 0u});
         const std::span<const uint32_t> spirv =
             structure_.bvh() ? (by_address_ ? shaders::trace_bvh_by_address() : shaders::trace_bvh())
                              : (by_address_ ? shaders::trace_grid_by_address() : shaders::trace_grid());

@@ -53,6 +53,10 @@ public:
     // kernel reaches them by device address (shaders/layout.h), and its name:
     // trace_bvh or trace_grid, with "_by_address" then.
     bool by_address() const { return by_address_; }
+    // Whether the BVH kernel's closest-hit stack entries are packed into one
+    // uint (every index below 2^26 and every leaf below 64 triangles;
+    // shaders/layout.h). The any-hit kernel never packs: it is faster unpacked.
+    bool packed_stack() const { return packed_stack_; }
     std::string kernel_name() const;
     // Whether the pipeline for `query` has been created (by a trace of that kind).
     bool has_pipeline(Query query) const { return pipelines_[query == Query::Any ? 1 : 0] != nullptr; }
@@ -63,6 +67,7 @@ private:
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
+    bool packed_stack_ = false;
     gpu::ComputePipeline& pipeline(Query query);
     std::unique_ptr<gpu::ComputePipeline> pipelines_[2];  // by Query
 };
