@@ -41,7 +41,8 @@ def main():
     series.append(("Embree rtcIntersect1", "#555555", embree, "mrays_s"))
     series.append(("Embree rtcIntersect8", "#aaaaaa", embree, "mrays_s_packet8"))
 
-    fig, axes = plt.subplots(len(scenes), 1, figsize=(10, 3.2 * len(scenes)), squeeze=False)
+    height = 3.0 * len(scenes) + 0.8  # inches: a panel per scene, and a band for the title and legend
+    fig, axes = plt.subplots(len(scenes), 1, figsize=(10, height), squeeze=False)
     width = 0.8 / len(series)
     for ax, scene in zip(axes[:, 0], scenes):
         present = [k for k in kinds if embree(scene, k)]
@@ -64,9 +65,11 @@ def main():
         ax.set_yscale("log")
         ax.set_title(os.path.basename(scene), fontsize=10)
         ax.grid(axis="y", which="both", alpha=0.3)
-    axes[0, 0].legend(fontsize=8, ncol=3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    top = 1.0 - 0.8 / height
+    fig.legend(handles, labels, loc="upper center", ncol=len(series), fontsize=8, bbox_to_anchor=(0.5, 1.0 - 0.35 / height))
     fig.suptitle("canopy bench on " + report["device"] + " (hatched red: hits differ from Embree's)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, top))
     fig.savefig(sys.argv[2], dpi=100)
 
 
