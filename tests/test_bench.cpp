@@ -20,13 +20,8 @@
 namespace canopy {
 namespace {
 
-class BenchTest : public ::testing::Test {
+class BenchTest : public test::VulkanTest<> {
 protected:
-    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
-    void TearDown() override {
-        ASSERT_TRUE(ctx_->validation_enabled());
-        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
-    }
     static BenchOptions small() {
         BenchOptions o;
         o.width = 96;
@@ -36,7 +31,6 @@ protected:
         o.count_sample = 500;
         return o;
     }
-    std::unique_ptr<gpu::Context> ctx_;
 };
 
 TEST_F(BenchTest, RaySetsAreWhatTheyClaim) {

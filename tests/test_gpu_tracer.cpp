@@ -30,13 +30,8 @@ constexpr double kIncoherentTolerance = 1e-5;
 
 // Every test runs for each of our structures; Embree and the CPU reference
 // traversal of the same structure are the references.
-class GpuTracerTest : public ::testing::TestWithParam<Accel> {
+class GpuTracerTest : public test::VulkanTest<::testing::TestWithParam<Accel>> {
 protected:
-    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
-    void TearDown() override {
-        ASSERT_TRUE(ctx_->validation_enabled());
-        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
-    }
 
     // GPU vs Embree by the project's rule, and GPU vs the CPU reference of the
     // same structure, which runs the same algorithm and so must agree as closely.
@@ -70,7 +65,6 @@ protected:
         EXPECT_GE(vs_embree.hits, min_hits) << what << ": too few hits for the comparison to mean much";
     }
 
-    std::unique_ptr<gpu::Context> ctx_;
 };
 
 // The harness itself: misuse must be reported, or "no messages" proves nothing.

@@ -24,14 +24,8 @@
 namespace canopy {
 namespace {
 
-class Limits : public ::testing::Test {
+class Limits : public test::VulkanTest<> {
 protected:
-    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
-    void TearDown() override {
-        ASSERT_TRUE(ctx_->validation_enabled());
-        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
-    }
-    std::unique_ptr<gpu::Context> ctx_;
 };
 
 // `call` throws GpuError whose message contains every one of `needles`.

@@ -259,13 +259,8 @@ Scene gap_scene(float s, float gap) {
 
 // ---------------------------------------------------------------------------
 
-class RendererTest : public ::testing::Test {
+class RendererTest : public test::VulkanTest<> {
 protected:
-    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
-    void TearDown() override {
-        ASSERT_TRUE(ctx_->validation_enabled());
-        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
-    }
 
     RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
                              const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr) {
@@ -282,7 +277,6 @@ protected:
         return st;
     }
 
-    std::unique_ptr<gpu::Context> ctx_;
 };
 
 // 1a. No lights, no mirrors: one wave of W*H primary rays and nothing else;

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <random>
 #include <sstream>
 #include <string>
@@ -27,6 +28,7 @@
 #include "accel/bvh.h"
 #include "accel/cpu_traversal.h"
 #include "accel/ray.h"
+#include "gpu/context.h"
 #include "render/image_io.h"
 #include "trace/compare.h"
 #include "scene/triangle_soup.h"
@@ -270,5 +272,19 @@ inline size_t differing_pixels(const Image& a, const Image& b, int tolerance) {
         }
     return n;
 }
+
+// A fixture with a Vulkan context under the validation layer: every test
+// fails on any message the layer reports. `Base` is ::testing::Test or a
+// parameterised TestWithParam<...>.
+template <class Base = ::testing::Test>
+class VulkanTest : public Base {
+protected:
+    void SetUp() override { ctx_ = std::make_unique<gpu::Context>(gpu::ContextOptions{-1, true}); }
+    void TearDown() override {
+        ASSERT_TRUE(ctx_->validation_enabled());
+        EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
+    }
+    std::unique_ptr<gpu::Context> ctx_;
+};
 
 }  // namespace canopy::test
