@@ -1,6 +1,5 @@
 #include "gpu/buffer.h"
 
-#include <cstdio>
 #include <cstring>
 #include <string>
 
@@ -14,12 +13,6 @@ struct Allocation {
     VkDeviceSize bytes = 0;
     bool host_visible = false;
 };
-
-std::string mib(VkDeviceSize bytes) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.1f MiB", double(bytes) / (1024.0 * 1024.0));
-    return buf;
-}
 
 Allocation allocate(Context& ctx, VkDeviceSize bytes, bool want_host, bool addressable, const std::string& what) {
     Allocation a;
@@ -58,7 +51,7 @@ Allocation allocate(Context& ctx, VkDeviceSize bytes, bool want_host, bool addre
         ctx.release_memory(type, req.size);
         if (r == VK_ERROR_OUT_OF_DEVICE_MEMORY || r == VK_ERROR_OUT_OF_HOST_MEMORY)
             throw GpuError("out of " + std::string(r == VK_ERROR_OUT_OF_HOST_MEMORY ? "host" : "device") +
-                           " memory allocating " + what + " (" + mib(req.size) + ")");
+                           " memory allocating " + what + " (" + mib_text(req.size) + ")");
         check(r, "vkAllocateMemory");
     }
     a.type = type;
@@ -79,8 +72,8 @@ void free_allocation(Context& ctx, Allocation& a) {
 Buffer::Buffer(Context& ctx, VkDeviceSize bytes, const char* what, Access access) : ctx_(&ctx) {
     const std::string name = what;
     auto too_big = [&](VkDeviceSize limit, const char* limit_name) {
-        throw GpuError(name + " needs " + std::to_string(bytes) + " bytes (" + mib(bytes) + "), more than this device's " +
-                       limit_name + " of " + std::to_string(limit) + " (" + mib(limit) + ")");
+        throw GpuError(name + " needs " + std::to_string(bytes) + " bytes (" + mib_text(bytes) + "), more than this device's " +
+                       limit_name + " of " + std::to_string(limit) + " (" + mib_text(limit) + ")");
     };
     if (access == Access::Descriptor) {
         const VkDeviceSize limit = ctx.properties().limits.maxStorageBufferRange;

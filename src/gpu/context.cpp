@@ -23,12 +23,6 @@ bool has_device_addresses(VkPhysicalDevice pd) {
     return f12.bufferDeviceAddress == VK_TRUE;
 }
 
-std::string mib(VkDeviceSize bytes) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.1f MiB", double(bytes) / (1024.0 * 1024.0));
-    return buf;
-}
-
 const char* result_name(VkResult r) {
     switch (r) {
         case VK_ERROR_OUT_OF_HOST_MEMORY: return "VK_ERROR_OUT_OF_HOST_MEMORY";
@@ -116,6 +110,12 @@ DeviceInfo info_of(VkPhysicalDevice pd) {
 }
 
 }  // namespace
+
+std::string mib_text(VkDeviceSize bytes) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.1f MiB", double(bytes) / (1024.0 * 1024.0));
+    return buf;
+}
 
 void check(VkResult result, const char* call) {
     if (result == VK_SUCCESS) return;
@@ -276,8 +276,8 @@ void Context::reserve_memory(uint32_t type, VkDeviceSize bytes, const std::strin
     const uint32_t heap = memory_.memoryTypes[type].heapIndex;
     const VkDeviceSize size = memory_.memoryHeaps[heap].size;
     if (bytes > size || heap_used_[heap] > size - bytes)
-        throw GpuError(what + " (" + mib(bytes) + ") does not fit in the device's memory: its heap " +
-                       std::to_string(heap) + " holds " + mib(size) + " and " + mib(heap_used_[heap]) +
+        throw GpuError(what + " (" + mib_text(bytes) + ") does not fit in the device's memory: its heap " +
+                       std::to_string(heap) + " holds " + mib_text(size) + " and " + mib_text(heap_used_[heap]) +
                        " of it is already in use (the scene is too large for this device)");
     heap_used_[heap] += bytes;
 }
@@ -285,7 +285,7 @@ void Context::reserve_memory(uint32_t type, VkDeviceSize bytes, const std::strin
 void Context::check_fits(VkDeviceSize bytes, const std::string& what) const {
     const VkDeviceSize heap = device_memory_bytes();
     if (bytes > heap)
-        throw GpuError(what + " need at least " + mib(bytes) + " of device memory, more than the " + mib(heap) +
+        throw GpuError(what + " need at least " + mib_text(bytes) + " of device memory, more than the " + mib_text(heap) +
                        " this device has (the scene is too large for this device)");
 }
 

@@ -32,6 +32,9 @@ struct DeviceLostError : GpuError {
 // (DeviceLostError for VK_ERROR_DEVICE_LOST).
 void check(VkResult result, const char* call);
 
+// "12.5 MiB": a size in the messages about device memory.
+std::string mib_text(VkDeviceSize bytes);
+
 struct ContextOptions {
     int device = -1;          // index into list_devices(); -1 picks discrete > integrated > CPU
     // Khronos validation layer; every warning or error it reports is counted

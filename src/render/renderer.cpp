@@ -189,11 +189,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     const size_t n = size_t(options.width) * size_t(options.height);
 
     // Before the build: the triangles alone must fit in device memory.
-    const size_t tri_bytes = options.accel == Accel::Embree ? 0 : sizeof(gl::GpuTriangle);
-    ctx.check_fits(VkDeviceSize(scene.soup.size()) * (tri_bytes + sizeof(gl::GpuShadeTriangle)),
-                   "the scene's " + std::to_string(scene.soup.size()) + " triangles (" +
-                       (tri_bytes ? std::to_string(tri_bytes) + " bytes each to trace, " : std::string()) +
-                       std::to_string(sizeof(gl::GpuShadeTriangle)) + " to shade)");
+    check_triangles_fit(ctx, scene.soup.size(), options.accel != Accel::Embree, true);
     WaveTracer tracer(ctx, scene, options);
     st.build_ms = tracer.build_ms();
     st.gpu_timed = tracer.gpu_timed();

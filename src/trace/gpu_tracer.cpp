@@ -6,14 +6,27 @@
 
 namespace canopy {
 
+void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool shaded) {
+    std::string per_triangle;
+    VkDeviceSize bytes = 0;
+    if (traced) {
+        per_triangle = std::to_string(sizeof(gl::GpuTriangle)) + " bytes each to trace";
+        bytes += sizeof(gl::GpuTriangle);
+    }
+    if (shaded) {
+        per_triangle += (traced ? ", " : "") + std::to_string(sizeof(gl::GpuShadeTriangle)) + " bytes each to shade";
+        bytes += sizeof(gl::GpuShadeTriangle);
+    }
+    ctx.check_fits(VkDeviceSize(triangles) * bytes,
+                   "the scene's " + std::to_string(triangles) + " triangles (" + per_triangle + ")");
+}
+
 namespace {
 
 // The structure, built only once the device is known to have room for the
 // triangles (the build of a scene that cannot fit would be wasted time).
 Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options) {
-    ctx.check_fits(VkDeviceSize(soup.size()) * sizeof(gl::GpuTriangle),
-                   "the scene's " + std::to_string(soup.size()) + " triangles (" +
-                       std::to_string(sizeof(gl::GpuTriangle)) + " bytes each to trace)");
+    check_triangles_fit(ctx, soup.size(), true, false);
     return build_structure(soup, accel, options);
 }
 

@@ -17,6 +17,11 @@
 
 namespace canopy {
 
+// Throws GpuError, before any structure is built, when `triangles` triangles
+// alone need more device memory than the device has: sizeof(GpuTriangle) each
+// when `traced` by our kernels, sizeof(GpuShadeTriangle) each when `shaded`.
+void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool shaded);
+
 class GpuTracer : public Tracer {
 public:
     GpuTracer(gpu::Context& ctx, Structure structure);
