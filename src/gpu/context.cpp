@@ -318,7 +318,9 @@ void Context::submit_and_wait(const std::function<void(VkCommandBuffer)>& record
         s.pCommandBuffers = &cmd;
         check(vkResetFences(device_, 1, &fence_), "vkResetFences");
         check(vkQueueSubmit(queue_, 1, &s, fence_), "vkQueueSubmit");
-        const VkResult waited = vkWaitForFences(device_, 1, &fence_, VK_TRUE, uint64_t(timeout_s_ * 1e9));
+        // (Clamped: a timeout beyond 2^64 ns would overflow the conversion.)
+        const VkResult waited =
+            vkWaitForFences(device_, 1, &fence_, VK_TRUE, uint64_t(std::min(timeout_s_ * 1e9, 1.8e19)));
         if (waited == VK_TIMEOUT) {
             g_device_lost = true;
             char text[200];
