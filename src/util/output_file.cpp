@@ -41,11 +41,12 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
     // mkstemp: a fresh name in the target's folder, so the rename cannot cross
     // file systems and two writers never share a temporary.
     std::string tmp = (folder_of(path) / (fs::path(path).filename().string() + ".tmp-XXXXXX")).string();
-    const int fd = ::mkstemp(tmp.data());
+    int fd = ::mkstemp(tmp.data());
     if (fd < 0) throw InputError(path + ": cannot write (" + std::strerror(errno) + ")");
+    // Any failure removes the temporary (closing it first while it is open).
     auto fail = [&](const char* step) {
         const std::string reason = std::strerror(errno);
-        ::close(fd);
+        if (fd >= 0) ::close(fd);
         ::unlink(tmp.c_str());
         throw InputError(path + ": cannot write (" + step + ": " + reason + ")");
     };
@@ -64,16 +65,10 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
     const mode_t mask = ::umask(0);
     ::umask(mask);
     if (::fchmod(fd, 0666 & ~mask) != 0) fail("chmod");
-    if (::close(fd) != 0) {
-        const std::string reason = std::strerror(errno);
-        ::unlink(tmp.c_str());
-        throw InputError(path + ": cannot write (close: " + reason + ")");
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        const std::string reason = std::strerror(errno);
-        ::unlink(tmp.c_str());
-        throw InputError(path + ": cannot write (rename: " + reason + ")");
-    }
+    const int closed = ::close(fd);
+    fd = -1;
+    if (closed != 0) fail("close");
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) fail("rename");
 }
 
 }  // namespace canopy
