@@ -96,11 +96,9 @@ size_t origin_on_surface_disagreements(const std::vector<Ray>& rays, const std::
     for (size_t i = 0; i < rays.size(); ++i) {
         if (is_hit(a[i]) == is_hit(b[i])) continue;
         const Hit& h = is_hit(a[i]) ? a[i] : b[i];
-        const Ray& r = rays[i];
-        const double scale = std::max({std::fabs(double(r.origin.x)), std::fabs(double(r.origin.y)),
-                                       std::fabs(double(r.origin.z)), 1e-30});
-        const double len = std::sqrt(double(r.dir.x) * r.dir.x + double(r.dir.y) * r.dir.y + double(r.dir.z) * r.dir.z);
-        n += double(h.t) * len <= 1e-5 * scale;
+        const glm::dvec3 o(origin(rays[i])), d(direction(rays[i]));
+        const double scale = std::max({std::fabs(o.x), std::fabs(o.y), std::fabs(o.z), 1e-30});
+        n += double(h.t) * glm::length(d) <= 1e-5 * scale;
     }
     return n;
 }
@@ -284,7 +282,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
                           scene.name.c_str(), row.accel.c_str(), ray_kind_name(set.kind),
                           mrays_per_s(row.rays, row.time.median_ms), mrays_per_s(row.rays, row.time.max_ms),
                           mrays_per_s(row.rays, row.time.min_ms), row.ratio_vs_embree, row.nodes_per_ray,
-                          row.tris_per_ray, row.valid ? "" : " -- WRONG: hits differ from Embree's");
+                          row.tris_per_ray, row.valid ? "" : " -- WRONG: its hits fail the validation");
             say(line);
             if (row.sorted_time) {
                 std::snprintf(line, sizeof line, "  in Morton order: %.3f Mrays/s (%.2f x unsorted; the sort: %.1f ms on the CPU)%s",
