@@ -39,12 +39,17 @@ endif()
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
-# Each entry is NAME[:SOURCE:DEFINE]: kernel NAME compiled from SOURCE.comp
-# with -DDEFINE (the by-address variants; shaders/layout.h says why).
+# Each entry is NAME[:SOURCE:DEFINE[,DEFINE...]]: kernel NAME compiled from
+# SOURCE.comp with -DDEFINE each (the by-address variants, shaders/layout.h
+# says why; the contracted ones, without `precise`, src/accel/accuracy.h).
 set(KERNELS camera trace_bvh trace_grid shade resolve finish_image
     trace_bvh_by_address:trace_bvh:CANOPY_BY_ADDRESS
     trace_grid_by_address:trace_grid:CANOPY_BY_ADDRESS
-    shade_by_address:shade:CANOPY_BY_ADDRESS)
+    shade_by_address:shade:CANOPY_BY_ADDRESS
+    trace_bvh_contracted:trace_bvh:CANOPY_CONTRACTED
+    trace_grid_contracted:trace_grid:CANOPY_CONTRACTED
+    trace_bvh_contracted_by_address:trace_bvh:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED
+    trace_grid_contracted_by_address:trace_grid:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED)
 set(EMBEDDED_SOURCES)
 foreach(entry ${KERNELS})
   string(REPLACE ":" ";" parts "${entry}")
@@ -54,8 +59,11 @@ foreach(entry ${KERNELS})
   set(defines)
   if(nparts GREATER 1)
     list(GET parts 1 source)
-    list(GET parts 2 define)
-    set(defines -D${define})
+    list(GET parts 2 define_list)
+    string(REPLACE "," ";" define_list "${define_list}")
+    foreach(define ${define_list})
+      list(APPEND defines -D${define})
+    endforeach()
   endif()
   set(spv ${CMAKE_BINARY_DIR}/shaders/${kernel}.spv)
   set(cpp ${CMAKE_BINARY_DIR}/shaders/embedded_${kernel}.cpp)
@@ -90,6 +98,7 @@ add_library(canopy_lib STATIC
   src/accel/cpu_traversal.cpp
   src/accel/stats.cpp
   src/accel/structure.cpp
+  src/accel/accuracy.cpp
   src/gpu/context.cpp
   src/gpu/buffer.cpp
   src/gpu/pipeline.cpp

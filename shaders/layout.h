@@ -168,6 +168,17 @@ CANOPY_CONST(uint, kSpecPackedStack, 6u);  // bool, trace_bvh: a stack entry is 
 // host picks it when every index is below 2^(32 - kPackedCountBits) and every
 // leaf holds fewer than 2^kPackedCountBits triangles.
 CANOPY_CONST(uint, kPackedCountBits, 6u);
+// The accuracy knobs (src/accel/accuracy.h says what each value means).
+CANOPY_CONST(uint, kSpecTriangleTest, 7u);    // uint, trace kernels: kTriangle*
+CANOPY_CONST(uint, kSpecBoxTest, 8u);         // uint, trace kernels: kBox*
+CANOPY_CONST(uint, kSpecOriginMethod, 9u);    // uint, shade: kOriginBy*
+CANOPY_CONST(uint, kSpecOriginEpsilon, 10u);  // float, shade: the fixed epsilon of kOriginByEpsilon
+CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
+CANOPY_CONST(uint, kTriangleWatertight, 1u);
+CANOPY_CONST(uint, kBoxPlain, 0u);
+CANOPY_CONST(uint, kBoxRobust, 1u);
+CANOPY_CONST(uint, kOriginByEpsilon, 0u);
+CANOPY_CONST(uint, kOriginByOffset, 1u);
 
 // Push constants of camera.comp. The kernel writes the rays of pixels
 // [first_pixel, first_pixel + count) (row-major, row 0 at the top) to ray
@@ -210,6 +221,12 @@ CANOPY_GPU_STRUCT(RangeParams) {
 // rounding of (bound - origin) * inv_dir, so a ray that touches a box is never
 // missed (the false misses Ize 2013 shows).
 CANOPY_CONST(float, kBoxFarScale, 1.0f + 2.0f * (3.0f * 5.9604644775390625e-8f) / (1.0f - 3.0f * 5.9604644775390625e-8f));
+// The robust box test's far limit: a ray's tmax is clamped to kFarT, so no
+// arithmetic of the robust kernels meets an infinity (Vulkan lets a shader
+// assume none without SignedZeroInfNanPreserve), and a box the ray misses has
+// entry kMissT, finite too. Hits beyond 1e30 are not found in robust mode.
+CANOPY_CONST(float, kFarT, 1.0e30f);
+CANOPY_CONST(float, kMissT, 3.0e38f);
 
 // Descriptor bindings, one list per kernel.
 CANOPY_CONST(uint, kCameraBindingRays, 0u);

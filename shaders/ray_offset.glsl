@@ -32,3 +32,10 @@ vec3 offset_ray(vec3 p, vec3 n, float scale) {
     precise vec3 p_f = p + float_scale * n;
     return mix(p_i, p_f, lessThan(abs(p), vec3(near_zero)));
 }
+
+// A secondary ray's start in the includer's kOriginMethod (src/accel/accuracy.h):
+// offset_ray and t from 0, or the hit point itself and t from kOriginEpsilon
+// (scene units) along `dir`. Mirrors spawn_origin and spawn_tmin in
+// src/render/ray_offset.h.
+vec3 spawn_origin(vec3 p, vec3 n, float scale) { return kOriginMethod == kOriginByOffset ? offset_ray(p, n, scale) : p; }
+float spawn_tmin(vec3 dir) { return kOriginMethod == kOriginByOffset ? 0.0 : kOriginEpsilon / length(dir); }

@@ -28,6 +28,8 @@ layout(constant_id = kSpecShadows) const bool kShadows = false;
 layout(constant_id = kSpecReflections) const bool kReflections = false;
 layout(constant_id = kSpecMaxDepth) const uint kMaxDepth = 0u;
 layout(constant_id = kSpecWritePixels) const bool kWritePixels = false;
+layout(constant_id = kSpecOriginMethod) const uint kOriginMethod = kOriginByOffset;
+layout(constant_id = kSpecOriginEpsilon) const float kOriginEpsilon = 1e-4;
 
 layout(std430, set = 0, binding = kShadeBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kShadeBindingHits) readonly buffer Hits { GpuHit hits[]; };
@@ -80,7 +82,7 @@ void main() {
         vec3 albedo = materials[m].diffuse.rgb + (mirror ? vec3(0.0) : materials[m].f0.rgb);
         color = weight * materials[m].emissive.rgb;
         vec3 p = hit_point(shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, hits[i].u, hits[i].v);
-        vec3 origin = offset_ray(p, n, range.origin_scale);
+        vec3 origin = spawn_origin(p, n, range.origin_scale);
         if (kLighting && !kShadows) {
             color += weight * kAmbient * albedo;
             for (uint k = 0u; k < range.lights; ++k) {
@@ -102,10 +104,11 @@ void main() {
                     for (uint k = 0u; k < range.lights; ++k) {
                         vec3 c, dir; float tmax;
                         if (!light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) continue;
+                        float t0 = spawn_tmin(dir);
                         shadow_rays[j].origin = origin;
-                        shadow_rays[j].tmin = 0.0;
+                        shadow_rays[j].tmin = t0;
                         shadow_rays[j].dir = dir;
-                        shadow_rays[j].tmax = tmax;
+                        shadow_rays[j].tmax = tmax <= 1.0 ? tmax - t0 : tmax;  // a point light's end moved in by epsilon too
                         shadow_light[j] = vec4(c, 0.0);
                         ++j;
                     }
@@ -119,9 +122,10 @@ void main() {
             vec3 w = weight * schlick(materials[m].f0.rgb, materials[m].f0.a, dot(n, v));
             if (max3(w) >= kMinPathWeight) {
                 uint j = atomicAdd(counters.reflection, 1u);
+                vec3 r = reflect(d, n);
                 next_rays[j].origin = origin;
-                next_rays[j].tmin = 0.0;
-                next_rays[j].dir = reflect(d, n);
+                next_rays[j].tmin = spawn_tmin(r);
+                next_rays[j].dir = r;
                 next_rays[j].tmax = kInfinity;
                 next_paths[j].weight = w;
                 next_paths[j].pixel = pixel;

@@ -10,6 +10,8 @@
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
+layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWatertight;
+layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
 
 layout(local_size_x = kGroupSize) in;
 

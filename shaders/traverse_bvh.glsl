@@ -1,7 +1,8 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
 // child first; with kAnyHit, farther child first, ending at the first hit
 // found; the includer
-// declares `nodes`, `triangles`, kAnyHit and kPackedStack. Mirrors trace_cpu in
+// declares `nodes`, `triangles`, kAnyHit, kPackedStack, kBoxTest and
+// kTriangleTest. Mirrors trace_cpu in
 // src/accel/cpu_traversal.cpp.
 
 // Reads one triangle's vertices field by field (no struct copies; see layout.h).
@@ -48,20 +49,20 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         while (cur_count == 0u) {
             uint ai = nodes[cur_index].left_index, ac = nodes[cur_index].left_count;
             uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
-            float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kInfinity;
-            float bt = bi != kInvalidChild ? intersect_box(r, nodes[cur_index].right_lo, nodes[cur_index].right_hi, best) : kInfinity;
+            float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kMissT;
+            float bt = bi != kInvalidChild ? intersect_box(r, nodes[cur_index].right_lo, nodes[cur_index].right_hi, best) : kMissT;
             // Closest hit: the nearer child first. Any hit: the farther child
             // first (one the ray misses last): a shadow ray starts on a surface
             // facing its light, where no occluder can be, and the boxes about
             // its origin are where a nearest-first walk spends its time.
-            bool swap = kAnyHit ? bt < kInfinity && (at < bt || at == kInfinity) : bt < at;
+            bool swap = kAnyHit ? bt < kMissT && (at < bt || at >= kMissT) : bt < at;
             if (swap) {
                 uint si = ai, sc = ac; float st = at;
                 ai = bi; ac = bc; at = bt;
                 bi = si; bc = sc; bt = st;
             }
-            if (at < kInfinity) {
-                if (bt < kInfinity) {
+            if (at < kMissT) {
+                if (bt < kMissT) {
                     // Packed (layout.h): one scattered store per push, not two
                     // (the host packs closest-hit walks only; see GpuTracer).
                     if (kPackedStack) {

@@ -2,7 +2,7 @@
 // "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987),
 // ending at the first hit found when kAnyHit; the includer declares `grid`
 // (GpuGridHeader), `grid_data` (cell_count + 1 offsets, then the refs),
-// `triangles` and kAnyHit. Mirrors trace_cpu(const FlatGrid&, const Ray&,
+// `triangles`, kAnyHit, kBoxTest and kTriangleTest. Mirrors trace_cpu(const FlatGrid&, const Ray&,
 // Query) in src/accel/grid_traversal.cpp operation by operation.
 //
 // The ray is clipped to the grid box, its entry point's cell found, and the
@@ -58,10 +58,16 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
     float dmax = max(abs(r.dir.x), max(abs(r.dir.y), abs(r.dir.z)));
     bvec3 frozen = lessThanEqual(abs(r.dir), vec3(1e-20 * dmax));
     vec3 inv = mix(1.0 / mix(r.dir, vec3(1.0), frozen), vec3(0.0), frozen);
-    precise vec3 t0 = (lo - r.org) * inv;
-    precise vec3 t1 = (hi - r.org) * inv;
-    vec3 enter3 = mix(min(t0, t1), vec3(-kInfinity), frozen);
-    vec3 leave3 = mix(max(t0, t1) * kBoxFarScale, vec3(kInfinity), frozen);
+    // Robust: (b - o) / dir, far side padded (as intersect_box); plain: FMA
+    // form, unpadded.
+    bool robust = kBoxTest == kBoxRobust;
+    precise vec3 t0_robust = (lo - r.org) * inv;
+    precise vec3 t1_robust = (hi - r.org) * inv;
+    vec3 oi = r.org * inv;
+    vec3 t0 = robust ? t0_robust : fma(lo, inv, -oi);
+    vec3 t1 = robust ? t1_robust : fma(hi, inv, -oi);
+    vec3 enter3 = mix(min(t0, t1), vec3(-kMissT), frozen);
+    vec3 leave3 = mix(max(t0, t1) * (robust ? kBoxFarScale : 1.0), vec3(kMissT), frozen);
     float t_enter = max(max(max(r.tmin, enter3.x), enter3.y), enter3.z);
     float t_leave = min(min(min(r.tmax, leave3.x), leave3.y), leave3.z);
     bvec3 outside = bvec3(frozen.x && (r.org.x < lo.x || r.org.x > hi.x), frozen.y && (r.org.y < lo.y || r.org.y > hi.y),
@@ -87,7 +93,7 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
     ivec3 step_dir = ivec3(mix(mix(vec3(-1.0), vec3(1.0), greaterThan(r.dir, vec3(0.0))), vec3(0.0), frozen));
     if (kAnyHit) step_dir = -step_dir;
     vec3 t_next = mix(key_sign * grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
-                      vec3(kInfinity), frozen);
+                      vec3(kMissT), frozen);
 
     uvec4 mail_a = uvec4(kNoHit), mail_b = uvec4(kNoHit);
     int max_steps = res.x + res.y + res.z + 3;

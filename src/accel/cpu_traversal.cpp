@@ -12,10 +12,10 @@ struct Entry {
 
 }  // namespace
 
-Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* counts) {
-    const RayPrep r(ray);
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* counts, const Accuracy& accuracy) {
+    const RayPrep r(ray, accuracy);
     Hit hit = miss();
-    float best = ray.tmax;
+    float best = r.tmax;
     Entry stack[gl::kStackSize];
     int sp = 0;
     Entry cur{0, 0, 0.0f};  // the root is always an interior node
@@ -34,16 +34,16 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* 
         } else {
             if (counts) ++counts->nodes;
             const gl::GpuBvhNode& n = bvh.nodes[cur.index];
-            Entry a{n.left_index, n.left_count, INFINITY}, b{n.right_index, n.right_count, INFINITY};
+            Entry a{n.left_index, n.left_count, gl::kMissT}, b{n.right_index, n.right_count, gl::kMissT};
             if (a.index != gl::kInvalidChild) a.t = intersect_box(r, to_glm(n.left_lo), to_glm(n.left_hi), best);
             if (b.index != gl::kInvalidChild) b.t = intersect_box(r, to_glm(n.right_lo), to_glm(n.right_hi), best);
             // Closest hit: nearer child first. Any hit: farther child first, away
             // from the surface a shadow ray starts on, where no occluder can be
             // (see shaders/traverse_bvh.glsl).
-            const bool swap = query == Query::Any ? b.t < INFINITY && (a.t < b.t || a.t == INFINITY) : b.t < a.t;
+            const bool swap = query == Query::Any ? b.t < gl::kMissT && (a.t < b.t || a.t >= gl::kMissT) : b.t < a.t;
             if (swap) std::swap(a, b);
-            if (a.t < INFINITY) {
-                if (b.t < INFINITY) stack[sp++] = b;
+            if (a.t < gl::kMissT) {
+                if (b.t < gl::kMissT) stack[sp++] = b;
                 cur = a;
                 continue;
             }
@@ -52,15 +52,15 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* 
         for (;;) {
             if (sp == 0) return hit;
             cur = stack[--sp];
-            if (cur.t <= padded(best)) break;
+            if (cur.t <= padded(r, best)) break;
         }
     }
 }
 
-Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray) {
-    const RayPrep r(ray);
+Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray, const Accuracy& accuracy) {
+    const RayPrep r(ray, accuracy);
     Hit hit = miss();
-    float best = ray.tmax;
+    float best = r.tmax;
     for (uint32_t id = 0; id < soup.size(); ++id) {
         const Triangle& tri = soup.triangles[id];
         float t, u, v;

@@ -3,6 +3,7 @@
 // tests hold every other tracer to.
 #pragma once
 
+#include "accel/accuracy.h"
 #include "accel/flatten.h"
 #include "accel/ray.h"
 
@@ -11,9 +12,12 @@ namespace canopy {
 // Stack-based closest hit, nearer child first, or any hit, farther child
 // first: the algorithm of shaders/traverse_bvh.glsl.
 // With `counts`, adds the interior nodes visited and triangles tested.
-Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr);
+// `accuracy` picks the box and triangle tests (its origin method is the
+// renderer's business).
+Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr,
+              const Accuracy& accuracy = {});
 
 // Every triangle, same triangle test: the definition of the right answer.
-Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray);
+Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray, const Accuracy& accuracy = {});
 
 }  // namespace canopy

@@ -4,6 +4,8 @@
 // triangle ids. Traced by 3D-DDA (Amanatides and Woo 1987).
 #pragma once
 
+#include "accel/accuracy.h"
+
 #include <cstdint>
 #include <vector>
 
@@ -58,6 +60,7 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup);
 
 // 3D-DDA closest (or any) hit over the flattened grid: the algorithm of
 // shaders/traverse_grid.glsl, operation by operation.
-Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr);
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr,
+              const Accuracy& accuracy = {});
 
 }  // namespace canopy

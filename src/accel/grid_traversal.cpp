@@ -20,8 +20,8 @@ float cell_plane(float lo, float hi, float cell_size, int res, int i) {
 
 }  // namespace
 
-Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts* counts) {
-    const RayPrep r(ray);
+Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts* counts, const Accuracy& accuracy) {
+    const RayPrep r(ray, accuracy);
     Hit hit = miss();
     float best = r.tmax;
     const gl::GpuGridHeader& h = grid.header;
@@ -31,7 +31,8 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts
 
     // Clip to the grid box. An axis the ray does not move along (|dir| at most
     // 1e-20 of its largest component) bounds nothing if the origin lies in its
-    // slab. The others use 1 / dir itself.
+    // slab. The others use 1 / dir itself: robust (b - o) / dir with the far
+    // side padded as in intersect_box, plain in FMA form unpadded.
     float t_enter = r.tmin, t_leave = r.tmax;
     const float dmax = std::max(std::fabs(r.dir[0]), std::max(std::fabs(r.dir[1]), std::fabs(r.dir[2])));
     bool frozen[3];
@@ -42,10 +43,11 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts
         if (frozen[a]) {
             if (r.org[a] < lo[a] || r.org[a] > hi[a]) return hit;
         } else {
-            const float t0 = (lo[a] - r.org[a]) * inv[a];
-            const float t1 = (hi[a] - r.org[a]) * inv[a];
+            const float oi = r.org[a] * inv[a];
+            const float t0 = r.robust_box ? (lo[a] - r.org[a]) * inv[a] : std::fma(lo[a], inv[a], -oi);
+            const float t1 = r.robust_box ? (hi[a] - r.org[a]) * inv[a] : std::fma(hi[a], inv[a], -oi);
             t_enter = std::max(t_enter, std::min(t0, t1));
-            t_leave = std::min(t_leave, std::max(t0, t1) * gl::kBoxFarScale);
+            t_leave = std::min(t_leave, std::max(t0, t1) * (r.robust_box ? gl::kBoxFarScale : 1.0f));
         }
     }
     if (!(t_enter <= t_leave)) return hit;
@@ -72,7 +74,7 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts
         cell[a] = int(f);
         if (frozen[a]) {
             step[a] = 0;
-            key[a] = INFINITY;
+            key[a] = gl::kMissT;
         } else {
             step[a] = (r.dir[a] > 0.0f) != reverse ? 1 : -1;
             const int plane = step[a] > 0 ? cell[a] + 1 : cell[a];

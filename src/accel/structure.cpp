@@ -63,9 +63,9 @@ Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOpti
     return s;
 }
 
-Hit trace_cpu(const Structure& s, const Ray& ray, Query query, TraversalCounts* counts) {
-    if (const FlatBvh* b = s.bvh()) return trace_cpu(*b, ray, query, counts);
-    return trace_cpu(*s.grid(), ray, query, counts);
+Hit trace_cpu(const Structure& s, const Ray& ray, Query query, TraversalCounts* counts, const Accuracy& accuracy) {
+    if (const FlatBvh* b = s.bvh()) return trace_cpu(*b, ray, query, counts, accuracy);
+    return trace_cpu(*s.grid(), ray, query, counts, accuracy);
 }
 
 }  // namespace canopy

@@ -42,6 +42,7 @@ struct Structure {
 Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOptions& options = {});
 
 // The CPU reference traversal of whichever structure it is.
-Hit trace_cpu(const Structure& s, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr);
+Hit trace_cpu(const Structure& s, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr,
+              const Accuracy& accuracy = {});
 
 }  // namespace canopy

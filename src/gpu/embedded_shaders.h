@@ -19,5 +19,11 @@ std::span<const uint32_t> finish_image();
 std::span<const uint32_t> trace_bvh_by_address();
 std::span<const uint32_t> trace_grid_by_address();
 std::span<const uint32_t> shade_by_address();
+// The trace kernels without `precise` (the Moller-Trumbore modes, which the
+// compiler may contract into FMAs; src/accel/accuracy.h).
+std::span<const uint32_t> trace_bvh_contracted();
+std::span<const uint32_t> trace_grid_contracted();
+std::span<const uint32_t> trace_bvh_contracted_by_address();
+std::span<const uint32_t> trace_grid_contracted_by_address();
 
 }  // namespace canopy::shaders

@@ -11,6 +11,8 @@
 
 #include <glm/glm.hpp>
 
+#include "accel/accuracy.h"
+
 namespace canopy {
 
 // p = (1-u-v) v0 + u v1 + v v2 (u, v weight v1 and v2: Embree's convention).
@@ -47,6 +49,17 @@ inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n, float scale)
         out[a] = std::fabs(p[a]) < near_zero ? p[a] + float_scale * n[a] : p_i;
     }
     return out;
+}
+
+// A secondary ray's start in `accuracy`'s origin method: offset_ray and t
+// from 0, or the hit point itself and t from accuracy.epsilon (scene units)
+// along `dir` (a shadow ray to a point light also ends that much before it).
+// The CPU twin of spawn_origin and spawn_tmin in shaders/ray_offset.glsl.
+inline glm::vec3 spawn_origin(const glm::vec3& p, const glm::vec3& n, float scale, const Accuracy& accuracy) {
+    return accuracy.origin == OriginMethod::Offset ? offset_ray(p, n, scale) : p;
+}
+inline float spawn_tmin(const glm::vec3& dir, const Accuracy& accuracy) {
+    return accuracy.origin == OriginMethod::Offset ? 0.0f : accuracy.epsilon / glm::length(dir);
 }
 
 }  // namespace canopy

@@ -1,5 +1,7 @@
 #include "render/renderer.h"
 
+#include <bit>
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -78,10 +80,10 @@ class WaveTracer {
 public:
     WaveTracer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) : ctx_(ctx), time_(ctx) {
         if (options.accel == Accel::Embree) {
-            embree_ = std::make_unique<EmbreeTracer>(scene.soup);
+            embree_ = std::make_unique<EmbreeTracer>(scene.soup, RTC_BUILD_QUALITY_MEDIUM, options.accuracy.embree_robust());
             build_ms_ = embree_->build_ms();
         } else {
-            gpu_ = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build);
+            gpu_ = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build, options.accuracy);
             build_ms_ = gpu_->build_ms();
         }
     }
@@ -232,12 +234,15 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                                               {gl::kSpecShadows, fx.shadows ? 1u : 0u},
                                               {gl::kSpecReflections, fx.reflections ? 1u : 0u},
                                               {gl::kSpecMaxDepth, fx.max_depth},
-                                              {gl::kSpecWritePixels, write_pixels ? 1u : 0u}};
+                                              {gl::kSpecWritePixels, write_pixels ? 1u : 0u},
+                                              {gl::kSpecOriginMethod, uint32_t(options.accuracy.origin)},
+                                              {gl::kSpecOriginEpsilon, std::bit_cast<uint32_t>(options.accuracy.epsilon)}};
     gpu::ComputePipeline shade(ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(),
                                gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
     st.kernels = {"camera", std::string(shade_by_address ? "shade_by_address" : "shade") + " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
                                 " reflections=" + std::to_string(fx.reflections) +
-                                " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels)};
+                                " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels) +
+                                " origin=" + origin_method_name(options.accuracy.origin)};
     if (fx.shadows) st.kernels.push_back("resolve");
     if (!write_pixels) st.kernels.push_back("finish_image");
     std::unique_ptr<gpu::ComputePipeline> resolve;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "accel/accuracy.h"
 #include "accel/ray.h"
 #include "accel/structure.h"
 #include "gpu/context.h"
@@ -41,6 +42,9 @@ struct RenderOptions {
     Accel accel = Accel::Sah;  // Embree: traced on the CPU, shaded by the same kernels
     BuildOptions build;
     EffectOptions effects;
+    // The trace kernels' box and triangle tests and the shade kernel's
+    // secondary-ray origins (Embree: ROBUST or not, accel/accuracy.h).
+    Accuracy accuracy;
     bool capture = false;      // keep every wave's rays and hits (RenderStats::captured)
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;

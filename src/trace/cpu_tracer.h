@@ -9,12 +9,16 @@ namespace canopy {
 
 class CpuTracer : public Tracer {
 public:
-    explicit CpuTracer(const Structure& structure) : structure_(structure) { build_ms_ = structure.stats.build_ms; }
+    explicit CpuTracer(const Structure& structure, const Accuracy& accuracy = {})
+        : structure_(structure), accuracy_(accuracy) {
+        build_ms_ = structure.stats.build_ms;
+    }
     std::string name() const override { return std::string("cpu-") + accel_name(structure_.accel); }
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
 private:
     const Structure& structure_;
+    Accuracy accuracy_;
 };
 
 }  // namespace canopy

@@ -32,10 +32,12 @@ Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, Accel ac
 
 }  // namespace
 
-GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options)
-    : GpuTracer(ctx, build_if_it_fits(ctx, soup, accel, options)) {}
+GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options,
+                     const Accuracy& accuracy)
+    : GpuTracer(ctx, build_if_it_fits(ctx, soup, accel, options), accuracy) {}
 
-GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure) : ctx_(ctx), structure_(std::move(structure)) {
+GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& accuracy)
+    : ctx_(ctx), structure_(std::move(structure)), accuracy_(accuracy) {
     build_ms_ = structure_.stats.build_ms;
     status_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace status buffer");
     const FlatBvh* bvh = structure_.bvh();
@@ -66,7 +68,8 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure) : ctx_(ctx), struct
 }
 
 std::string GpuTracer::kernel_name() const {
-    return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (by_address_ ? "_by_address" : "");
+    return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (accuracy_.watertight() ? "" : "_contracted") +
+           (by_address_ ? "_by_address" : "");
 }
 
 gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
@@ -78,9 +81,18 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
         // for any-hit shadow rays, which keep no entry distances anyway.
         const bool packed = packed_stack_ && query == Query::Closest;
         if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed ? 1u : 0u});
+        spec.push_back({gl::kSpecTriangleTest, uint32_t(accuracy_.triangle)});
+        spec.push_back({gl::kSpecBoxTest, uint32_t(accuracy_.box)});
+        // The watertight test needs `precise` arithmetic; Moller-Trumbore runs
+        // as a compiler likes it (contracted).
+        using Kernel = std::span<const uint32_t> (*)();
+        static constexpr Kernel kKernels[2][2][2] = {  // [bvh][contracted][by address]
+            {{shaders::trace_grid, shaders::trace_grid_by_address},
+             {shaders::trace_grid_contracted, shaders::trace_grid_contracted_by_address}},
+            {{shaders::trace_bvh, shaders::trace_bvh_by_address},
+             {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}}};
         const std::span<const uint32_t> spirv =
-            structure_.bvh() ? (by_address_ ? shaders::trace_bvh_by_address() : shaders::trace_bvh())
-                             : (by_address_ ? shaders::trace_grid_by_address() : shaders::trace_grid());
+            kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::RangeParams), spec);
     }
     return *p;
@@ -154,7 +166,7 @@ size_t GpuTracer::finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query quer
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
         if (hits[i].triangle != gl::kIncomplete) continue;
-        hits[i] = trace_cpu(structure_, rays[i], query);
+        hits[i] = trace_cpu(structure_, rays[i], query, nullptr, accuracy_);
         ++count;
     }
     return count;

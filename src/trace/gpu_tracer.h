@@ -24,9 +24,11 @@ void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool 
 
 class GpuTracer : public Tracer {
 public:
-    GpuTracer(gpu::Context& ctx, Structure structure);
+    // `accuracy`: the box and triangle tests the kernels are specialised for.
+    GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& accuracy = {});
     // Builds `accel` (not Embree) from the soup first.
-    GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options = {});
+    GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options = {},
+              const Accuracy& accuracy = {});
 
     std::string name() const override { return accel_name(structure_.accel); }
     // Uploads the rays in chunks that fit the device's limits; trace_ms() is
@@ -54,9 +56,11 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     const Structure& structure() const { return structure_; }
+    const Accuracy& accuracy() const { return accuracy_; }
     // Whether the structure's buffers exceed maxStorageBufferRange, so the
     // kernel reaches them by device address (shaders/layout.h), and its name:
-    // trace_bvh or trace_grid, with "_by_address" then.
+    // trace_bvh or trace_grid, then "_contracted" for the Moller-Trumbore
+    // test (the variant without `precise`), then "_by_address".
     bool by_address() const { return by_address_; }
     // Whether the BVH kernel's closest-hit stack entries are packed into one
     // uint (every index below 2^26 and every leaf below 64 triangles;
@@ -69,6 +73,7 @@ public:
 private:
     gpu::Context& ctx_;
     Structure structure_;
+    Accuracy accuracy_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
