@@ -99,6 +99,11 @@ add_library(canopy_lib STATIC
   src/accel/stats.cpp
   src/accel/structure.cpp
   src/accel/accuracy.cpp
+  src/verify/oracle.cpp
+  src/verify/verify.cpp
+  src/verify/tracers.cpp
+  src/verify/cases_geometry.cpp
+  src/verify/cases_secondary.cpp
   src/gpu/context.cpp
   src/gpu/buffer.cpp
   src/gpu/pipeline.cpp
