@@ -76,8 +76,8 @@ OracleHit trace_oracle(const TriangleSoup& soup, const Ray& ray, const OracleOpt
     OracleHit best;
     const double tmin = ray.tmin, tmax = ray.tmax;
     const glm::vec3 d = direction(ray), o = origin(ray);
-    const bool valid = std::isfinite(tmin) && !std::isnan(tmax) && tmin <= tmax && glm::all(glm::isfinite(d)) &&
-                       glm::all(glm::isfinite(o)) && (d.x != 0.0f || d.y != 0.0f || d.z != 0.0f);
+    bool valid = std::isfinite(tmin) && !std::isnan(tmax) && tmin <= tmax && (d.x != 0.0f || d.y != 0.0f || d.z != 0.0f);
+    for (int a = 0; a < 3; ++a) valid = valid && std::isfinite(d[a]) && std::isfinite(o[a]);
     if (!valid) return best;
     const DoubleRay r(ray);
     // Near misses and near-interval hits, kept by distance so the ones beyond
