@@ -120,6 +120,7 @@ add_library(canopy_lib STATIC
   src/render/image_io.cpp
   src/util/output_file.cpp
   src/bench/bench.cpp
+  src/bench/accuracy_sweep.cpp
   ${EMBEDDED_SOURCES})
 target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
 target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)
@@ -142,6 +143,7 @@ add_executable(canopy
   src/app/trace.cpp
   src/app/stats.cpp
   src/app/bench.cpp
+  src/app/verify.cpp
   ${PLOT_CPP})
 target_link_libraries(canopy PRIVATE canopy_lib CLI11::CLI11)
 

@@ -1,4 +1,5 @@
 // canopy bench [SCENE...] [--accel LIST] [--rays LIST] [--json FILE] [--markdown FILE] [--plot FILE.png] [--quick]
+//              [--accuracy fast|robust ...] [--accuracy-sweep]
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <sstream>
 
 #include "app/commands.h"
+#include "bench/accuracy_sweep.h"
 #include "bench/bench.h"
 #include "util/output_file.h"
 
@@ -79,6 +81,60 @@ void plot(const std::string& json, const std::string& png) {
     write_file_atomically(png, bytes);
 }
 
+// The largest of `files` (the sweep's default: one real model, the biggest).
+std::string largest_file(const std::vector<std::string>& files) {
+    std::string best;
+    uintmax_t best_size = 0;
+    for (const std::string& f : files) {
+        std::error_code ec;
+        const uintmax_t size = fs::file_size(f, ec);
+        if (!ec && (best.empty() || size > best_size)) {
+            best = f;
+            best_size = size;
+        }
+    }
+    return best.empty() ? files.front() : best;
+}
+
+// Writes the JSON, markdown and plot that were asked for.
+void write_reports(const std::string& json, const std::string& markdown, const std::string& json_path,
+                   const std::string& markdown_path, const std::string& plot_path) {
+    if (!json_path.empty()) {
+        write_file_atomically(json_path, json);
+        std::printf("wrote %s\n", json_path.c_str());
+    }
+    if (!markdown_path.empty()) {
+        write_file_atomically(markdown_path, markdown);
+        std::printf("wrote %s\n", markdown_path.c_str());
+    }
+    if (!plot_path.empty()) {
+        plot(json, plot_path);
+        std::printf("wrote %s\n", plot_path.c_str());
+    }
+}
+
+template <class Args>
+void run_sweep(gpu::Context& ctx, const std::string& device, const std::vector<std::string>& scenes,
+               const BenchOptions& o, const Args& args) {
+    SweepOptions so;
+    so.bench = o;
+    if (args.quick) so.verify_rays = 5000;
+    std::vector<AccuracySweep> sweeps;
+    for (const std::string& path : scenes) {
+        const Scene scene = load_scene_and_warn(path);
+        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+        std::fflush(stdout);
+        sweeps.push_back(accuracy_sweep(ctx, scene, so, [](const std::string& line) {
+            std::printf("  %s\n", line.c_str());
+            std::fflush(stdout);
+        }));
+    }
+    const std::string markdown = sweep_markdown(device, sweeps);
+    std::printf("\n%s", markdown.c_str());
+    write_reports(sweep_json(device, sweeps), markdown, args.json, args.markdown, args.plot);
+    if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
+}
+
 }  // namespace
 
 void add_bench_command(CLI::App& app) {
@@ -86,9 +142,10 @@ void add_bench_command(CLI::App& app) {
         std::vector<std::string> scenes;
         std::string accels = "sah,lbvh,grid", rays = "primary,shadow,reflection,random";
         std::string json, markdown, plot;
-        bool quick = false;
+        bool quick = false, sweep = false;
         int repeat = 0, width = 0, height = 0;
         StructureOptions structure;
+        AccuracyOptions accuracy;
         GpuOptions gpu;
     };
     auto args = std::make_shared<Args>();
@@ -107,10 +164,12 @@ void add_bench_command(CLI::App& app) {
     cmd->add_option("--width", args->width, "Render width for the ray sets (default 800; --quick 512)")
         ->check(CLI::Range(16, 8192));
     cmd->add_option("--height", args->height, "Render height (default 600; --quick 384)")->check(CLI::Range(16, 8192));
-    cmd->add_option("--grid-density", args->structure.grid_density, "Grid cells along the longest axis = D * N^(1/3)")
-        ->check(CLI::Range(0.01f, 100.0f));
-    cmd->add_option("--leaf-size", args->structure.leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
-        ->check(CLI::Range(1, 32));
+    args->structure.add_to(*cmd, false);
+    args->accuracy.add_to(*cmd);
+    cmd->add_flag("--accuracy-sweep", args->sweep,
+                  "Instead: each structure in each accuracy mode (fast, each robust knob alone, robust) on the same "
+                  "rays, beside its misses, self-hits and leaks in verify's cases, and Embree default vs ROBUST; "
+                  "default scene: the largest shared model");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         BenchOptions o = args->quick ? quick_bench_options() : BenchOptions{};
@@ -118,6 +177,7 @@ void add_bench_command(CLI::App& app) {
         if (args->width) o.width = args->width;
         if (args->height) o.height = args->height;
         o.build = args->structure.build();
+        o.accuracy = args->accuracy.accuracy();
         o.accels.clear();
         for (const std::string& a : split_list(args->accels)) {
             const Accel accel = parse_accel(a);
@@ -140,6 +200,11 @@ void add_bench_command(CLI::App& app) {
         gpu::Context ctx(args->gpu.context());
         const std::string device = ctx.description();
         std::printf("device: %s\n", device.c_str());
+        if (args->sweep) {
+            if (args->scenes.empty() && scenes.size() > 1) scenes = {largest_file(scenes)};
+            run_sweep(ctx, device, scenes, o, *args);
+            return;
+        }
         std::vector<SceneBench> results;
         size_t wrong = 0;
         for (const std::string& path : scenes) {
@@ -152,19 +217,8 @@ void add_bench_command(CLI::App& app) {
             }));
             for (const BenchRow& r : results.back().rows) wrong += !r.valid || !r.sorted_valid;
         }
-        const std::string json = bench_json(device, results);
-        if (!args->json.empty()) {
-            write_file_atomically(args->json, json);
-            std::printf("wrote %s\n", args->json.c_str());
-        }
-        if (!args->markdown.empty()) {
-            write_file_atomically(args->markdown, bench_markdown(device, results));
-            std::printf("wrote %s\n", args->markdown.c_str());
-        }
-        if (!args->plot.empty()) {
-            plot(json, args->plot);
-            std::printf("wrote %s\n", args->plot.c_str());
-        }
+        write_reports(bench_json(device, results), bench_markdown(device, results), args->json, args->markdown,
+                      args->plot);
         if (wrong > 0) {
             std::fprintf(stderr, "canopy: error: %zu kernel result(s) differ from Embree's beyond the tolerance\n", wrong);
             throw CLI::RuntimeError(5);

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "accel/accuracy.h"
 #include "accel/structure.h"
 #include "gpu/context.h"
 #include "scene/scene.h"
@@ -24,9 +25,20 @@ struct StructureOptions {
     std::string accel = "sah";
     float grid_density = GridBuilder::Config{}.density;
     int leaf_size = SahBuilder::Config{}.max_leaf_size;
-    void add_to(CLI::App& cmd);
+    // Without `with_accel` only the builders' knobs (the command has its own --accel list).
+    void add_to(CLI::App& cmd, bool with_accel = true);
     Accel accel_enum() const { return parse_accel(accel); }
     BuildOptions build() const;
+};
+
+// The accuracy knobs (accel/accuracy.h): a preset, then each knob given.
+struct AccuracyOptions {
+    std::string preset = "robust";
+    std::string triangle, box, origin;
+    float epsilon = 0.0f;
+    // `secondary`: the command spawns secondary rays, so --origin and --epsilon apply.
+    void add_to(CLI::App& cmd, bool secondary = true);
+    Accuracy accuracy() const;
 };
 
 // Fails the command (exit 4) when the validation layer reported anything.
@@ -40,5 +52,6 @@ void add_render_command(CLI::App& app);
 void add_trace_command(CLI::App& app);
 void add_stats_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
+void add_verify_command(CLI::App& app);
 
 }  // namespace canopy::app

@@ -1,6 +1,6 @@
 // canopy: a ray tracer on Vulkan compute that compares spatial structures
 // against Embree. Exit codes: 0 success, 2 bad input or usage, 3 GPU failure,
-// 4 validation messages under --validate, 5 a bench kernel's hits differ from Embree's.
+// 4 validation messages under --validate, 5 a bench kernel's hits differ from Embree's, 6 a verify case failed.
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -24,12 +24,13 @@ void GpuOptions::add_to(CLI::App& cmd) {
                  "Also enabled by CANOPY_VALIDATION=1");
 }
 
-void StructureOptions::add_to(CLI::App& cmd) {
-    cmd.add_option("--accel", accel,
-                   "Structure that traces the rays: sah (binned SAH BVH), lbvh (Karras LBVH), grid (uniform grid), "
-                   "embree (Embree 3 on the CPU, same rays)")
-        ->transform(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
-        ->capture_default_str();
+void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
+    if (with_accel)
+        cmd.add_option("--accel", accel,
+                       "Structure that traces the rays: sah (binned SAH BVH), lbvh (Karras LBVH), grid (uniform grid), "
+                       "embree (Embree 3 on the CPU, same rays)")
+            ->transform(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
+            ->capture_default_str();
     cmd.add_option("--grid-density", grid_density,
                    "Grid cells along the longest axis = density * N^(1/3) for N triangles")
         ->check(CLI::Range(0.01f, 100.0f))
@@ -45,6 +46,32 @@ BuildOptions StructureOptions::build() const {
     b.sah.max_leaf_size = leaf_size;
     b.lbvh.max_leaf_size = leaf_size;
     return b;
+}
+
+void AccuracyOptions::add_to(CLI::App& cmd, bool secondary) {
+    cmd.add_option("--accuracy", preset,
+                   "Accuracy preset: robust (watertight triangle test, robust box test, Wachter-Binder ray origins) "
+                   "or fast (Moller-Trumbore, plain FMA slab test, fixed-epsilon origins); the flags below override it")
+        ->check(CLI::IsMember({"fast", "robust"}))
+        ->capture_default_str();
+    cmd.add_option("--triangle", triangle, "Triangle test: mt (Moller-Trumbore) or watertight (Woop et al. 2013)")
+        ->check(CLI::IsMember({"mt", "watertight"}));
+    cmd.add_option("--box", box, "Box test: plain (FMA slabs) or robust (padded, NaN-safe, finite sentinels)")
+        ->check(CLI::IsMember({"plain", "robust"}));
+    if (!secondary) return;
+    cmd.add_option("--origin", origin,
+                   "Secondary-ray origins: epsilon (hit point, t from a fixed epsilon) or offset (Wachter-Binder 2019)")
+        ->check(CLI::IsMember({"epsilon", "offset"}));
+    cmd.add_option("--epsilon", epsilon, "The fixed epsilon of --origin epsilon, in scene units (default 1e-4)")
+        ->check(CLI::PositiveNumber);
+}
+
+Accuracy AccuracyOptions::accuracy() const {
+    try {
+        return parse_accuracy(preset, triangle, box, origin, epsilon);
+    } catch (const std::invalid_argument& e) {
+        throw CLI::ValidationError("--accuracy", e.what());
+    }
 }
 
 int finish(const gpu::Context& ctx) {
@@ -63,6 +90,7 @@ int main(int argc, char** argv) {
     canopy::app::add_trace_command(app);
     canopy::app::add_stats_command(app);
     canopy::app::add_bench_command(app);
+    canopy::app::add_verify_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

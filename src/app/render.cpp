@@ -46,7 +46,11 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
     std::ostringstream j;
     j.precision(9);
     j << "{\"scene\": " << json_string(scene) << ", \"accel\": " << json_string(accel_name(o.accel))
-      << ", \"width\": " << o.width << ", \"height\": " << o.height;
+      << ", \"width\": " << o.width << ", \"height\": " << o.height
+      << ", \"accuracy\": {\"triangle\": " << json_string(triangle_test_name(o.accuracy.triangle))
+      << ", \"box\": " << json_string(box_test_name(o.accuracy.box))
+      << ", \"origin\": " << json_string(origin_method_name(o.accuracy.origin)) << ", \"epsilon\": " << o.accuracy.epsilon
+      << "}";
     const Effects& fx = st.effects;
     j << ", \"effects\": {\"lighting\": " << (fx.lighting ? "true" : "false") << ", \"shadows\": " << (fx.shadows ? "true" : "false")
       << ", \"reflections\": " << (fx.reflections ? "true" : "false") << ", \"max_depth\": " << fx.max_depth
@@ -130,6 +134,7 @@ void add_render_command(CLI::App& app) {
         bool no_shadows = false, no_reflections = false;
         RenderOptions render;
         StructureOptions structure;
+        AccuracyOptions accuracy;
         GpuOptions gpu;
     };
     auto args = std::make_shared<Args>();
@@ -151,10 +156,12 @@ void add_render_command(CLI::App& app) {
     cmd->add_option("--json", args->json, "Also write ray counts per kind, waves and timings as JSON to this file");
     cmd->add_option("--save-rays", args->save_rays,
                     "Write every wave's rays and hits to this directory (ray and hit files of `canopy trace`)");
+    args->accuracy.add_to(*cmd);
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         RenderOptions& ro = args->render;
         ro.accel = args->structure.accel_enum();
+        ro.accuracy = args->accuracy.accuracy();
         ro.build = args->structure.build();
         ro.effects.shadows = !args->no_shadows;
         ro.effects.reflections = !args->no_reflections;
@@ -180,6 +187,7 @@ void add_render_command(CLI::App& app) {
         const char* accel = accel_name(ro.accel);
         const char* clock = st.gpu_timed ? "GPU timestamps" : ro.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock";
         std::printf("effects: %s\n", st.effects.describe().c_str());
+        std::printf("accuracy: %s\n", ro.accuracy.name().c_str());
         std::printf("kernels:");
         for (size_t i = 0; i < st.kernels.size(); ++i) std::printf("%s %s", i ? "," : "", st.kernels[i].c_str());
         std::printf("\n");

@@ -1,4 +1,5 @@
 // canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--any-hit] [--repeat N] [--text]
+//              [--accuracy fast|robust] [--triangle mt|watertight] [--box plain|robust]
 #include <algorithm>
 #include <cstdio>
 #include <memory>
@@ -19,6 +20,7 @@ void add_trace_command(CLI::App& app) {
         bool text = false, cpu = false, any_hit = false;
         int repeat = 1;
         StructureOptions structure;
+        AccuracyOptions accuracy;
         GpuOptions gpu;
     };
     auto args = std::make_shared<Args>();
@@ -38,9 +40,11 @@ void add_trace_command(CLI::App& app) {
         ->check(CLI::Range(1, 1000))
         ->capture_default_str();
     cmd->add_flag("--text", args->text, "Read rays and write hits as whitespace-separated text, one record per line");
+    args->accuracy.add_to(*cmd, false);
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         const Accel accel = args->structure.accel_enum();
+        const Accuracy accuracy = args->accuracy.accuracy();
         if (args->cpu && accel == Accel::Embree) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
         const Query query = args->any_hit ? Query::Any : Query::Closest;
         check_output_path(args->out, "hit");
@@ -61,16 +65,16 @@ void add_trace_command(CLI::App& app) {
             std::fprintf(stderr, ")\n");
         };
         if (accel == Accel::Embree) {
-            EmbreeTracer tracer(scene.soup);
+            EmbreeTracer tracer(scene.soup, RTC_BUILD_QUALITY_MEDIUM, accuracy.embree_robust());
             run(tracer, "all cores");
         } else if (args->cpu) {
             const Structure structure = build_structure(scene.soup, accel, args->structure.build());
-            CpuTracer tracer(structure);
+            CpuTracer tracer(structure, accuracy);
             run(tracer, "CPU reference, all cores");
         } else {
             gpu::Context ctx(args->gpu.context());
             std::fprintf(stderr, "device: %s\n", ctx.description().c_str());
-            GpuTracer tracer(ctx, scene.soup, accel, args->structure.build());
+            GpuTracer tracer(ctx, scene.soup, accel, args->structure.build(), accuracy);
             run(tracer, "GPU timestamps");
             if (tracer.finished_on_cpu() > 0)
                 std::fprintf(stderr, "note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",

@@ -75,6 +75,7 @@ std::vector<Ray> captured(gpu::Context& ctx, const Scene& scene, const BenchOpti
     o.width = options.width;
     o.height = options.height;
     o.accel = Accel::Embree;  // the rays do not depend on who traces them, within the tolerance
+    o.accuracy = options.accuracy;
     o.capture = true;
     o.effects.max_depth = max_depth;
     o.effects.reflections = kind == CapturedWave::Kind::Reflection;
@@ -229,7 +230,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
     }
 
     for (Accel accel : options.accels) {
-        GpuTracer gpu(ctx, scene.soup, accel, options.build);
+        GpuTracer gpu(ctx, scene.soup, accel, options.build, options.accuracy);
         const StructureStats& stats = gpu.structure().stats;
         for (size_t s = 0; s < out.sets.size(); ++s) {
             const RaySet& set = out.sets[s];
@@ -248,7 +249,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             const double embree = mrays_per_s(row.rays, out.embree[s].robust1.median_ms);
             row.ratio_vs_embree = embree > 0 ? mrays_per_s(row.rays, row.time.median_ms) / embree : 0.0;
 
-            const std::vector<Hit> cpu = CpuTracer(gpu.structure()).trace(set.rays, set.query);
+            const std::vector<Hit> cpu = CpuTracer(gpu.structure(), options.accuracy).trace(set.rays, set.query);
             const Validation v = validate_hits(set, scene.soup, hits, cpu, reference[s]);
             row.valid = v.valid;
             row.validation = v.summary;
@@ -272,7 +273,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             TraversalCounts counts;
             const size_t step = std::max<size_t>(1, set.rays.size() / std::max<size_t>(options.count_sample, 1));
             size_t counted = 0;
-            for (size_t i = 0; i < set.rays.size(); i += step, ++counted) trace_cpu(gpu.structure(), set.rays[i], set.query, &counts);
+            for (size_t i = 0; i < set.rays.size(); i += step, ++counted) trace_cpu(gpu.structure(), set.rays[i], set.query, &counts, options.accuracy);
             row.nodes_per_ray = counted ? double(counts.nodes) / double(counted) : 0.0;
             row.tris_per_ray = counted ? double(counts.triangles) / double(counted) : 0.0;
 

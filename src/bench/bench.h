@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "accel/accuracy.h"
 #include "accel/structure.h"
 #include "gpu/context.h"
 #include "scene/scene.h"
@@ -50,6 +51,9 @@ struct BenchOptions {
     size_t count_sample = 20000;     // rays per set whose nodes and triangles are counted on the CPU
     bool sorted = true;              // also trace secondary and random rays in Morton order
     BuildOptions build;
+    // Our kernels' box and triangle tests, and the renders' secondary-ray
+    // origins (so the shadow and reflection sets are what that mode spawns).
+    Accuracy accuracy;
     uint64_t seed = 1;
 };
 

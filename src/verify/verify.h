@@ -60,6 +60,22 @@ struct HardCase {
 // Every case, in the order the report prints them.
 const std::vector<HardCase>& hard_cases();
 
+// One case's result for one tracer.
+struct SuiteRow {
+    std::string tracer;    // TracerFactory::name()
+    const HardCase* hard_case = nullptr;
+    CaseReport report;
+    double seconds = 0.0;  // wall clock of the case's run, scene building included
+    bool reference = false;  // a reference row (Embree's default mode): shown, not judged
+};
+
+// Runs the cases named in `ids` (all when empty; throws std::invalid_argument
+// naming an unknown id) for each tracer, case by case, calling `on_row` as
+// each finishes. Tracers in `references` run too but are only shown.
+std::vector<SuiteRow> run_suite(const std::vector<TracerFactory*>& tracers, const std::vector<TracerFactory*>& references,
+                                const std::vector<std::string>& ids, const Options& options,
+                                const std::function<void(const SuiteRow&)>& on_row = {});
+
 // The cases of each group (verify/cases_*.cpp); hard_cases() concatenates them.
 std::vector<HardCase> geometry_cases();   // watertightness, slabs, signs, invalid rays
 std::vector<HardCase> secondary_cases();  // self-intersection, leaks, degenerate, extents, grid
