@@ -263,8 +263,10 @@ class RendererTest : public test::VulkanTest<> {
 protected:
 
     RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
-                             const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr) {
+                             const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr,
+                             const Accuracy& accuracy = {}) {
         RenderOptions o;
+        o.accuracy = accuracy;
         o.width = width;
         o.height = height;
         o.accel = accel;
@@ -641,21 +643,30 @@ TEST_F(RendererTest, ShadowUnderACloseOccluder) {
 }
 
 // 5. The CPU twin of the origin offset (ray_offset.h) is the GLSL's bit for
-// bit: every secondary ray's origin recomputed from its parent's hit.
+// bit: every secondary ray's origin recomputed from its parent's hit, in
+// both origin methods (Wachter-Binder: t from 0; fixed epsilon: the hit point
+// itself, t from epsilon / |dir|, a point light's shadow ray ending as much
+// before it; length() is not exactly rounded in GLSL, so those within 4 ulp).
 TEST_F(RendererTest, SecondaryOriginsMatchTheCpuTwinBitForBit) {
     Scene one_mirror = small_scene("one_mirror.gltf");
     Scene builtin = builtin_cornell_box();
+    Accuracy epsilon = Accuracy::robust();
+    epsilon.origin = OriginMethod::Epsilon;
+    epsilon.epsilon = 1e-3f;
+    for (const Accuracy& accuracy : {Accuracy::robust(), epsilon})
     for (const Scene* scene : {&one_mirror, &builtin}) {
-        SCOPED_TRACE(scene->name);
-        const RenderStats st = render_stats(*scene, Accel::Sah, 320, 240, {}, true);
+        SCOPED_TRACE(scene->name + " " + accuracy.name());
+        const RenderStats st = render_stats(*scene, Accel::Sah, 320, 240, {}, true, nullptr, accuracy);
         const float scale = ray_offset_scale(scene->soup.bounds().extent());
         // The origin a ray spawned by wave ray `i` of `w` must have.
         auto expected_origin = [&](const CapturedWave& w, size_t i) {
             const Hit& h = w.hits[i];
             const Triangle& t = scene->soup.triangles[h.triangle];
             const glm::vec3 n = facing(geometric_normal(t), direction(w.rays[i]));
-            return offset_ray(hit_point(t.v[0], t.v[1], t.v[2], h.u, h.v), n, scale);
+            return spawn_origin(hit_point(t.v[0], t.v[1], t.v[2], h.u, h.v), n, scale, accuracy);
         };
+        size_t bad_interval = 0;
+        auto near = [](float a, float b) { return std::fabs(a - b) <= 4.0f * std::numeric_limits<float>::epsilon() * std::fabs(b); };
         size_t compared[2][2] = {}, mismatched[2][2] = {};  // [shadow, reflection][depth 0, deeper]
         std::string first;
         for (const CapturedWave& w : st.captured) {
@@ -672,6 +683,10 @@ TEST_F(RendererTest, SecondaryOriginsMatchTheCpuTwinBitForBit) {
                 ASSERT_NE(it, at.end()) << "no parent ray at pixel " << w.pixels[j];
                 ASSERT_EQ(parent->hits[it->second].triangle, w.parents[j]);
                 const glm::vec3 o = expected_origin(*parent, it->second);
+                const float tmin = spawn_tmin(direction(w.rays[j]), accuracy);
+                bad_interval += accuracy.origin == OriginMethod::Offset ? w.rays[j].tmin != 0.0f : !near(w.rays[j].tmin, tmin);
+                if (w.kind == Kind::Shadow && w.rays[j].tmax <= 1.0f)  // to a point light: ends epsilon before it
+                    bad_interval += !near(w.rays[j].tmax, 1.0f - tmin);
                 ++compared[k][deep];
                 if (!same_bits(o, w.rays[j].origin)) {
                     ++mismatched[k][deep];
@@ -692,6 +707,7 @@ TEST_F(RendererTest, SecondaryOriginsMatchTheCpuTwinBitForBit) {
         EXPECT_GT(compared[0][0], 0u);
         EXPECT_GT(compared[1][0], 0u);
         EXPECT_EQ(mismatched[0][0] + mismatched[0][1] + mismatched[1][0] + mismatched[1][1], 0u) << first;
+        EXPECT_EQ(bad_interval, 0u);
     }
 }
 

@@ -121,13 +121,16 @@ struct SceneBench {
 
 // The check before a kernel's speed counts (see the top of this file): `hits`
 // (the kernel's) against `cpu` (the CPU reference of the same structure) and
-// `embree` on the rays of `set`.
+// `embree` on the rays of `set`. `exact_cpu`: the kernel must equal its CPU
+// twin bit for bit (the `precise` kernels); otherwise (the contracted
+// Moller-Trumbore kernels, rounded as the shader compiler fuses them) it may
+// differ on 1 ray in 1000, the Embree budget.
 struct Validation {
     bool valid = true;
     std::string summary;
 };
 Validation validate_hits(const RaySet& set, const TriangleSoup& soup, const std::vector<Hit>& hits,
-                         const std::vector<Hit>& cpu, const std::vector<Hit>& embree);
+                         const std::vector<Hit>& cpu, const std::vector<Hit>& embree, bool exact_cpu = true);
 
 // Everything for one scene; `log` (may be empty) gets a line per measurement.
 SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions& options,
