@@ -30,3 +30,24 @@ canopy_test(test_cli)
 add_dependencies(test_cli canopy)
 canopy_test(test_verify)
 add_dependencies(test_verify canopy)
+
+# test_parity: the GLSL twins of the CPU ray-offset and intersection functions
+# run by tests/shaders/parity.comp, compiled, validated and embedded like the
+# kernels in the root CMakeLists.txt (canopy::shaders::parity()), linked into
+# this test only.
+set(PARITY_SPV ${CMAKE_BINARY_DIR}/shaders/parity.spv)
+set(PARITY_CPP ${CMAKE_BINARY_DIR}/shaders/embedded_parity.cpp)
+add_custom_command(
+  OUTPUT ${PARITY_SPV}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/shaders
+  COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${SHADER_DIR} -o ${PARITY_SPV} ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp
+  COMMAND ${SPIRV_VAL} --target-env vulkan1.2 ${PARITY_SPV}
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp ${SHADER_SOURCES}
+  COMMENT "glslangValidator + spirv-val: parity (tests/shaders/parity.comp)"
+  VERBATIM)
+add_custom_command(
+  OUTPUT ${PARITY_CPP}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${PARITY_SPV} -DOUTPUT=${PARITY_CPP} -DNAME=parity -P ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
+  DEPENDS ${PARITY_SPV} ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
+  VERBATIM)
+canopy_test(test_parity ${PARITY_CPP})
