@@ -10,10 +10,10 @@
 // operand), and every sentinel is finite.
 // Plain: fma(b, inv_dir, -org_inv), min/max, no padding.
 
-// `t` moved away from zero by the robust test's relative padding: boxes and
-// pushed children are pruned against the best hit only beyond it.
+// `t` raised by the robust test's relative padding (|t| * kBoxPadding):
+// boxes and pushed children are pruned against the best hit only beyond it.
 float padded(float t) {
-    precise float p = t + abs(t) * (kBoxFarScale - 1.0);
+    precise float p = t + abs(t) * kBoxPadding;
     return kBoxTest == kBoxRobust ? p : t;
 }
 

@@ -221,6 +221,10 @@ CANOPY_GPU_STRUCT(RangeParams) {
 // rounding of (bound - origin) * inv_dir, so a ray that touches a box is never
 // missed (the false misses Ize 2013 shows).
 CANOPY_CONST(float, kBoxFarScale, 1.0f + 2.0f * (3.0f * 5.9604644775390625e-8f) / (1.0f - 3.0f * 5.9604644775390625e-8f));
+// kBoxFarScale - 1 as a float (1.5 * 2^-22), written out: glslang folds
+// `kBoxFarScale - 1.0` from the unrounded value of kBoxFarScale and got one
+// ulp more than C++, so padded() differed by an ulp (tests/test_parity.cpp).
+CANOPY_CONST(float, kBoxPadding, 3.5762786865234375e-7f);
 // The robust box test's far limit: a ray's tmax is clamped to kFarT, so no
 // arithmetic of the robust kernels meets an infinity (Vulkan lets a shader
 // assume none without SignedZeroInfNanPreserve), and a box the ray misses has
@@ -268,6 +272,7 @@ CANOPY_CONST(uint, kFinishBindingImage, 1u);
 CANOPY_CONST(uint, kFinishBindingCount, 2u);
 
 #ifdef __cplusplus
+static_assert(kBoxPadding == kBoxFarScale - 1.0f, "kBoxPadding is kBoxFarScale - 1 in float");
 static_assert(sizeof(GpuRay) == 32 && offsetof(GpuRay, tmin) == 12 && offsetof(GpuRay, dir) == 16 &&
               offsetof(GpuRay, tmax) == 28);
 static_assert(sizeof(GpuHit) == 16 && offsetof(GpuHit, triangle) == 4 && offsetof(GpuHit, u) == 8 &&

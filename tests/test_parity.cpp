@@ -25,8 +25,7 @@
 // operation returns).
 //
 // RobustBoxTestInfiniteTmin and RobustPaddingBitExact pin down two real
-// mismatches (see their comments); they fail until the CPU twin or the GLSL
-// is fixed.
+// mismatches they found (see their comments), fixed since.
 #include <cinttypes>
 #include <cstdio>
 #include <cstring>
@@ -437,12 +436,12 @@ void compare_robust_box(Comparison& c, const std::vector<Record>& records, const
     }
 }
 
-// Distances t at which padded(t) = t + |t| * (kBoxFarScale - 1) rounds
+// Distances t at which padded(t) = t + |t| * kBoxPadding rounds
 // differently when its multiply-add is fused into an FMA (rare: a search
 // over consecutive floats from a few random starts; the unfused product is
 // kept apart by a volatile, so the search holds under any contraction).
 std::vector<float> fma_sensitive_distances(Inputs& in, size_t count) {
-    const float c = gl::kBoxFarScale - 1.0f;
+    const float c = gl::kBoxPadding;
     std::vector<float> found;
     for (int start = 0; start < 8 && found.size() < count; ++start) {
         uint32_t b = bits_of(in.magnitude(-20.0, 20.0));
@@ -469,17 +468,17 @@ TEST_F(Parity, RobustBoxTestBitExact) {
     expect_clean(c, kRecords * 15);
 }
 
-// padded(t) = t + |t| * (kBoxFarScale - 1), the robust test's padding of
+// padded(t) = t + |t| * kBoxPadding, the robust test's padding of
 // tmax and of the best hit's distance, on distances where its rounding is
-// fragile: t = +-1.5 * 2^k, where |t| * (kBoxFarScale - 1) is exactly 4.5 ulps
+// fragile: t = +-1.5 * 2^k, where |t| * kBoxPadding is exactly 4.5 ulps
 // of t, so the sum is a tie that the last bit of the padding constant decides;
 // distances where an FMA would round the sum differently
 // (fma_sensitive_distances); and random ones, zeros and subnormals.
-// glslang folds the constant expression kBoxFarScale - 1.0 (intersect_box.glsl)
-// from kBoxFarScale's unrounded value, to 0x34c00002 (3.57627925e-7), where the
-// CPU's gl::kBoxFarScale - 1.0f is 0x34c00000 (1.5 * 2^-22): on the ties above
-// the two round apart by one ulp (padded(1.5) is 0x3fc00004 on the CPU,
-// 0x3fc00005 on the GPU). Fails until the constant is the same on both sides.
+// This test found that glslang folded the constant expression
+// kBoxFarScale - 1.0 from kBoxFarScale's unrounded value, to 0x34c00002, where
+// the CPU's was 0x34c00000 (1.5 * 2^-22): on the ties above the two rounded
+// apart by one ulp (padded(1.5) was 0x3fc00004 on the CPU, 0x3fc00005 on the
+// GPU); layout.h now writes the constant out (kBoxPadding).
 TEST_F(Parity, RobustPaddingBitExact) {
     Inputs in(12);
     std::vector<float> distances;
@@ -508,11 +507,11 @@ TEST_F(Parity, RobustPaddingBitExact) {
 }
 
 // Rays whose tmin is +inf or -inf, with tmax infinite, at kFarT, or finite.
-// shaders/ray.glsl's prepare_ray makes such a ray inactive (finite_bits(tmin)),
-// but RayPrep in src/accel/intersect.h checks only tmin <= tmax: with tmin =
-// -inf the CPU keeps the ray (its prepared tmin stays -inf and boxes are hit),
-// with tmin = +inf and tmax = +inf it keeps tmin = +inf (no hit either way,
-// but the prepared fields differ). Fails until the two agree.
+// shaders/ray.glsl's prepare_ray makes such a ray inactive (finite_bits(tmin));
+// RayPrep in src/accel/intersect.h checked only tmin <= tmax when this test
+// found it: with tmin = -inf the CPU kept the ray (its prepared tmin stayed
+// -inf and boxes were hit), with tmin = +inf and tmax = +inf it kept tmin =
+// +inf (no hit either way, but the prepared fields differed).
 TEST_F(Parity, RobustBoxTestInfiniteTmin) {
     constexpr size_t kRecords = 1u << 14;
     Inputs in(11);

@@ -108,6 +108,7 @@ TEST(Verify, UnknownCaseIsRefusedNamingTheKnownOnes) {
 
 namespace {
 using namespace cli_test;
+namespace verify = canopy::verify;
 
 TEST_F(Cli, VerifyPassesInRobustModeAndExits6WhenACaseFails) {
     const Result ok = run({"verify", "--case", "shared-edge,slab-origins", "--accel", "sah,grid", "--backend", "both",

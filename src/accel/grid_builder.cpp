@@ -5,7 +5,8 @@
 // along the longest axis of the scene box (density 3 in pbrt-v2), the other
 // axes as many cells as give the same cell size (rounded, at least 1), each
 // axis clamped to max_resolution, and all axes shrunk together when the total
-// would exceed max_cells.
+// would exceed max_cells; no cell narrower than 4 cell epsilons (far from the
+// origin, where the epsilon is large).
 //
 // Insertion: a triangle goes into every cell it really overlaps, by the
 // separating-axis test of T. Akenine-Moeller, "Fast 3D Triangle-Box Overlap
@@ -276,9 +277,15 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
         }
     }
 
+    // Far from the origin the cell epsilon (16 ulps of the coordinates) can
+    // outgrow the cells the density asks for (verify's far-sphere: cells of
+    // 0.06 at x = 148376, where the epsilon is 0.45, gave 3,662 references
+    // per triangle); no axis gets cells narrower than 4 epsilons.
+    const double eps = cell_epsilon(grid.bounds);
+    for (int a = 0; a < 3; ++a)
+        grid.res[a] = std::clamp(int(std::min(double(ext[a]) / (4.0 * eps), double(grid.res[a]))), 1, grid.res[a]);
     const CellPlanes planes(grid.bounds, grid.res);
     const size_t cells = grid.cell_count();
-    const double eps = cell_epsilon(grid.bounds);
 
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
     // triangle order, in the range's slot of one pool of 4 pairs per triangle

@@ -36,7 +36,8 @@ struct RayPrep {
             // slab, which the ordered compares ignore, would open every box.
             const bool valid = std::isfinite(org.x) && std::isfinite(org.y) && std::isfinite(org.z) &&
                                std::isfinite(dir.x) && std::isfinite(dir.y) && std::isfinite(dir.z) &&
-                               (dir.x != 0.0f || dir.y != 0.0f || dir.z != 0.0f) && tmin <= tmax;
+                               (dir.x != 0.0f || dir.y != 0.0f || dir.z != 0.0f) && std::isfinite(tmin) &&
+                               tmin <= tmax;
             tmax = valid ? (tmax < gl::kFarT ? tmax : gl::kFarT) : -1.0f;
             tmin = valid ? tmin : 0.0f;
         }
@@ -59,11 +60,12 @@ struct RayPrep {
     }
 };
 
-// `t` moved away from zero by the robust box test's relative padding: a box
-// (or a pushed child) is pruned against the best hit only beyond this, since
-// the box entry and the triangle's t are rounded by different arithmetic and
-// a hit an ulp before the entry must not be lost. The plain test prunes at t.
-inline float padded(const RayPrep& r, float t) { return r.robust_box ? t + std::fabs(t) * (gl::kBoxFarScale - 1.0f) : t; }
+// `t` raised by the robust box test's relative padding (|t| * kBoxPadding):
+// a box (or a pushed child) is pruned against the best hit only beyond this,
+// since the box entry and the triangle's t are rounded by different
+// arithmetic and a hit an ulp before the entry must not be lost. The plain
+// test prunes at t.
+inline float padded(const RayPrep& r, float t) { return r.robust_box ? t + std::fabs(t) * gl::kBoxPadding : t; }
 
 // Returns the entry distance, or gl::kMissT when the box is missed.
 // Robust (accuracy.h): slabs from (b - o) * inv_dir, far distances padded by

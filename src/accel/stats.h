@@ -20,6 +20,7 @@ struct StructureStats {
     size_t references = 0;       // triangle references (> triangles in a grid: duplicates)
     size_t bytes = 0;            // on the GPU: structure plus triangle buffers
     std::optional<double> sah_cost;  // BVHs only
+    size_t zero_area = 0;        // zero-area triangles left out of the structure (build_structure)
 };
 
 // SAH cost of a binary BVH: (C_trav * sum of interior areas + C_tri * sum of

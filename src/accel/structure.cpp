@@ -14,6 +14,19 @@ double ms_between(std::chrono::steady_clock::time_point a, std::chrono::steady_c
     return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
+// Whether a triangle has zero area: its edge vectors' cross product is zero,
+// computed in double from the float vertices (exact for the differences and
+// products of coordinates of similar magnitude, so collinear points and
+// repeated vertices read as exactly zero). No ray can hit such a triangle,
+// but a float test can: sheared into the ray's frame, three collinear points
+// round to a sliver of non-zero area (pbrt-v4's Triangle.BadCases), so the
+// structures leave them out, as pbrt-v4 rejects them up front.
+bool zero_area(const Triangle& t) {
+    const glm::dvec3 a(t.v[0]), e1 = glm::dvec3(t.v[1]) - a, e2 = glm::dvec3(t.v[2]) - a;
+    const glm::dvec3 c = glm::cross(e1, e2);
+    return c.x == 0.0 && c.y == 0.0 && c.z == 0.0;
+}
+
 }  // namespace
 
 const char* accel_name(Accel a) {
@@ -34,16 +47,33 @@ Accel parse_accel(const std::string& name) {
     throw std::invalid_argument("unknown structure '" + name + "' (sah, lbvh, grid or embree)");
 }
 
-Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOptions& options) {
+Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOptions& options) {
     Structure s;
     s.accel = accel;
     const auto start = std::chrono::steady_clock::now();
+    // Zero-area triangles are left out (see zero_area); the rest keep their
+    // ids. A soup of nothing else is built as it is.
+    std::vector<uint32_t> ids;
+    TriangleSoup kept;
+    for (uint32_t i = 0; i < input.size(); ++i)
+        if (!zero_area(input.triangles[i])) ids.push_back(i);
+    const bool filtered = !ids.empty() && ids.size() < input.size();
+    if (filtered) {
+        kept.triangles.reserve(ids.size());
+        for (uint32_t i : ids) kept.triangles.push_back(input.triangles[i]);
+    }
+    const TriangleSoup& soup = filtered ? kept : input;
+    auto restore_ids = [&](auto& triangles) {
+        if (filtered)
+            for (gl::GpuTriangle& t : triangles) t.id = ids[t.id];
+    };
     switch (accel) {
         case Accel::Sah:
         case Accel::Lbvh: {
             const Bvh bvh = accel == Accel::Sah ? SahBuilder::build(soup, options.sah)
                                                 : LbvhBuilder::build(soup, options.lbvh);
             FlatBvh flat = flatten_child_bounds(bvh, soup);
+            restore_ids(flat.triangles);
             const double ms = ms_between(start, std::chrono::steady_clock::now());
             s.stats = bvh_stats(accel_name(accel), bvh, flat, ms);
             s.flat = std::move(flat);
@@ -52,6 +82,7 @@ Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOpti
         case Accel::Grid: {
             const Grid grid = GridBuilder::build(soup, options.grid);
             FlatGrid flat = flatten_grid(grid, soup);
+            restore_ids(flat.triangles);
             const double ms = ms_between(start, std::chrono::steady_clock::now());
             s.stats = grid_stats("grid", grid, flat, ms);
             s.flat = std::move(flat);
@@ -60,6 +91,7 @@ Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOpti
         case Accel::Embree:
             throw std::invalid_argument("build_structure: Embree builds its own structure (use EmbreeTracer)");
     }
+    s.stats.zero_area = filtered ? input.size() - ids.size() : 0;
     return s;
 }
 

@@ -39,6 +39,8 @@ struct Structure {
     const FlatGrid* grid() const { return std::get_if<FlatGrid>(&flat); }
 };
 
+// Zero-area triangles (collinear or repeated vertices) are left out: no ray
+// can hit one, though a float triangle test can (structure.cpp).
 Structure build_structure(const TriangleSoup& soup, Accel accel, const BuildOptions& options = {});
 
 // The CPU reference traversal of whichever structure it is.

@@ -45,7 +45,9 @@ void add_verify_command(CLI::App& app) {
         "verify", "Run the built-in hard cases (shared edges, far-away closed meshes, flat boxes, axis-parallel, NaN and "
                   "inactive rays, self-intersection, leaks, degenerate triangles, huge extents, grid boundaries) on each "
                   "structure; exit 6 if any case fails");
-    cmd->add_option("--accel", args->accels, "Structures to verify (comma-separated): lbvh, sah, grid, embree")
+    cmd->add_option("--accel", args->accels,
+                    "Structures to verify (comma-separated): lbvh, sah, grid; embree adds Embree ROBUST and its default "
+                    "mode as reference rows (shown, not judged)")
         ->delimiter(',')
         ->check(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
         ->capture_default_str();
@@ -58,8 +60,7 @@ void add_verify_command(CLI::App& app) {
     cmd->add_option("--rays", args->rays, "Rays per randomised case")->check(CLI::Range(size_t(100), size_t(100000000)))
         ->capture_default_str();
     cmd->add_option("--seed", args->seed, "Seed of the randomised cases")->capture_default_str();
-    cmd->add_flag("--no-reference", args->no_reference,
-                  "Leave out the reference rows (Embree in its default mode, shown beside Embree ROBUST, not judged)");
+    cmd->add_flag("--no-reference", args->no_reference, "Leave out the reference rows (Embree)");
     cmd->add_option("--json", args->json, "Also write every result as JSON to this file");
     args->structure.add_to(*cmd, false);
     args->accuracy.add_to(*cmd);
@@ -99,14 +100,14 @@ void add_verify_command(CLI::App& app) {
                 tracers.push_back(owned.back().get());
             }
         }
-        if (embree) {
-            owned.push_back(verify::embree_tracers(accuracy, accuracy.embree_robust()));
-            tracers.push_back(owned.back().get());
-            if (!args->no_reference) {
-                owned.push_back(verify::embree_tracers(accuracy, !accuracy.embree_robust()));
+        // Embree is the second opinion, shown and not judged: ROBUST and its
+        // default mode (ROBUST fails slab-origins and degenerate itself).
+        if (embree && !args->no_reference)
+            for (bool robust : {true, false}) {
+                owned.push_back(verify::embree_tracers(accuracy, robust));
                 references.push_back(owned.back().get());
             }
-        }
+        if (tracers.empty()) throw CLI::ValidationError("--accel", "nothing to verify: name at least one of lbvh, sah, grid");
         std::printf("accuracy: %s\n", accuracy.name().c_str());
         const verify::HardCase* current = nullptr;
         size_t failed = 0;

@@ -466,7 +466,7 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
     };
     // Variants that differ, by the largest difference: hit against miss, t,
     // triangle (at the same t), or only u, v (e.g. +0 against -0).
-    uint64_t groups_total = 0, groups_differing = 0, rays_total = 0;
+    uint64_t groups_total = 0, groups_differing = 0, rays_total = 0, zero_sign_only = 0;
     uint64_t by_kind[4] = {0, 0, 0, 0};
     FirstFailure first;
     std::string h6 = "H6 ray not traced";
@@ -478,6 +478,12 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
             for (size_t j = 1; j < g.count; ++j) {
                 const Hit &a = hits[g.first], &b = hits[g.first + j];
                 if (same_bits(a, b)) continue;
+                // The same hit, but a zero u or v of the other sign: the same
+                // point, reported, not failed.
+                if (std::memcmp(&a.t, &b.t, sizeof a.t) == 0 && a.triangle == b.triangle && a.u == b.u && a.v == b.v) {
+                    ++zero_sign_only;
+                    continue;
+                }
                 const int k = is_hit(a) != is_hit(b) ? 0 : a.t != b.t ? 1 : a.triangle != b.triangle ? 2 : 3;
                 if (worst < 0) {
                     const Ray& r = rays[g.first + j];
@@ -555,11 +561,12 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
     rep.checked = groups_total + 1;
     rep.failures = groups_differing + (h6_ok ? 0 : 1);
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %llu rays' sign variants differ (hit/miss %llu, t %llu, triangle %llu, only u/v %llu; "
-                       "%llu rays traced); %s",
+    rep.measured = fmt("%llu of %llu rays' sign variants differ (hit/miss %llu, t %llu, triangle %llu, u/v %llu; "
+                       "%llu rays traced; %llu variants differ only in the sign of a zero u or v); %s",
                        (unsigned long long)groups_differing, (unsigned long long)groups_total,
                        (unsigned long long)by_kind[0], (unsigned long long)by_kind[1], (unsigned long long)by_kind[2],
-                       (unsigned long long)by_kind[3], (unsigned long long)rays_total, h6.c_str()) +
+                       (unsigned long long)by_kind[3], (unsigned long long)rays_total,
+                       (unsigned long long)zero_sign_only, h6.c_str()) +
                    first.suffix();
     return rep;
 }
@@ -706,8 +713,8 @@ std::vector<HardCase> geometry_cases() {
         {"negative-zero",
          "H6: the H6 triangles and the lattice's vertical rays, each traced with every sign (+0 / -0) of its zero "
          "direction components",
-         "all sign variants of a ray give bit-identical hit records, and the H6 ray hits the z = 1 triangle at t = 1 "
-         "(16 ulp)",
+         "all sign variants of a ray give the same hit record bit for bit (a +0 / -0 u or v alone is counted, not "
+         "failed), and the H6 ray hits the z = 1 triangle at t = 1 (16 ulp)",
          run_negative_zero},
         {"invalid-rays",
          "H7/H8: sphere r 2 at the origin; batches with NaN or inf origins and directions, zero directions, empty "
