@@ -117,7 +117,7 @@ TEST_F(Cli, VerifyPassesInRobustModeAndExits6WhenACaseFails) {
     EXPECT_NE(ok.out.find("criterion:"), std::string::npos) << ok;
     EXPECT_NE(ok.out.find("sah (gpu)"), std::string::npos) << ok;
     EXPECT_NE(ok.out.find("grid (cpu)"), std::string::npos) << ok;
-    EXPECT_NE(ok.out.find("4 of 4 case runs passed"), std::string::npos) << ok;
+    EXPECT_NE(ok.out.find("8 of 8 case runs passed"), std::string::npos) << ok;
     const Result bad = run({"verify", "--case", "shared-edge", "--accel", "sah", "--backend", "cpu", "--accuracy", "fast",
                             "--json", "v.json"}, 120);
     EXPECT_EQ(bad.code, 6) << bad;
