@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "bench/accuracy_sweep.h"
 #include "bench/bench.h"
 #include "cli_support.h"
 #include "render/renderer.h"
@@ -205,6 +206,33 @@ TEST_F(BenchCli, WritesJsonMarkdownAndPlot) {
     const Image im = read_png(path("b.png"));
     EXPECT_GT(im.width, 100);
     EXPECT_GT(im.height, 100);
+}
+
+// --accuracy-sweep: every mode of ours on the same rays, Embree's two modes,
+// and the verify counts beside them: the robust mode makes no error, the
+// fast mode some (so the columns can tell the modes apart).
+TEST_F(BenchCli, AccuracySweepTimesEveryModeAndCountsItsErrors) {
+    const cli_test::Result r =
+        run({"bench", "builtin", "--accuracy-sweep", "--quick", "--accel", "sah", "--rays", "primary,shadow", "--width",
+             "64", "--height", "48", "--json", path("s.json"), "--markdown", path("s.md"), "--validate"},
+            300);
+    ASSERT_EQ(r.code, 0) << r;
+    for (const SweepMode& m : sweep_modes()) EXPECT_NE(r.out.find("sah primary " + m.name + ":"), std::string::npos) << r;
+    EXPECT_NE(r.out.find("embree shadow robust:"), std::string::npos) << r;
+    const std::string md = cli_test::slurp(path("s.md"));
+    EXPECT_NE(md.find("| sah | robust |"), std::string::npos) << md;
+    EXPECT_NE(md.find("| embree | none |"), std::string::npos) << md;
+    if (std::system("python3 -c '' 2>/dev/null") != 0) GTEST_SKIP() << "no python3 to read the JSON";
+    const std::string check =
+        "python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); s=r[\"scenes\"][0]; "
+        "e={(x[\"accel\"],x[\"mode\"]): x for x in s[\"errors\"]}; "
+        "rob=e[(\"sah\",\"robust\")]; fast=e[(\"sah\",\"fast\")]; "
+        "ok = len(r[\"modes\"]) == 5 and len(s[\"speed\"]) == 2 * (5 + 2) and "
+        "rob[\"watertight_misses\"] + rob[\"self_hits\"] + rob[\"leaks\"] == 0 and rob[\"watertight_rays\"] > 0 and "
+        "fast[\"watertight_misses\"] + fast[\"self_hits\"] + fast[\"leaks\"] > 0 and "
+        "all(x[\"mrays_s\"] > 0 for x in s[\"speed\"]); sys.exit(0 if ok else 1)' '" +
+        path("s.json") + "'";
+    EXPECT_EQ(std::system(check.c_str()), 0) << cli_test::slurp(path("s.json"));
 }
 
 TEST_F(BenchCli, BadListsAreUsageErrors) {

@@ -726,3 +726,40 @@ TEST_F(Cli, TraceDegenerateRaysMissOnEveryTracer) {
         EXPECT_TRUE(canopy::is_hit(hits[5])) << accel << ": the sane ray must still hit";
     }
 }
+
+namespace {
+using namespace cli_test;
+
+// --accuracy picks a preset and each knob overrides it: the JSON says which
+// tests ran, and the kernels line which SPIR-V (the contracted variant for
+// Moller-Trumbore) and which origin method the shade kernel was specialised for.
+TEST_F(Cli, AccuracyKnobsOverrideThePreset) {
+    struct Case {
+        std::vector<std::string> flags;
+        const char *triangle, *box, *origin, *trace_kernel;
+    };
+    const Case cases[] = {
+        {{}, "watertight", "robust", "offset", "trace_bvh closest-hit"},
+        {{"--accuracy", "fast"}, "mt", "plain", "epsilon", "trace_bvh_contracted closest-hit"},
+        {{"--accuracy", "fast", "--triangle", "watertight"}, "watertight", "plain", "epsilon", "trace_bvh closest-hit"},
+        {{"--accuracy", "robust", "--triangle", "mt", "--origin", "epsilon", "--epsilon", "0.01"}, "mt", "robust",
+         "epsilon", "trace_bvh_contracted closest-hit"},
+    };
+    for (const Case& c : cases) {
+        std::vector<std::string> args = {"render", "--width", "40", "--height", "30", "--json", "a.json", "--validate"};
+        args.insert(args.end(), c.flags.begin(), c.flags.end());
+        const Result r = run(args);
+        ASSERT_EQ(r.code, 0) << r;
+        const std::string json = slurp(path("a.json"));
+        EXPECT_NE(json.find(std::string("\"triangle\": \"") + c.triangle + "\""), std::string::npos) << json;
+        EXPECT_NE(json.find(std::string("\"box\": \"") + c.box + "\""), std::string::npos) << json;
+        EXPECT_NE(json.find(std::string("\"origin\": \"") + c.origin + "\""), std::string::npos) << json;
+        EXPECT_NE(r.out.find(c.trace_kernel), std::string::npos) << r;
+        EXPECT_NE(r.out.find(std::string("origin=") + c.origin), std::string::npos) << r;
+    }
+    const Result bad = run({"render", "--box", "wobbly"});
+    EXPECT_EQ(bad.code, 2) << bad;
+    EXPECT_NE(bad.err.find("--box"), std::string::npos) << bad;
+}
+
+}  // namespace
