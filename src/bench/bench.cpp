@@ -182,7 +182,7 @@ Validation validate_hits(const RaySet& set, const TriangleSoup& soup, const std:
     const double budget = 1e-3 * double(hits.size());
     v.valid = (exact_cpu ? vs_cpu == 0 : double(vs_cpu) <= budget) && double(vs_embree) <= budget;
     v.summary = std::to_string(vs_cpu) + " rays differ from the CPU reference" +
-                (exact_cpu ? "" : " (a contracted kernel: its rounding is the compiler's, 1 in 1000 allowed)") + "; " +
+                (exact_cpu ? "" : " (a fast test: its rounding is the compiler's, 1 in 1000 allowed)") + "; " +
                 embree_summary;
     return v;
 }
@@ -253,7 +253,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             row.ratio_vs_embree = embree > 0 ? mrays_per_s(row.rays, row.time.median_ms) / embree : 0.0;
 
             const std::vector<Hit> cpu = CpuTracer(gpu.structure(), options.accuracy).trace(set.rays, set.query);
-            const Validation v = validate_hits(set, scene.soup, hits, cpu, reference[s], options.accuracy.watertight());
+            const Validation v = validate_hits(set, scene.soup, hits, cpu, reference[s], options.accuracy.watertight() && options.accuracy.robust_box());
             row.valid = v.valid;
             row.validation = v.summary;
 
@@ -267,7 +267,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
                 row.sorted_time = summarize(gpu.time_trace(sorted, set.query, repeats, sorted_hits));
                 std::vector<Hit> unsorted(sorted_hits.size());
                 for (size_t k = 0; k < order.size(); ++k) unsorted[order[k]] = sorted_hits[k];
-                const Validation sv = validate_hits(set, scene.soup, unsorted, cpu, reference[s], options.accuracy.watertight());
+                const Validation sv = validate_hits(set, scene.soup, unsorted, cpu, reference[s], options.accuracy.watertight() && options.accuracy.robust_box());
                 row.sorted_valid = sv.valid;
                 if (!sv.valid) row.validation += "; sorted: " + sv.summary;
             }

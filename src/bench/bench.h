@@ -122,9 +122,10 @@ struct SceneBench {
 // The check before a kernel's speed counts (see the top of this file): `hits`
 // (the kernel's) against `cpu` (the CPU reference of the same structure) and
 // `embree` on the rays of `set`. `exact_cpu`: the kernel must equal its CPU
-// twin bit for bit (the `precise` kernels); otherwise (the contracted
-// Moller-Trumbore kernels, rounded as the shader compiler fuses them) it may
-// differ on 1 ray in 1000, the Embree budget.
+// twin bit for bit (the robust tests, all `precise`); otherwise it may differ
+// on 1 ray in 1000, the Embree budget: Moller-Trumbore runs in the kernels
+// without `precise` (a compiler may fuse it), and the plain box test's fma()
+// may be split into a multiply and an add (GLSL allows it; lavapipe does).
 struct Validation {
     bool valid = true;
     std::string summary;
