@@ -16,6 +16,7 @@
 
 #include <glm/glm.hpp>
 
+#include "verify/case_support.h"
 #include "verify/oracle.h"
 #include "verify/verify.h"
 
@@ -30,24 +31,15 @@ constexpr double kPi = 3.14159265358979323846;
 
 bool same_bits(const Hit& a, const Hit& b) { return std::memcmp(&a, &b, sizeof(Hit)) == 0; }
 
-std::string fmt(const char* format, ...) __attribute__((format(printf, 1, 2)));
-std::string fmt(const char* format, ...) {
-    char buf[512];
-    va_list args;
-    va_start(args, format);
-    std::vsnprintf(buf, sizeof buf, format, args);
-    va_end(args);
-    return buf;
-}
 
 std::string describe(const Ray& r) {
-    return fmt("o=(%.9g, %.9g, %.9g) d=(%.9g, %.9g, %.9g) t=[%.9g, %.9g]", r.origin.x, r.origin.y, r.origin.z, r.dir.x,
+    return strprintf("o=(%.9g, %.9g, %.9g) d=(%.9g, %.9g, %.9g) t=[%.9g, %.9g]", r.origin.x, r.origin.y, r.origin.z, r.dir.x,
                r.dir.y, r.dir.z, r.tmin, r.tmax);
 }
 
 std::string describe(const Hit& h) {
-    if (!is_hit(h)) return fmt("miss (t=%.9g, id=0x%x)", h.t, h.triangle);
-    return fmt("t=%.9g tri=%u u=%.9g v=%.9g", h.t, h.triangle, h.u, h.v);
+    if (!is_hit(h)) return strprintf("miss (t=%.9g, id=0x%x)", h.t, h.triangle);
+    return strprintf("t=%.9g tri=%u u=%.9g v=%.9g", h.t, h.triangle, h.u, h.v);
 }
 
 // Keeps the first failure of a case, to print after the counts.
@@ -58,6 +50,19 @@ struct FirstFailure {
     }
     std::string suffix() const { return text.empty() ? std::string() : "; first failure: " + text; }
 };
+
+// Rays the geometry guarantees to hit: a miss, or a t more than 16 ulp from
+// the oracle's, fails; missed[] is counted by each ray's kind. The oracle
+// missing such a ray cannot happen, and fails too (counted apart).
+struct MustHitCounts {
+    uint64_t missed[4] = {0, 0, 0, 0}, off_t = 0, oracle_missed = 0;
+    uint64_t misses() const { return missed[0] + missed[1] + missed[2] + missed[3]; }
+    uint64_t failures() const { return misses() + off_t + oracle_missed; }
+};
+
+void judge_must_hit(size_t i, const std::vector<Ray>& rays, const std::vector<Hit>& hits,
+                    const std::vector<OracleHit>& truth, const std::vector<int>& kind, MustHitCounts& c,
+                    FirstFailure& first);
 
 // The distance from a to b in float ulps of the larger magnitude (for the
 // measured lines only).
@@ -178,6 +183,21 @@ LatticeRays lattice_rays(const Lattice& l, bool vertices_only) {
     return out;
 }
 
+void judge_must_hit(size_t i, const std::vector<Ray>& rays, const std::vector<Hit>& hits,
+                    const std::vector<OracleHit>& truth, const std::vector<int>& kind, MustHitCounts& c,
+                    FirstFailure& first) {
+    if (!truth[i].hit) {
+        ++c.oracle_missed;
+        first.note("oracle misses " + describe(rays[i]));
+    } else if (!is_hit(hits[i])) {
+        ++c.missed[kind[i]];
+        first.note(describe(rays[i]) + strprintf(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
+    } else if (!within_ulps(hits[i].t, truth[i].t)) {
+        ++c.off_t;
+        first.note(describe(rays[i]) + strprintf(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
+    }
+}
+
 // ---- H1: shared edge -----------------------------------------------------
 
 CaseReport run_shared_edge(TracerFactory& factory, const Options& options) {
@@ -205,32 +225,20 @@ CaseReport run_shared_edge(TracerFactory& factory, const Options& options) {
     auto tracer = factory.make(soup);
     const std::vector<Hit> hits = tracer->trace(rays, Query::Closest);
     const std::vector<OracleHit> truth = trace_oracle(soup, rays);
-    uint64_t missed[3] = {0, 0, 0}, off_t = 0, oracle_missed = 0;
+    MustHitCounts c;
     FirstFailure first;
-    for (size_t i = 0; i < rays.size(); ++i) {
-        if (!truth[i].hit) {
-            ++oracle_missed;  // cannot happen for a ray into the quad's interior
-            first.note("oracle misses " + describe(rays[i]));
-            continue;
-        }
-        if (!is_hit(hits[i])) {
-            ++missed[kind[i]];
-            first.note(describe(rays[i]) + fmt(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
-        } else if (!within_ulps(hits[i].t, truth[i].t)) {
-            ++off_t;
-            first.note(describe(rays[i]) + fmt(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
-        }
-    }
+    for (size_t i = 0; i < rays.size(); ++i) judge_must_hit(i, rays, hits, truth, kind, c, first);
+    const uint64_t* missed = c.missed;
+    const uint64_t misses = c.misses(), off_t = c.off_t, oracle_missed = c.oracle_missed;
     CaseReport rep;
     rep.checked = rays.size();
-    const uint64_t misses = missed[0] + missed[1] + missed[2];
-    rep.failures = misses + off_t + oracle_missed;
+    rep.failures = c.failures();
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %zu rays missed (H1 ray %s, diagonal %llu, interior %llu), %llu hits off by > 16 ulp",
+    rep.measured = strprintf("%llu of %zu rays missed (H1 ray %s, diagonal %llu, interior %llu), %llu hits off by > 16 ulp",
                        (unsigned long long)misses, rays.size(),
-                       is_hit(hits[0]) ? fmt("hit t=%.7g", hits[0].t).c_str() : "MISSED",
+                       is_hit(hits[0]) ? strprintf("hit t=%.7g", hits[0].t).c_str() : "MISSED",
                        (unsigned long long)missed[1], (unsigned long long)missed[2], (unsigned long long)off_t);
-    if (oracle_missed) rep.measured += fmt(", oracle missed %llu", (unsigned long long)oracle_missed);
+    if (oracle_missed) rep.measured += strprintf(", oracle missed %llu", (unsigned long long)oracle_missed);
     rep.measured += first.suffix();
     return rep;
 }
@@ -280,7 +288,7 @@ CaseReport run_far_sphere(TracerFactory& factory, const Options& options) {
     rep.checked = rays.size();
     rep.failures = missed[0] + missed[1] + missed[2];
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %zu rays missed (random %llu, vertex %llu, edge %llu)",
+    rep.measured = strprintf("%llu of %zu rays missed (random %llu, vertex %llu, edge %llu)",
                        (unsigned long long)rep.failures, rays.size(), (unsigned long long)missed[0],
                        (unsigned long long)missed[1], (unsigned long long)missed[2]) +
                    first.suffix();
@@ -324,7 +332,7 @@ CaseReport run_axis_plane(TracerFactory& factory, const Options& options) {
     rep.checked = rays.size();
     rep.failures = missed;
     rep.passed = missed == 0;
-    rep.measured = fmt("%llu of %zu rays missed (hits' t within %.0f ulp of 3)", (unsigned long long)missed,
+    rep.measured = strprintf("%llu of %zu rays missed (hits' t within %.0f ulp of 3)", (unsigned long long)missed,
                        rays.size(), worst_ulps) +
                    first.suffix();
     return rep;
@@ -349,10 +357,10 @@ CaseReport run_lattice(TracerFactory& factory, const Options&) {
                 first.note("oracle misses " + describe(lr.rays[i]));
             } else if (!is_hit(hits[i])) {
                 ++missed[k];
-                first.note(describe(lr.rays[i]) + fmt(" expected t=%.9g, got ", truth.t) + describe(hits[i]));
+                first.note(describe(lr.rays[i]) + strprintf(" expected t=%.9g, got ", truth.t) + describe(hits[i]));
             } else if (!within_ulps(hits[i].t, truth.t)) {
                 ++off_t;
-                first.note(describe(lr.rays[i]) + fmt(" expected t=%.9g, got ", truth.t) + describe(hits[i]));
+                first.note(describe(lr.rays[i]) + strprintf(" expected t=%.9g, got ", truth.t) + describe(hits[i]));
             }
         }
         total += lr.rays.size();
@@ -362,12 +370,12 @@ CaseReport run_lattice(TracerFactory& factory, const Options&) {
     const uint64_t misses = missed[0] + missed[1] + missed[2] + missed[3];
     rep.failures = misses + off_t + oracle_missed;
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %llu rays missed (vertex %llu, diagonal %llu, edge %llu, shifted vertex %llu), "
+    rep.measured = strprintf("%llu of %llu rays missed (vertex %llu, diagonal %llu, edge %llu, shifted vertex %llu), "
                        "%llu hits off by > 16 ulp",
                        (unsigned long long)misses, (unsigned long long)total, (unsigned long long)missed[0],
                        (unsigned long long)missed[1], (unsigned long long)missed[2], (unsigned long long)missed[3],
                        (unsigned long long)off_t);
-    if (oracle_missed) rep.measured += fmt(", oracle missed %llu", (unsigned long long)oracle_missed);
+    if (oracle_missed) rep.measured += strprintf(", oracle missed %llu", (unsigned long long)oracle_missed);
     rep.measured += first.suffix();
     return rep;
 }
@@ -410,36 +418,26 @@ CaseReport run_slab_origins(TracerFactory& factory, const Options&) {
     auto tracer = factory.make(soup);
     const std::vector<Hit> hits = tracer->trace(rays, Query::Closest);
     const std::vector<OracleHit> truth = trace_oracle(soup, rays);
-    uint64_t missed[4] = {0, 0, 0, 0}, off_t = 0, oracle_missed = 0;
+    MustHitCounts c;
     FirstFailure first;
     std::string h5;
     for (size_t i = 0; i < rays.size(); ++i) {
-        if (!truth[i].hit) {
-            ++oracle_missed;
-            first.note("oracle misses " + describe(rays[i]));
-            continue;
-        }
         const bool is_h5 = rays[i].origin.x == hi.x && rays[i].origin.y == hi.y && rays[i].dir.z < 0.0f;
-        if (is_h5) h5 = is_hit(hits[i]) ? fmt("H5 ray t=%.7g", hits[i].t) : "H5 ray MISSED";
-        if (!is_hit(hits[i])) {
-            ++missed[kind[i]];
-            first.note(describe(rays[i]) + fmt(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
-        } else if (!within_ulps(hits[i].t, truth[i].t)) {
-            ++off_t;
-            first.note(describe(rays[i]) + fmt(" expected t=%.9g, got ", truth[i].t) + describe(hits[i]));
-        }
+        if (is_h5 && truth[i].hit) h5 = is_hit(hits[i]) ? strprintf("H5 ray t=%.7g", hits[i].t) : "H5 ray MISSED";
+        judge_must_hit(i, rays, hits, truth, kind, c, first);
     }
+    const uint64_t* missed = c.missed;
+    const uint64_t misses = c.misses(), off_t = c.off_t, oracle_missed = c.oracle_missed;
     CaseReport rep;
     rep.checked = rays.size();
-    const uint64_t misses = missed[0] + missed[1] + missed[2] + missed[3];
-    rep.failures = misses + off_t + oracle_missed;
+    rep.failures = c.failures();
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %zu rays missed (on 2 planes %llu, on 1 plane %llu, on none %llu, H5 box %llu; %s), "
+    rep.measured = strprintf("%llu of %zu rays missed (on 2 planes %llu, on 1 plane %llu, on none %llu, H5 box %llu; %s), "
                        "%llu hits off by > 16 ulp",
                        (unsigned long long)misses, rays.size(), (unsigned long long)missed[0],
                        (unsigned long long)missed[1], (unsigned long long)missed[2], (unsigned long long)missed[3],
                        h5.c_str(), (unsigned long long)off_t);
-    if (oracle_missed) rep.measured += fmt(", oracle missed %llu", (unsigned long long)oracle_missed);
+    if (oracle_missed) rep.measured += strprintf(", oracle missed %llu", (unsigned long long)oracle_missed);
     rep.measured += first.suffix();
     return rep;
 }
@@ -488,7 +486,7 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
                 if (worst < 0) {
                     const Ray& r = rays[g.first + j];
                     first.note(describe(rays[g.first]) + " gives " + describe(a) + " but with dir " +
-                               fmt("(%g, %g, %g)", r.dir.x, r.dir.y, r.dir.z) + " gives " + describe(b));
+                               strprintf("(%g, %g, %g)", r.dir.x, r.dir.y, r.dir.z) + " gives " + describe(b));
                 }
                 worst = worst < 0 ? k : std::min(worst, k);
             }
@@ -523,7 +521,7 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
             all_variants = all_variants && is_hit(h) && h.triangle == 0 && within_ulps(h.t, 1.0);
         }
         h6_ok = all_variants;
-        h6 = is_hit(hits[0]) ? fmt("H6 ray t=%.7g u=%.7g v=%.7g", hits[0].t, hits[0].u, hits[0].v) : "H6 ray MISSED";
+        h6 = is_hit(hits[0]) ? strprintf("H6 ray t=%.7g u=%.7g v=%.7g", hits[0].t, hits[0].u, hits[0].v) : "H6 ray MISSED";
         if (!h6_ok) {
             h6 += " (a variant is not the z = 1 triangle at t = 1)";
             first.note(describe(rays[0]) + " expected triangle 0 at t=1 in all 4 sign variants");
@@ -561,7 +559,7 @@ CaseReport run_negative_zero(TracerFactory& factory, const Options& options) {
     rep.checked = groups_total + 1;
     rep.failures = groups_differing + (h6_ok ? 0 : 1);
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %llu rays' sign variants differ (hit/miss %llu, t %llu, triangle %llu, u/v %llu; "
+    rep.measured = strprintf("%llu of %llu rays' sign variants differ (hit/miss %llu, t %llu, triangle %llu, u/v %llu; "
                        "%llu rays traced; %llu variants differ only in the sign of a zero u or v); %s",
                        (unsigned long long)groups_differing, (unsigned long long)groups_total,
                        (unsigned long long)by_kind[0], (unsigned long long)by_kind[1], (unsigned long long)by_kind[2],
@@ -657,7 +655,7 @@ CaseReport run_invalid_rays(TracerFactory& factory, const Options& options) {
         }
         checked += rays.size() + 1;
         wrong += bad;
-        if (bad) wrong_batches += fmt("%s%s %llu", wrong_batches.empty() ? "" : ", ", b.name, (unsigned long long)bad);
+        if (bad) wrong_batches += strprintf("%s%s %llu", wrong_batches.empty() ? "" : ", ", b.name, (unsigned long long)bad);
         const double ratio = normal_ms > 0.0 ? best / normal_ms : (best > 0.0 ? kInf : 0.0);
         if (ratio > worst_ratio || worst_name[0] == 0) {
             worst_ratio = ratio;
@@ -665,14 +663,14 @@ CaseReport run_invalid_rays(TracerFactory& factory, const Options& options) {
         }
         if (!(ratio <= 2.5)) {
             ++slow;
-            first.note(fmt("%s: best %.3f ms against the normal batch's %.3f ms", b.name, best, normal_ms));
+            first.note(strprintf("%s: best %.3f ms against the normal batch's %.3f ms", b.name, best, normal_ms));
         }
     }
     CaseReport rep;
     rep.checked = checked;
     rep.failures = wrong + slow;
     rep.passed = rep.failures == 0;
-    rep.measured = fmt("%llu of %llu rays in 11 batches of %zu answered wrongly%s%s%s; %llu batches slower than 2.5x, "
+    rep.measured = strprintf("%llu of %llu rays in 11 batches of %zu answered wrongly%s%s%s; %llu batches slower than 2.5x, "
                        "worst %.2fx (%s; normal batch %.3f ms, %llu hits)",
                        (unsigned long long)wrong, (unsigned long long)(checked - 11), n,
                        wrong_batches.empty() ? "" : " (", wrong_batches.c_str(), wrong_batches.empty() ? "" : ")",

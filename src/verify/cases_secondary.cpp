@@ -20,6 +20,7 @@
 
 #include "accel/grid_builder.h"
 #include "render/ray_offset.h"
+#include "verify/case_support.h"
 #include "verify/oracle.h"
 
 namespace canopy::verify {
@@ -29,14 +30,6 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 
 // ---------------------------------------------------------------- helpers --
 
-std::string format(const char* fmt, ...) {
-    char buf[1024];
-    va_list args;
-    va_start(args, fmt);
-    std::vsnprintf(buf, sizeof buf, fmt, args);
-    va_end(args);
-    return buf;
-}
 
 // Every case draws from its own stream: the suite's seed mixed with a salt.
 std::mt19937_64 make_rng(const Options& options, uint64_t salt) {
@@ -109,16 +102,16 @@ Ray spawn_shadow(const glm::vec3& p, const glm::vec3& n, const glm::vec3& light,
 }
 
 std::string describe(const Ray& r) {
-    return format("o (%.9g, %.9g, %.9g) d (%.9g, %.9g, %.9g) t [%.9g, %.9g)", r.origin.x, r.origin.y, r.origin.z,
+    return strprintf("o (%.9g, %.9g, %.9g) d (%.9g, %.9g, %.9g) t [%.9g, %.9g)", r.origin.x, r.origin.y, r.origin.z,
                   r.dir.x, r.dir.y, r.dir.z, r.tmin, r.tmax);
 }
 std::string describe(const Hit& h) {
     if (!is_hit(h)) return "miss";
-    return format("t %.9g tri %u", h.t, h.triangle);
+    return strprintf("t %.9g tri %u", h.t, h.triangle);
 }
 std::string describe(const OracleHit& h) {
     if (!h.hit) return "miss";
-    return format("t %.9g tri %u%s", h.t, h.triangle, h.tie ? " (tie)" : "");
+    return strprintf("t %.9g tri %u%s", h.t, h.triangle, h.tie ? " (tie)" : "");
 }
 
 // The first failing ray of a case, for its one-line report.
@@ -221,7 +214,7 @@ std::vector<double> scene_scales() {
     return s;
 }
 
-std::string scale_name(double s) { return format("%g", s); }
+std::string scale_name(double s) { return strprintf("%g", s); }
 
 // ------------------------------------------------------ self-intersection --
 
@@ -288,7 +281,7 @@ CaseReport run_self_intersection(TracerFactory& factory, const Options& options)
         for (size_t i = 0; i < own.size(); ++i) {
             if (refl_hits[i].triangle == own[i]) {
                 ++self_refl;
-                first.note(format("scale %g reflection ", S) + describe(refl[i]) + " hit its own triangle " +
+                first.note(strprintf("scale %g reflection ", S) + describe(refl[i]) + " hit its own triangle " +
                            describe(refl_hits[i]));
             }
             // Occluded by its own triangle: that hit, at t near 0, would be the
@@ -297,7 +290,7 @@ CaseReport run_self_intersection(TracerFactory& factory, const Options& options)
             // The any-hit query must agree that the ray is occluded.
             if (shadow_closest[i].triangle == own[i]) {
                 ++self_shadow;
-                first.note(format("scale %g shadow ", S) + describe(shadow[i]) + " occluded by its own triangle " +
+                first.note(strprintf("scale %g shadow ", S) + describe(shadow[i]) + " occluded by its own triangle " +
                            describe(shadow_closest[i]) + (is_hit(shadow_any[i]) ? "" : " (any-hit: miss)"));
             }
         }
@@ -307,7 +300,7 @@ CaseReport run_self_intersection(TracerFactory& factory, const Options& options)
         shadow_total += self_shadow;
         self_total += self_refl + self_shadow;
         if (self_refl + self_shadow > 0)
-            per_scale += format("%s %g: %llu/%llu (%.3g%%: reflection %llu, shadow %llu)", per_scale.empty() ? "" : ",", S,
+            per_scale += strprintf("%s %g: %llu/%llu (%.3g%%: reflection %llu, shadow %llu)", per_scale.empty() ? "" : ",", S,
                                 (unsigned long long)(self_refl + self_shadow), (unsigned long long)n_spawned,
                                 100.0 * double(self_refl + self_shadow) / double(std::max<uint64_t>(n_spawned, 1)),
                                 (unsigned long long)self_refl, (unsigned long long)self_shadow);
@@ -315,7 +308,7 @@ CaseReport run_self_intersection(TracerFactory& factory, const Options& options)
     report.checked = spawned;
     report.failures = self_total;
     report.passed = self_total == 0 && spawned > 0;
-    report.measured = format("%llu self-hits in %llu spawned rays over scales 1e-3..1e6 (reflection %llu, shadow %llu)",
+    report.measured = strprintf("%llu self-hits in %llu spawned rays over scales 1e-3..1e6 (reflection %llu, shadow %llu)",
                              (unsigned long long)self_total, (unsigned long long)spawned,
                              (unsigned long long)refl_total, (unsigned long long)shadow_total);
     if (!per_scale.empty()) report.measured += "; per scale:" + per_scale;
@@ -411,12 +404,12 @@ CaseReport run_light_leak(TracerFactory& factory, const Options& options) {
                     ++judged;
                     if (leak) {
                         ++leaks;
-                        first.note(format("S %g y0 %g gap %g S: ", S, y0, gaps[k]) + describe(rays[i]) +
+                        first.note(strprintf("S %g y0 %g gap %g S: ", S, y0, gaps[k]) + describe(rays[i]) +
                                    " expected occluded, got miss");
                     }
                     if (self) {
                         ++selfs;
-                        first.note(format("S %g y0 %g gap %g S: ", S, y0, gaps[k]) + describe(rays[i]) +
+                        first.note(strprintf("S %g y0 %g gap %g S: ", S, y0, gaps[k]) + describe(rays[i]) +
                                    " expected the occluder, got the receiver " + describe(closest[i]));
                     }
                 } else {
@@ -433,14 +426,14 @@ CaseReport run_light_leak(TracerFactory& factory, const Options& options) {
             }
         }
         if (scale_leaks + scale_self > 0)
-            per_config += format(" %g: %llu leaks + %llu self of %llu,", S, (unsigned long long)scale_leaks,
+            per_config += strprintf(" %g: %llu leaks + %llu self of %llu,", S, (unsigned long long)scale_leaks,
                                  (unsigned long long)scale_self, (unsigned long long)scale_judged);
     }
     CaseReport report;
     report.checked = judged;
     report.failures = leaks + selfs;
     report.passed = report.failures == 0 && judged > 0;
-    report.measured = format(
+    report.measured = strprintf(
         "%llu of %llu judged shadow rays (gaps 1e-1..1e-4 S) unblocked: %llu leaks, %llu stopped by their own "
         "receiver; below the offset (reported only): gap 1e-5 S %llu/%llu, 1e-6 S %llu/%llu unblocked",
         (unsigned long long)report.failures, (unsigned long long)judged, (unsigned long long)leaks,
@@ -702,9 +695,9 @@ CaseReport run_degenerate(TracerFactory& factory, const Options& options) {
     report.passed = failures == 0 && checked > 0;
     std::string parts;
     for (int k = 0; k < kKinds; ++k)
-        parts += format("%s%s %llu/%llu", k ? ", " : "", kind_name[k], (unsigned long long)kind_failed[k],
+        parts += strprintf("%s%s %llu/%llu", k ? ", " : "", kind_name[k], (unsigned long long)kind_failed[k],
                         (unsigned long long)kind_checked[k]);
-    report.measured = format("%llu of %llu rays wrong (%s); %llu reported a degenerate triangle; %llu near an edge "
+    report.measured = strprintf("%llu of %llu rays wrong (%s); %llu reported a degenerate triangle; %llu near an edge "
                              "not judged",
                              (unsigned long long)failures, (unsigned long long)checked, parts.c_str(),
                              (unsigned long long)reported_degenerate, (unsigned long long)skipped) +
@@ -730,7 +723,7 @@ CaseReport run_coincident(TracerFactory& factory, const Options& options) {
 
     std::string error;
     std::unique_ptr<Tracer> tracer = make_tracer(factory, soup, error);
-    if (!tracer) return build_failed(format("a plane with its last triangle duplicated %d times", kCopies), error);
+    if (!tracer) return build_failed(strprintf("a plane with its last triangle duplicated %d times", kCopies), error);
 
     // Half the rays at the duplicated triangle, half anywhere on the plane
     // (and a little beyond it, for misses), from above and below.
@@ -769,7 +762,7 @@ CaseReport run_coincident(TracerFactory& factory, const Options& options) {
     report.checked = checked;
     report.failures = failures;
     report.passed = failures == 0 && checked > 0;
-    report.measured = format("built %zu triangles (%d copies) in %.1f ms; %llu of %llu rays disagree with the oracle "
+    report.measured = strprintf("built %zu triangles (%d copies) in %.1f ms; %llu of %llu rays disagree with the oracle "
                              "(%llu hit the copies); %llu near an edge or at tmin not judged",
                              soup.size(), kCopies, tracer->build_ms(), (unsigned long long)failures,
                              (unsigned long long)checked, (unsigned long long)at_copies,
@@ -805,7 +798,7 @@ CaseReport run_huge_extents(TracerFactory& factory, const Options& options) {
         quad(b3, b0, t0, t3);
         std::string error;
         std::unique_ptr<Tracer> tracer = make_tracer(factory, soup, error);
-        if (!tracer) return build_failed(format("the box of extent %g", E), error);
+        if (!tracer) return build_failed(strprintf("the box of extent %g", E), error);
         std::vector<Ray> rays;
         for (size_t i = 0; i < per_extent; ++i) {
             glm::vec3 o;
@@ -828,18 +821,18 @@ CaseReport run_huge_extents(TracerFactory& factory, const Options& options) {
             const bool ok = oracle_ok && is_hit(hits[i]) && hits[i].triangle < 2 && within_ulps(o.t, hits[i].t);
             if (!ok) {
                 ++bad;
-                first.note(format("extent %g: ", E) + describe(rays[i]) + " expected the top face at " +
+                first.note(strprintf("extent %g: ", E) + describe(rays[i]) + " expected the top face at " +
                            describe(o) + ", got " + describe(hits[i]));
             }
         }
         failures += bad;
-        if (bad) per += format("%s %g: %llu/%zu", per.empty() ? "" : ",", E, (unsigned long long)bad, rays.size());
+        if (bad) per += strprintf("%s %g: %llu/%zu", per.empty() ? "" : ",", E, (unsigned long long)bad, rays.size());
     }
     CaseReport report;
     report.checked = checked;
     report.failures = failures;
     report.passed = failures == 0 && checked > 0;
-    report.measured = format("%llu of %llu rays did not hit the top face at t = 500 (extents 1e3..1e12)",
+    report.measured = strprintf("%llu of %llu rays did not hit the top face at t = 500 (extents 1e3..1e12)",
                              (unsigned long long)failures, (unsigned long long)checked);
     if (!per.empty()) report.measured += "; per extent:" + per;
     report.measured += first.suffix();
@@ -964,7 +957,7 @@ CaseReport run_inside_boxes(TracerFactory& factory, const Options& options) {
     report.checked = tally.checked;
     report.failures = tally.failures;
     report.passed = tally.failures == 0 && tally.checked > 0;
-    report.measured = format("%llu of %llu rays disagree with the oracle (origins on vertex planes and bounds "
+    report.measured = strprintf("%llu of %llu rays disagree with the oracle (origins on vertex planes and bounds "
                              "centres, a random soup and a closed sphere); %llu near an edge or at tmin not judged",
                              (unsigned long long)tally.failures, (unsigned long long)tally.checked,
                              (unsigned long long)tally.skipped) +
@@ -1099,13 +1092,13 @@ CaseReport run_grid_boundary(TracerFactory& factory, const Options& options) {
     }
     std::string parts;
     for (int k = 0; k < kKinds; ++k)
-        parts += format("%s%s %llu", k ? ", " : "", kind_name[k], (unsigned long long)kind_failed[k]);
+        parts += strprintf("%s%s %llu", k ? ", " : "", kind_name[k], (unsigned long long)kind_failed[k]);
     CaseReport report;
     report.checked = tally.checked;
     report.failures = tally.failures;
     report.passed = tally.failures == 0 && tally.checked > 0;
     report.measured =
-        format("%llu of %llu rays disagree with the oracle (%s); grid %dx%dx%d%s; %llu near an edge or at tmin not judged",
+        strprintf("%llu of %llu rays disagree with the oracle (%s); grid %dx%dx%d%s; %llu near an edge or at tmin not judged",
                (unsigned long long)tally.failures, (unsigned long long)tally.checked, parts.c_str(), grid.res.x,
                grid.res.y, grid.res.z, integer_planes ? ", planes at integers" : ", planes NOT at integers",
                (unsigned long long)tally.skipped) +

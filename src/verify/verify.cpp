@@ -1,9 +1,23 @@
 #include "verify/verify.h"
 
+#include <cstdarg>
+#include <cstdio>
+
+#include "verify/case_support.h"
+
 #include <chrono>
 #include <stdexcept>
 
 namespace canopy::verify {
+
+std::string strprintf(const char* format, ...) {
+    char buf[1024];
+    va_list args;
+    va_start(args, format);
+    std::vsnprintf(buf, sizeof buf, format, args);
+    va_end(args);
+    return buf;
+}
 
 const std::vector<HardCase>& hard_cases() {
     static const std::vector<HardCase> cases = [] {
