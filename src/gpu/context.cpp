@@ -69,13 +69,17 @@ int compute_queue_family(VkPhysicalDevice pd) {
     return -1;
 }
 
-VkInstance create_instance(bool validation) {
+VkInstance create_instance(bool validation, const std::vector<std::string>& extensions = {}) {
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
     app.pApplicationName = "canopy";
     app.apiVersion = VK_API_VERSION_1_2;
     VkInstanceCreateInfo info{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
     info.pApplicationInfo = &app;
-    const char* ext = VK_EXT_DEBUG_UTILS_EXTENSION_NAME;
+    std::vector<const char*> exts;
+    for (const std::string& e : extensions) exts.push_back(e.c_str());
+    if (validation) exts.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    info.enabledExtensionCount = uint32_t(exts.size());
+    info.ppEnabledExtensionNames = exts.data();
     if (validation) {
         uint32_t n = 0;
         vkEnumerateInstanceLayerProperties(&n, nullptr);
@@ -86,8 +90,6 @@ VkInstance create_instance(bool validation) {
         if (!found) throw GpuError("validation requested but VK_LAYER_KHRONOS_validation is not installed (Debian: vulkan-validationlayers)");
         info.enabledLayerCount = 1;
         info.ppEnabledLayerNames = &kValidationLayer;
-        info.enabledExtensionCount = 1;
-        info.ppEnabledExtensionNames = &ext;
     }
     VkInstance instance = VK_NULL_HANDLE;
     check(vkCreateInstance(&info, nullptr, &instance), "vkCreateInstance");
@@ -139,7 +141,7 @@ Context::Context(const ContextOptions& options) {
     const char* env = std::getenv("CANOPY_VALIDATION");
     validation_ = options.validation || (env && std::strcmp(env, "0") != 0 && *env);
     force_by_address_ = options.force_by_address;
-    instance_ = create_instance(validation_);
+    instance_ = create_instance(validation_, options.instance_extensions);
     if (validation_) {
         VkDebugUtilsMessengerCreateInfoEXT m{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
         m.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
@@ -153,6 +155,24 @@ Context::Context(const ContextOptions& options) {
         check(create(instance_, &m, nullptr, &messenger_), "vkCreateDebugUtilsMessengerEXT");
     }
 
+    if (options.make_surface) surface_ = options.make_surface(instance_);
+    // With a surface: the queue family that computes, draws and presents to it.
+    auto present_family = [&](VkPhysicalDevice pd) -> int {
+        uint32_t n = 0;
+        vkGetPhysicalDeviceQueueFamilyProperties(pd, &n, nullptr);
+        std::vector<VkQueueFamilyProperties> families(n);
+        vkGetPhysicalDeviceQueueFamilyProperties(pd, &n, families.data());
+        for (uint32_t i = 0; i < n; ++i) {
+            VkBool32 ok = VK_FALSE;
+            const VkQueueFlags need = VK_QUEUE_COMPUTE_BIT | VK_QUEUE_GRAPHICS_BIT;
+            if ((families[i].queueFlags & need) == need &&
+                vkGetPhysicalDeviceSurfaceSupportKHR(pd, i, surface_, &ok) == VK_SUCCESS && ok)
+                return static_cast<int>(i);
+        }
+        return -1;
+    };
+    auto suits = [&](VkPhysicalDevice pd) { return info_of(pd).usable && (!surface_ || present_family(pd) >= 0); };
+
     std::vector<VkPhysicalDevice> devices = physical_devices(instance_);
     if (devices.empty()) throw GpuError("no Vulkan device found (Debian: mesa-vulkan-drivers provides lavapipe)");
     if (options.device >= 0) {
@@ -162,22 +182,29 @@ Context::Context(const ContextOptions& options) {
         if (!info_of(devices[options.device]).usable)
             throw DeviceChoiceError("--device " + std::to_string(options.device) +
                                     ": needs Vulkan 1.2, a compute queue and bufferDeviceAddress");
+        if (!suits(devices[options.device]))
+            throw NoPresentationError("--device " + std::to_string(options.device) +
+                                      ": cannot present to the window (no queue family that computes, draws and "
+                                      "presents to its surface)");
         physical_ = devices[options.device];
     } else {
         int best = -1;
         for (VkPhysicalDevice pd : devices) {
             VkPhysicalDeviceProperties p;
             vkGetPhysicalDeviceProperties(pd, &p);
-            if (info_of(pd).usable && rank(p.deviceType) > best) {
+            if (suits(pd) && rank(p.deviceType) > best) {
                 best = rank(p.deviceType);
                 physical_ = pd;
             }
         }
+        if (!physical_ && surface_)
+            throw NoPresentationError("no Vulkan 1.2 device can present to the window (none has a queue family that "
+                                      "computes, draws and presents to its surface)");
         if (!physical_) throw GpuError("no Vulkan 1.2 device with a compute queue and bufferDeviceAddress");
     }
     vkGetPhysicalDeviceProperties(physical_, &properties_);
     vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
-    queue_family_ = static_cast<uint32_t>(compute_queue_family(physical_));
+    queue_family_ = static_cast<uint32_t>(surface_ ? present_family(physical_) : compute_queue_family(physical_));
     heap_used_.assign(memory_.memoryHeapCount, 0);
     {
         VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
@@ -218,6 +245,11 @@ Context::Context(const ContextOptions& options) {
     d.pNext = &f12;
     d.queueCreateInfoCount = 1;
     d.pQueueCreateInfos = &q;
+    const char* swapchain = VK_KHR_SWAPCHAIN_EXTENSION_NAME;
+    if (surface_) {
+        d.enabledExtensionCount = 1;
+        d.ppEnabledExtensionNames = &swapchain;
+    }
     check(vkCreateDevice(physical_, &d, nullptr, &device_), "vkCreateDevice");
     vkGetDeviceQueue(device_, queue_family_, 0, &queue_);
 
@@ -239,6 +271,7 @@ Context::~Context() {
         vkDestroyCommandPool(device_, pool_, nullptr);
         vkDestroyDevice(device_, nullptr);
     }
+    if (surface_) vkDestroySurfaceKHR(instance_, surface_, nullptr);
     if (messenger_) {
         auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
             vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));

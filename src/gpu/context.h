@@ -1,5 +1,6 @@
 // The Vulkan context: instance, one physical device, one compute queue, and
-// the validation layer when asked for. Headless: no window system is touched.
+// the validation layer when asked for. Headless unless a window's surface is
+// asked for (ContextOptions::make_surface, canopy view).
 #pragma once
 
 #include <functional>
@@ -43,6 +44,18 @@ struct ContextOptions {
     // Reach the scene's buffers by device address even where they fit a
     // descriptor (tests of the by-address kernels; see shaders/layout.h).
     bool force_by_address = false;
+    // Presentation (canopy view): the instance extensions the window system
+    // needs, and a callback that makes the window's surface once the instance
+    // exists. The device is then one that can present to that surface from a
+    // queue family that also computes and draws, with VK_KHR_swapchain;
+    // otherwise NoPresentationError.
+    std::vector<std::string> instance_extensions;
+    std::function<VkSurfaceKHR(VkInstance)> make_surface;
+};
+
+// No device can present to the window's surface.
+struct NoPresentationError : GpuError {
+    using GpuError::GpuError;
 };
 
 struct DeviceInfo {
@@ -59,7 +72,12 @@ public:
     Context(const Context&) = delete;
     Context& operator=(const Context&) = delete;
 
+    VkInstance instance() const { return instance_; }
     VkDevice device() const { return device_; }
+    VkQueue queue() const { return queue_; }
+    uint32_t queue_family() const { return queue_family_; }
+    // The window's surface (ContextOptions::make_surface), else null.
+    VkSurfaceKHR surface() const { return surface_; }
     VkPhysicalDevice physical_device() const { return physical_; }
     const VkPhysicalDeviceProperties& properties() const { return properties_; }
     // "llvmpipe (LLVM 15.0.6, 256 bits) (cpu, Vulkan 1.3.230)"
@@ -103,6 +121,7 @@ private:
                                                      VkDebugUtilsMessageTypeFlagsEXT types,
                                                      const VkDebugUtilsMessengerCallbackDataEXT* data, void* self);
     VkInstance instance_ = VK_NULL_HANDLE;
+    VkSurfaceKHR surface_ = VK_NULL_HANDLE;
     VkDebugUtilsMessengerEXT messenger_ = VK_NULL_HANDLE;
     VkPhysicalDevice physical_ = VK_NULL_HANDLE;
     VkPhysicalDeviceProperties properties_{};

@@ -88,6 +88,7 @@ public:
         }
     }
     double build_ms() const { return build_ms_; }
+    GpuTracer* gpu() { return gpu_.get(); }
     // The trace pipelines created so far (none for Embree).
     std::vector<std::string> kernels() const {
         std::vector<std::string> k;
@@ -183,99 +184,165 @@ std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width,
     return out;
 }
 
+// Everything a render needs that does not depend on the camera or the image
+// size: the structure (or Embree's), the scene's shading buffers, the
+// pipelines; and the per-tile buffers, kept while the tile size stays.
+struct Renderer::Impl {
+    gpu::Context& ctx;
+    const Scene& scene;
+    RenderOptions options;
+    Effects fx;
+    WaveTracer tracer;
+    ShadeInputs inputs;
+    bool shade_by_address;
+    gpu::Buffer shade_tris, materials, lights;
+    bool write_pixels;
+    gpu::ComputePipeline camera;
+    std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
+    std::vector<std::string> kernels;
+    float origin_scale;
+
+    // Per tile size.
+    struct TileBuffers {
+        size_t tile, shadow_capacity, shade_chunk;
+        WaveBuffers waves[2];
+        gpu::Buffer accum, image, counters, shadow_rays, shadow_hits, shadow_light, ranges;
+        TileBuffers(gpu::Context& ctx, const Effects& fx, size_t tile, size_t shadow_capacity)
+            : tile(tile), shadow_capacity(shadow_capacity),
+              shade_chunk(fx.shadows ? std::max<size_t>(1, shadow_capacity / fx.lights) : tile),
+              waves{WaveBuffers(ctx, tile), WaveBuffers(ctx, fx.reflections ? tile : 1)},
+              accum(ctx, (fx.shadows || fx.reflections ? tile : 1) * sizeof(float) * 4, "the radiance buffer"),
+              image(ctx, tile * sizeof(uint32_t), "the image buffer"),
+              counters(ctx, sizeof(gl::GpuWaveCounters), "the wave counters"),
+              shadow_rays(ctx, shadow_capacity * sizeof(gl::GpuRay), "the shadow ray buffer"),
+              shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer"),
+              shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer"),
+              ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer") {}
+    };
+    std::unique_ptr<TileBuffers> buffers;
+
+    static const Scene& checked(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) {
+        // Before the build: the triangles alone must fit in device memory.
+        check_triangles_fit(ctx, scene.soup.size(), options.accel != Accel::Embree, true);
+        return scene;
+    }
+
+    Impl(gpu::Context& c, const Scene& s, const RenderOptions& o)
+        : ctx(c), scene(checked(c, s, o)), options(o), fx(analyse_effects(s, o.effects)), tracer(c, s, o),
+          inputs(shade_inputs(s)),
+          shade_by_address(c.by_address(inputs.triangles.size() * sizeof(gl::GpuShadeTriangle))),  // shaders/layout.h
+          shade_tris(c, inputs.triangles.size() * sizeof(gl::GpuShadeTriangle), "the shading triangle buffer",
+                     shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor),
+          materials(c, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer"),
+          lights(c, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer"),
+          // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
+          write_pixels(!fx.shadows && !fx.reflections),
+          camera(c, shaders::camera(), 1, sizeof(gl::CameraParams)),
+          origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
+        shade_tris.upload(inputs.triangles);
+        materials.upload(inputs.materials);
+        lights.upload(inputs.lights);
+        const std::vector<gpu::SpecConstant> spec{{gl::kSpecLighting, fx.lighting ? 1u : 0u},
+                                                  {gl::kSpecShadows, fx.shadows ? 1u : 0u},
+                                                  {gl::kSpecReflections, fx.reflections ? 1u : 0u},
+                                                  {gl::kSpecMaxDepth, fx.max_depth},
+                                                  {gl::kSpecWritePixels, write_pixels ? 1u : 0u},
+                                                  {gl::kSpecOriginMethod, uint32_t(options.accuracy.origin)},
+                                                  {gl::kSpecOriginEpsilon, std::bit_cast<uint32_t>(options.accuracy.epsilon)}};
+        shade = std::make_unique<gpu::ComputePipeline>(ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(),
+                                                       gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
+        kernels = {"camera", std::string(shade_by_address ? "shade_by_address" : "shade") +
+                                 " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
+                                 " reflections=" + std::to_string(fx.reflections) +
+                                 " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels) +
+                                 " origin=" + origin_method_name(options.accuracy.origin)};
+        if (fx.shadows) kernels.push_back("resolve");
+        if (!write_pixels) kernels.push_back("finish_image");
+        if (fx.shadows)
+            resolve = std::make_unique<gpu::ComputePipeline>(ctx, shaders::resolve(), gl::kResolveBindingCount,
+                                                             sizeof(gl::RangeParams));
+        if (!write_pixels)
+            finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
+                                                            sizeof(gl::RangeParams));
+    }
+
+    // The per-tile buffers for an image of n pixels, bound to the kernels.
+    TileBuffers& tile_buffers(size_t n) {
+        // One tile of the image at a time, so an image of any size fits the
+        // device's buffer limit. Two sets of wave buffers: the wave being
+        // shaded and the reflection wave it writes. Shadow rays: at most one
+        // per light per wave ray; a shade dispatch covers as many wave rays as
+        // the shadow buffers can take.
+        const size_t tile = std::min(n, tile_pixels(ctx));
+        const size_t ray_limit = std::min<size_t>(ctx.properties().limits.maxStorageBufferRange / sizeof(gl::GpuRay),
+                                                  size_t(1) << 22);
+        const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
+        if (buffers && buffers->tile == tile) return *buffers;
+        buffers.reset();
+        buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity);
+        TileBuffers& b = *buffers;
+        if (!shade_by_address) shade->bind(gl::kShadeBindingTriangles, shade_tris);
+        shade->bind(gl::kShadeBindingMaterials, materials);
+        shade->bind(gl::kShadeBindingLights, lights);
+        shade->bind(gl::kShadeBindingAccum, b.accum);
+        shade->bind(gl::kShadeBindingShadowRays, b.shadow_rays);
+        shade->bind(gl::kShadeBindingShadowLight, b.shadow_light);
+        shade->bind(gl::kShadeBindingShadowRanges, b.ranges);
+        shade->bind(gl::kShadeBindingCounters, b.counters);
+        shade->bind(gl::kShadeBindingImage, b.image);
+        if (resolve) {
+            resolve->bind(gl::kResolveBindingRanges, b.ranges);
+            resolve->bind(gl::kResolveBindingOcclusion, b.shadow_hits);
+            resolve->bind(gl::kResolveBindingLight, b.shadow_light);
+            resolve->bind(gl::kResolveBindingAccum, b.accum);
+        }
+        if (finish) {
+            finish->bind(gl::kFinishBindingAccum, b.accum);
+            finish->bind(gl::kFinishBindingImage, b.image);
+        }
+        return b;
+    }
+
+    Image render(const Camera& view, int width, int height, RenderStats* stats);
+};
+
+Renderer::Renderer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options)
+    : impl_(std::make_unique<Impl>(ctx, scene, options)) {}
+Renderer::~Renderer() = default;
+
+Image Renderer::render(const Camera& camera, int width, int height, RenderStats* stats) {
+    return impl_->render(camera, width, height, stats);
+}
+double Renderer::build_ms() const { return impl_->tracer.build_ms(); }
+GpuTracer* Renderer::gpu_tracer() { return impl_->tracer.gpu(); }
+const Effects& Renderer::effects() const { return impl_->fx; }
+
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats) {
     const auto start = std::chrono::steady_clock::now();
-    RenderStats st;
-    st.effects = analyse_effects(scene, options.effects);
-    const Effects& fx = st.effects;
-    const size_t n = size_t(options.width) * size_t(options.height);
+    Renderer r(ctx, scene, options);
+    Image image = r.render(render_camera(scene), options.width, options.height, stats);
+    if (stats) stats->total_ms = ms_since(start);
+    return image;
+}
 
-    // Before the build: the triangles alone must fit in device memory.
-    check_triangles_fit(ctx, scene.soup.size(), options.accel != Accel::Embree, true);
-    WaveTracer tracer(ctx, scene, options);
+Image Renderer::Impl::render(const Camera& view, int width, int height, RenderStats* stats) {
+    const auto start = std::chrono::steady_clock::now();
+    RenderStats st;
+    st.effects = fx;
+    const size_t n = size_t(width) * size_t(height);
     st.build_ms = tracer.build_ms();
     st.gpu_timed = tracer.gpu_timed();
     st.reflection_by_depth.assign(fx.max_depth, 0);
+    st.kernels = kernels;
+    const size_t finished_before = tracer.finished_on_cpu();
+    TileBuffers& b = tile_buffers(n);
+    const size_t tile = b.tile, shadow_capacity = b.shadow_capacity, shade_chunk = b.shade_chunk;
+    WaveBuffers* waves = b.waves;
+    gpu::Buffer &image = b.image, &counters = b.counters, &shadow_rays = b.shadow_rays, &shadow_hits = b.shadow_hits,
+                &ranges = b.ranges;
 
-    const ShadeInputs inputs = shade_inputs(scene);
-    const size_t shade_bytes = inputs.triangles.size() * sizeof(gl::GpuShadeTriangle);
-    const bool shade_by_address = ctx.by_address(shade_bytes);  // shaders/layout.h
-    gpu::Buffer shade_tris(ctx, shade_bytes, "the shading triangle buffer",
-                           shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor);
-    gpu::Buffer materials(ctx, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer");
-    gpu::Buffer lights(ctx, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer");
-    shade_tris.upload(inputs.triangles);
-    materials.upload(inputs.materials);
-    lights.upload(inputs.lights);
-
-    // One tile of the image at a time, so an image of any size fits the
-    // device's buffer limit. Two sets of wave buffers: the wave being shaded
-    // and the reflection wave it writes.
-    const size_t tile = std::min(n, tile_pixels(ctx));
-    WaveBuffers waves[2] = {WaveBuffers(ctx, tile), WaveBuffers(ctx, fx.reflections ? tile : 1)};
-    gpu::Buffer accum(ctx, (fx.shadows || fx.reflections ? tile : 1) * sizeof(float) * 4, "the radiance buffer");
-    gpu::Buffer image(ctx, tile * sizeof(uint32_t), "the image buffer");
-    gpu::Buffer counters(ctx, sizeof(gl::GpuWaveCounters), "the wave counters");
-    // Shadow rays: at most one per light per wave ray; a shade dispatch covers
-    // as many wave rays as the shadow buffers can take.
-    const size_t ray_limit = std::min<size_t>(ctx.properties().limits.maxStorageBufferRange / sizeof(gl::GpuRay),
-                                              size_t(1) << 22);
-    const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
-    const size_t shade_chunk = fx.shadows ? std::max<size_t>(1, shadow_capacity / fx.lights) : tile;
-    gpu::Buffer shadow_rays(ctx, shadow_capacity * sizeof(gl::GpuRay), "the shadow ray buffer");
-    gpu::Buffer shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer");
-    gpu::Buffer shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer");
-    gpu::Buffer ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer");
-
-    gpu::ComputePipeline camera(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
-    // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
-    const bool write_pixels = !fx.shadows && !fx.reflections;
-    const std::vector<gpu::SpecConstant> spec{{gl::kSpecLighting, fx.lighting ? 1u : 0u},
-                                              {gl::kSpecShadows, fx.shadows ? 1u : 0u},
-                                              {gl::kSpecReflections, fx.reflections ? 1u : 0u},
-                                              {gl::kSpecMaxDepth, fx.max_depth},
-                                              {gl::kSpecWritePixels, write_pixels ? 1u : 0u},
-                                              {gl::kSpecOriginMethod, uint32_t(options.accuracy.origin)},
-                                              {gl::kSpecOriginEpsilon, std::bit_cast<uint32_t>(options.accuracy.epsilon)}};
-    gpu::ComputePipeline shade(ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(),
-                               gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
-    st.kernels = {"camera", std::string(shade_by_address ? "shade_by_address" : "shade") + " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
-                                " reflections=" + std::to_string(fx.reflections) +
-                                " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels) +
-                                " origin=" + origin_method_name(options.accuracy.origin)};
-    if (fx.shadows) st.kernels.push_back("resolve");
-    if (!write_pixels) st.kernels.push_back("finish_image");
-    std::unique_ptr<gpu::ComputePipeline> resolve;
-    if (fx.shadows)
-        resolve = std::make_unique<gpu::ComputePipeline>(ctx, shaders::resolve(), gl::kResolveBindingCount,
-                                                         sizeof(gl::RangeParams));
-    std::unique_ptr<gpu::ComputePipeline> finish;
-    if (!write_pixels)
-        finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
-                                                        sizeof(gl::RangeParams));
-    if (!shade_by_address) shade.bind(gl::kShadeBindingTriangles, shade_tris);
-    shade.bind(gl::kShadeBindingMaterials, materials);
-    shade.bind(gl::kShadeBindingLights, lights);
-    shade.bind(gl::kShadeBindingAccum, accum);
-    shade.bind(gl::kShadeBindingShadowRays, shadow_rays);
-    shade.bind(gl::kShadeBindingShadowLight, shadow_light);
-    shade.bind(gl::kShadeBindingShadowRanges, ranges);
-    shade.bind(gl::kShadeBindingCounters, counters);
-    shade.bind(gl::kShadeBindingImage, image);
-    if (resolve) {
-        resolve->bind(gl::kResolveBindingRanges, ranges);
-        resolve->bind(gl::kResolveBindingOcclusion, shadow_hits);
-        resolve->bind(gl::kResolveBindingLight, shadow_light);
-        resolve->bind(gl::kResolveBindingAccum, accum);
-    }
-    if (finish) {
-        finish->bind(gl::kFinishBindingAccum, accum);
-        finish->bind(gl::kFinishBindingImage, image);
-    }
-
-    const float origin_scale = ray_offset_scale(scene.soup.bounds().extent());
-    gl::CameraParams cam = camera_params(render_camera(scene), options.width, options.height);
-    Image out{options.width, options.height, std::vector<uint32_t>(n)};
+    gl::CameraParams cam = camera_params(view, width, height);
+    Image out{width, height, std::vector<uint32_t>(n)};
     gpu::TimestampPair time(ctx);
     const size_t tiles = (n + tile - 1) / tile;
     std::vector<uint32_t> triangle_at;  // capture: per tile pixel, the triangle its current wave ray hit
@@ -317,11 +384,11 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                 st.captured.push_back(std::move(c));
             }
 
-            shade.bind(gl::kShadeBindingRays, w.rays);
-            shade.bind(gl::kShadeBindingHits, w.hits);
-            shade.bind(gl::kShadeBindingPaths, w.paths);
-            shade.bind(gl::kShadeBindingNextRays, next.rays);
-            shade.bind(gl::kShadeBindingNextPaths, next.paths);
+            shade->bind(gl::kShadeBindingRays, w.rays);
+            shade->bind(gl::kShadeBindingHits, w.hits);
+            shade->bind(gl::kShadeBindingPaths, w.paths);
+            shade->bind(gl::kShadeBindingNextRays, next.rays);
+            shade->bind(gl::kShadeBindingNextPaths, next.paths);
             bool first_chunk = true;
             for (uint32_t offset = 0; offset < wave_rays; offset += uint32_t(shade_chunk)) {
                 gl::RangeParams params = range_params(offset, std::min<uint32_t>(uint32_t(shade_chunk), wave_rays - offset));
@@ -334,7 +401,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
                     // Both counters at a wave's first dispatch, the shadow count at each.
                     vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);
                     gpu::stage_barrier(cmd);
-                    shade.dispatch(cmd, &params, groups(params.count));
+                    shade->dispatch(cmd, &params, groups(params.count));
                 });
                 first_chunk = false;
                 if (!fx.shadows) continue;
@@ -371,7 +438,7 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
         image.download(out.pixels.data() + first, count * sizeof(uint32_t));
         if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
     }
-    st.finished_on_cpu = tracer.finished_on_cpu();
+    st.finished_on_cpu = tracer.finished_on_cpu() - finished_before;
     for (std::string& k : tracer.kernels()) st.kernels.push_back(std::move(k));
     st.total_ms = ms_since(start);
     if (stats) *stats = std::move(st);

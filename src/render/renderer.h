@@ -8,6 +8,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -79,6 +80,29 @@ struct RenderStats {
     std::vector<std::string> kernels;
 };
 
+class GpuTracer;
+
+// A renderer kept between images (canopy view): the structure is built and
+// the pipelines made once, for the scene and options given; each render()
+// then draws one camera at one size (options.width and height are not used).
+class Renderer {
+public:
+    Renderer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options);
+    ~Renderer();
+    Renderer(const Renderer&) = delete;
+    Renderer& operator=(const Renderer&) = delete;
+    Image render(const Camera& camera, int width, int height, RenderStats* stats = nullptr);
+    double build_ms() const;
+    // Our structure's tracer (null for Embree).
+    GpuTracer* gpu_tracer();
+    const Effects& effects() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+// One image of the scene's camera (render_camera) at options.width x height.
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
 
 // The primary rays the camera kernel writes for `camera` at width x height,
