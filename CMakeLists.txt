@@ -118,6 +118,8 @@ add_library(canopy_lib STATIC
   src/render/effects.cpp
   src/render/renderer.cpp
   src/render/image_io.cpp
+  src/view/camera_control.cpp
+  src/view/overlay_geometry.cpp
   src/util/output_file.cpp
   src/bench/bench.cpp
   src/bench/accuracy_sweep.cpp

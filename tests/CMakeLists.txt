@@ -30,6 +30,7 @@ canopy_test(test_cli)
 add_dependencies(test_cli canopy)
 canopy_test(test_verify)
 add_dependencies(test_verify canopy)
+canopy_test(test_view_math)
 
 # test_parity: the GLSL twins of the CPU ray-offset and intersection functions
 # run by tests/shaders/parity.comp, compiled, validated and embedded like the
