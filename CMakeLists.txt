@@ -120,6 +120,7 @@ add_library(canopy_lib STATIC
   src/render/image_io.cpp
   src/view/camera_control.cpp
   src/view/overlay_geometry.cpp
+  src/view/heatmap.cpp
   src/util/output_file.cpp
   src/bench/bench.cpp
   src/bench/accuracy_sweep.cpp

@@ -173,6 +173,10 @@ CANOPY_CONST(uint, kSpecTriangleTest, 7u);    // uint, trace kernels: kTriangle*
 CANOPY_CONST(uint, kSpecBoxTest, 8u);         // uint, trace kernels: kBox*
 CANOPY_CONST(uint, kSpecOriginMethod, 9u);    // uint, shade: kOriginBy*
 CANOPY_CONST(uint, kSpecOriginEpsilon, 10u);  // float, shade: the fixed epsilon of kOriginByEpsilon
+// bool, trace kernels: each ray's traversal work goes to kTraceBindingWork.
+// Counted where the CPU twins count (TraversalCounts in src/accel/ray.h); when
+// false the counters fold away and the kernel is the plain one.
+CANOPY_CONST(uint, kSpecCountWork, 11u);
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
 CANOPY_CONST(uint, kTriangleWatertight, 1u);
 CANOPY_CONST(uint, kBoxPlain, 0u);
@@ -241,7 +245,11 @@ CANOPY_CONST(uint, kTraceBindingHits, 1u);
 CANOPY_CONST(uint, kTraceBindingNodes, 2u);      // the structure: BVH nodes, or the grid buffer
 CANOPY_CONST(uint, kTraceBindingTriangles, 3u);
 CANOPY_CONST(uint, kTraceBindingStatus, 4u);     // uint[1]: rays written as kIncomplete (atomic count)
-CANOPY_CONST(uint, kTraceBindingCount, 5u);
+// uvec2 per ray, at the ray's index (kCountWork only; always bound, a dummy
+// otherwise): x = interior nodes visited (grid: cells visited), y = triangles
+// tested. A descriptor in the by-address variants too (a per-ray buffer).
+CANOPY_CONST(uint, kTraceBindingWork, 5u);
+CANOPY_CONST(uint, kTraceBindingCount, 6u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
 CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits

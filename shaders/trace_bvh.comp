@@ -6,12 +6,13 @@
 #endif
 // Trace kernel over the child-bounds BVH: one ray in, one hit record out; the
 // closest hit, or with kAnyHit (a specialisation constant: shadow rays) the
-// first hit found.
+// first hit found; with kCountWork, also its traversal work (layout.h).
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
 layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWatertight;
 layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
+layout(constant_id = kSpecCountWork) const bool kCountWork = false;
 layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 
 layout(local_size_x = kGroupSize) in;
@@ -19,6 +20,7 @@ layout(local_size_x = kGroupSize) in;
 layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
+layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
 layout(push_constant) uniform Push { RangeParams range; };
 
 #define CANOPY_TRACE_BVH
@@ -36,7 +38,8 @@ void main() {
     RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
     float t, u, v;
     uint id;
-    if (!trace_bvh(r, t, id, u, v)) {
+    uvec2 counted;
+    if (!trace_bvh(r, t, id, u, v, counted)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }
@@ -44,4 +47,6 @@ void main() {
     hits[i].triangle = id;
     hits[i].u = u;
     hits[i].v = v;
+    // An unfinished ray's counts are partial: the host replaces them.
+    if (kCountWork) work[i] = counted;
 }

@@ -5,19 +5,21 @@
 #extension GL_EXT_buffer_reference_uvec2 : require
 #endif
 // Trace kernel over the uniform grid: one ray in, one hit record out; closest
-// or (kAnyHit) any hit. Same bindings, push and specialisation constants as
-// trace_bvh.comp.
+// or (kAnyHit) any hit; with kCountWork, its work. Same bindings, push and
+// specialisation constants as trace_bvh.comp.
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
 layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWatertight;
 layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
+layout(constant_id = kSpecCountWork) const bool kCountWork = false;
 
 layout(local_size_x = kGroupSize) in;
 
 layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
+layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
 layout(push_constant) uniform Push { RangeParams range; };
 
 #define CANOPY_TRACE_GRID
@@ -34,7 +36,8 @@ void main() {
     RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
     float t, u, v;
     uint id;
-    if (!trace_grid(r, t, id, u, v)) {
+    uvec2 counted;
+    if (!trace_grid(r, t, id, u, v, counted)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }
@@ -42,4 +45,6 @@ void main() {
     hits[i].triangle = id;
     hits[i].u = u;
     hits[i].v = v;
+    // An unfinished ray's counts are partial: the host replaces them.
+    if (kCountWork) work[i] = counted;
 }

@@ -1,9 +1,10 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
 // child first; with kAnyHit, farther child first, ending at the first hit
 // found; the includer
-// declares `nodes`, `triangles`, kAnyHit, kPackedStack, kBoxTest and
-// kTriangleTest. Mirrors trace_cpu in
-// src/accel/cpu_traversal.cpp.
+// declares `nodes`, `triangles`, kAnyHit, kPackedStack, kBoxTest, kTriangleTest
+// and kCountWork. Mirrors trace_cpu in src/accel/cpu_traversal.cpp, and with
+// kCountWork counts as it does: `counted` = (interior nodes visited, triangles
+// tested); without, the counts are 0 and fold away.
 
 // Reads one triangle's vertices field by field (no struct copies; see layout.h).
 bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out float u, out float v) {
@@ -32,9 +33,10 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
 // Returns false when the walk did not end by itself: llvmpipe ends every loop
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
-// elsewhere.
-bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+// elsewhere (`counted` is then partial).
+bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uvec2 counted) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
+    counted = uvec2(0u);
     float best = r.tmax;
     uint stack_index[kStackSize];
     uint stack_count[kStackSize];
@@ -47,6 +49,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     // leaves together. Each ray still visits its nodes in the same order.
     for (;;) {
         while (cur_count == 0u) {
+            if (kCountWork) ++counted.x;
             uint ai = nodes[cur_index].left_index, ac = nodes[cur_index].left_count;
             uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
             float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kMissT;
@@ -81,6 +84,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             CANOPY_POP_OR_RETURN();
         }
         for (uint i = cur_index; i < cur_index + cur_count; ++i) {
+            if (kCountWork) ++counted.y;
             float t, u, v;
             if (intersect_leaf_triangle(r, i, best, t, u, v)) {
                 best = t;

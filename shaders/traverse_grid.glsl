@@ -2,8 +2,11 @@
 // "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987),
 // ending at the first hit found when kAnyHit; the includer declares `grid`
 // (GpuGridHeader), `grid_data` (cell_count + 1 offsets, then the refs),
-// `triangles`, kAnyHit, kBoxTest and kTriangleTest. Mirrors trace_cpu(const FlatGrid&, const Ray&,
-// Query) in src/accel/grid_traversal.cpp operation by operation.
+// `triangles`, kAnyHit, kBoxTest, kTriangleTest and kCountWork. Mirrors
+// trace_cpu(const FlatGrid&, const Ray&, Query, TraversalCounts*) in
+// src/accel/grid_traversal.cpp operation by operation, and with kCountWork
+// counts as it does: `counted` = (cells visited, triangles tested, mailbox
+// repeats not included); without, the counts are 0 and fold away.
 //
 // The ray is clipped to the grid box, its entry point's cell found, and the
 // cells it crosses visited in order: t_next[a] is the distance at which the ray
@@ -45,8 +48,9 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
     return t;
 }
 
-bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v) {
+bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uvec2 counted) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
+    counted = uvec2(0u);
     float best = r.tmax;
     vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
     ivec3 res = ivec3(grid.res_x, grid.res_y, grid.res_z);
@@ -102,11 +106,13 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
         float t_exit = min(t_next.x, min(t_next.y, t_next.z));
         uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
         uint begin = grid_data[c], end = grid_data[c + 1u];
+        if (kCountWork) ++counted.x;
         for (uint k = begin; k < end; ++k) {
             uint id = grid_data[ref_base + k];
             if (!any(equal(mail_a, uvec4(id))) && !any(equal(mail_b, uvec4(id)))) {
                 mail_b = uvec4(mail_a.w, mail_b.xyz);
                 mail_a = uvec4(id, mail_a.xyz);
+                if (kCountWork) ++counted.y;
                 float t, u, v;
                 if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
                     best = t;

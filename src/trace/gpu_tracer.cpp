@@ -40,6 +40,7 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     : ctx_(ctx), structure_(std::move(structure)), accuracy_(accuracy) {
     build_ms_ = structure_.stats.build_ms;
     status_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace status buffer");
+    no_work_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused work buffer");
     const FlatBvh* bvh = structure_.bvh();
     const FlatGrid* grid = structure_.grid();
     const size_t grid_data_bytes = grid ? grid->data.size() * sizeof(uint32_t) : 0;
@@ -72,10 +73,11 @@ std::string GpuTracer::kernel_name() const {
            (by_address_ ? "_by_address" : "");
 }
 
-gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
-    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[query == Query::Any ? 1 : 0];
+gpu::ComputePipeline& GpuTracer::pipeline(Query query, bool counting) {
+    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[counting ? 1 : 0][query == Query::Any ? 1 : 0];
     if (!p) {
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
+        spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         // Packed for closest hits only: measured on lavapipe (dragon, fastest of 8
         // alternating runs) -7% primary, -8% random, -6% LBVH primary, but +3-4%
         // for any-hit shadow rays, which keep no entry distances anyway.
@@ -94,14 +96,18 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query) {
         const std::span<const uint32_t> spirv =
             kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::RangeParams), spec);
+        // The work buffer is statically used, so it must be bound even where
+        // kCountWork folds its one store away: once, to the dummy.
+        if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
     }
     return *p;
 }
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                       Query query) {
-    gpu::ComputePipeline& kernel = pipeline(query);
+                       Query query, const gpu::Buffer* work) {
+    gpu::ComputePipeline& kernel = pipeline(query, work != nullptr);
     kernel.bind(gl::kTraceBindingRays, rays);
+    if (work) kernel.bind(gl::kTraceBindingWork, *work);
     kernel.bind(gl::kTraceBindingHits, hits);
     if (!by_address_) {
         kernel.bind(gl::kTraceBindingNodes, *nodes_);
@@ -132,15 +138,30 @@ std::vector<Hit> GpuTracer::trace(std::span<const Ray> rays, Query query) {
     return hits;
 }
 
+std::vector<Hit> GpuTracer::trace_counted(std::span<const Ray> rays, Query query,
+                                          std::vector<TraversalCounts>& counts) {
+    std::vector<Hit> hits;
+    const std::vector<double> ms = time_trace(rays, query, 1, hits, &counts);
+    trace_ms_ = ms.empty() ? 0.0 : ms[0];
+    return hits;
+}
+
 std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query, int repeats,
-                                          std::vector<Hit>& hits) {
+                                          std::vector<Hit>& hits, std::vector<TraversalCounts>* counts) {
     hits.assign(rays.size(), Hit{});
+    if (counts) counts->assign(rays.size(), TraversalCounts{});
     std::vector<double> ms(size_t(std::max(repeats, 1)), 0.0);
     if (rays.empty()) return ms;
     const size_t limit = ctx_.properties().limits.maxStorageBufferRange / sizeof(Ray);
     const size_t chunk = std::min<size_t>({rays.size(), limit, size_t(1) << 22});
     gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer");
     gpu::Buffer hit_buf(ctx_, chunk * sizeof(Hit), "the hit buffer");
+    std::unique_ptr<gpu::Buffer> work_buf;
+    std::vector<gl::uvec2> work;
+    if (counts) {
+        work_buf = std::make_unique<gpu::Buffer>(ctx_, chunk * sizeof(gl::uvec2), "the work count buffer");
+        work.resize(chunk);
+    }
     gpu::TimestampPair time(ctx_);
     for (size_t first = 0; first < rays.size(); first += chunk) {
         const size_t n = std::min(chunk, rays.size() - first);
@@ -148,25 +169,33 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
         for (double& m : ms) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time.begin(cmd);
-                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query);
+                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get());
                 time.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the host reads them
             });
             m += time.ms();
         }
         hit_buf.download(hits.data() + first, n * sizeof(Hit));
-        if (unfinished() > 0) finished_on_cpu_ += finish_on_cpu(rays.data() + first, hits.data() + first, n, query);
+        TraversalCounts* chunk_counts = nullptr;
+        if (counts) {
+            work_buf->download(work.data(), n * sizeof(gl::uvec2));
+            chunk_counts = counts->data() + first;
+            for (size_t i = 0; i < n; ++i) chunk_counts[i] = TraversalCounts{work[i].x, work[i].y};
+        }
+        if (unfinished() > 0)
+            finished_on_cpu_ += finish_on_cpu(rays.data() + first, hits.data() + first, n, query, chunk_counts);
     }
     return ms;
 }
 
 uint32_t GpuTracer::unfinished() const { return status_->download<uint32_t>(1)[0]; }
 
-size_t GpuTracer::finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query query) const {
+size_t GpuTracer::finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query query, TraversalCounts* counts) const {
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
         if (hits[i].triangle != gl::kIncomplete) continue;
-        hits[i] = trace_cpu(structure_, rays[i], query, nullptr, accuracy_);
+        if (counts) counts[i] = TraversalCounts{};  // the kernel's counts stopped where it did
+        hits[i] = trace_cpu(structure_, rays[i], query, counts ? &counts[i] : nullptr, accuracy_);
         ++count;
     }
     return count;

@@ -3,13 +3,16 @@
 // kernels share one interface (layout.h: rays, hits, structure, triangles;
 // RangeParams; the kSpecAnyHit specialisation constant), so this class only
 // picks the SPIR-V and uploads the buffers. The any-hit pipeline is created on
-// first use, so a render without shadow rays never compiles it.
+// first use, so a render without shadow rays never compiles it; so are the
+// counting pipelines (kSpecCountWork: per-ray traversal work, for heat maps),
+// which only trace_counted() and a record() given a work buffer use.
 // It runs on ray buffers already on the device (the renderer's waves) or on
 // rays from the host (tests, `canopy trace`).
 #pragma once
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "accel/structure.h"
 #include "gpu/pipeline.h"
@@ -35,23 +38,37 @@ public:
     // the sum of the kernels' GPU timestamps.
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
+    // trace(), and each ray's traversal work in `counts` (one entry per ray,
+    // not a sum): interior nodes visited (grid: cells visited) and triangles
+    // tested, exactly what the CPU reference (trace_cpu with counts) counts
+    // for that ray. Runs the counting kernel (kSpecCountWork); its hits are
+    // the plain kernel's. Rays finished on the CPU take their counts from it.
+    std::vector<Hit> trace_counted(std::span<const Ray> rays, Query query, std::vector<TraversalCounts>& counts);
+
     // Traces `rays` `repeats` times from buffers uploaded once (benchmarks):
     // one GPU-timestamped submission per repeat and chunk; returns each
     // repeat's kernel milliseconds, and the hits (of the last repeat, with
-    // unfinished rays finished on the CPU) in `hits`.
-    std::vector<double> time_trace(std::span<const Ray> rays, Query query, int repeats, std::vector<Hit>& hits);
+    // unfinished rays finished on the CPU) in `hits`. With `counts`, times the
+    // counting kernel instead and fills `counts` as trace_counted() does.
+    std::vector<double> time_trace(std::span<const Ray> rays, Query query, int repeats, std::vector<Hit>& hits,
+                                   std::vector<TraversalCounts>* counts = nullptr);
 
     // Records the trace kernel for rays [0, count) of `rays` into `hits`
-    // (resetting the count of unfinished rays first).
+    // (resetting the count of unfinished rays first). With `work` (a gl::uvec2
+    // per ray), records the counting kernel, which writes ray i's work there:
+    // x = interior nodes (grid: cells) visited, y = triangles tested; those of
+    // unfinished rays are partial (finish_on_cpu replaces them).
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                Query query = Query::Closest);
+                Query query = Query::Closest, const gpu::Buffer* work = nullptr);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
     uint32_t unfinished() const;
     // Replaces every kIncomplete hit in hits[0, n) by the CPU reference's
     // answer for the same ray (the kernel's own algorithm); returns how many.
-    size_t finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query query = Query::Closest) const;
+    // With `counts` (n entries), those rays' counts become the CPU's too.
+    size_t finish_on_cpu(const Ray* rays, Hit* hits, size_t n, Query query = Query::Closest,
+                         TraversalCounts* counts = nullptr) const;
     // Rays that trace() had to finish on the CPU, summed over its calls.
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
@@ -67,19 +84,23 @@ public:
     // shaders/layout.h). The any-hit kernel never packs: it is faster unpacked.
     bool packed_stack() const { return packed_stack_; }
     std::string kernel_name() const;
-    // Whether the pipeline for `query` has been created (by a trace of that kind).
-    bool has_pipeline(Query query) const { return pipelines_[query == Query::Any ? 1 : 0] != nullptr; }
+    // Whether the pipeline for `query` has been created (by a trace of that kind),
+    // the plain one or (`counting`) the one that counts work.
+    bool has_pipeline(Query query, bool counting = false) const {
+        return pipelines_[counting ? 1 : 0][query == Query::Any ? 1 : 0] != nullptr;
+    }
 
 private:
     gpu::Context& ctx_;
     Structure structure_;
     Accuracy accuracy_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
+    std::unique_ptr<gpu::Buffer> no_work_;  // bound as the plain kernels' work buffer, which they never touch
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
     bool packed_stack_ = false;
-    gpu::ComputePipeline& pipeline(Query query);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[2];  // by Query
+    gpu::ComputePipeline& pipeline(Query query, bool counting);
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[2][2];  // by counting, Query
 };
 
 }  // namespace canopy
