@@ -17,6 +17,9 @@ find_package(CLI11 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+find_package(glfw3 REQUIRED)
+pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+find_package(X11 REQUIRED)
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 find_program(SPIRV_VAL spirv-val REQUIRED)
 
@@ -147,8 +150,14 @@ add_executable(canopy
   src/app/stats.cpp
   src/app/bench.cpp
   src/app/verify.cpp
+  src/app/view.cpp
   ${PLOT_CPP})
-target_link_libraries(canopy PRIVATE canopy_lib CLI11::CLI11)
+# The desktop viewer: GLFW, a Vulkan swapchain and Dear ImGui (Debian's
+# libimgui-dev, whose static library carries the GLFW and Vulkan backends).
+add_library(canopy_view STATIC src/view/viewer.cpp)
+target_link_libraries(canopy_view PUBLIC canopy_lib glfw PkgConfig::IMGUI)
+
+target_link_libraries(canopy PRIVATE canopy_lib canopy_view CLI11::CLI11)
 
 # --- Tests ---
 enable_testing()

@@ -53,3 +53,6 @@ add_custom_command(
   DEPENDS ${PARITY_SPV} ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
   VERBATIM)
 canopy_test(test_parity ${PARITY_CPP})
+canopy_test(test_view)
+target_link_libraries(test_view PRIVATE X11::X11)
+add_dependencies(test_view canopy)

@@ -22,10 +22,12 @@ packages=(
   vulkan-validationlayers                    # VK_LAYER_KHRONOS_validation, on in every Vulkan test
   glslang-tools spirv-tools                  # glslangValidator and spirv-val, run on every shader at build time
   libglm-dev libembree-dev libtbb-dev libtinygltf-dev libstb-dev libcli11-dev libgtest-dev
+  libglfw3-dev libimgui-dev libx11-dev       # canopy view: the window, its panel; the tests' key presses
 )
 if [ "$mode" = test ]; then
   packages+=(clang-14 libclang-rt-14-dev python3)  # tools/fuzz.sh: libFuzzer, ASan, UBSan; the seed corpus
   packages+=(python3-matplotlib)                   # canopy bench --plot (tested)
+  packages+=(xvfb)                                 # canopy view's tests run on a virtual X display
 fi
 
 missing=()

@@ -53,5 +53,6 @@ void add_trace_command(CLI::App& app);
 void add_stats_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_verify_command(CLI::App& app);
+void add_view_command(CLI::App& app);
 
 }  // namespace canopy::app

@@ -7,6 +7,7 @@
 
 #include "app/commands.h"
 #include "scene/scene.h"
+#include "view/viewer.h"
 
 namespace canopy::app {
 
@@ -91,6 +92,7 @@ int main(int argc, char** argv) {
     canopy::app::add_stats_command(app);
     canopy::app::add_bench_command(app);
     canopy::app::add_verify_command(app);
+    canopy::app::add_view_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -105,6 +107,12 @@ int main(int argc, char** argv) {
         app.exit(e);
         return 2;
     } catch (const canopy::InputError& e) {
+        std::fprintf(stderr, "canopy: error: %s\n", e.what());
+        return 2;
+    } catch (const canopy::NoDisplayError& e) {
+        std::fprintf(stderr, "canopy: error: %s\n", e.what());
+        return 2;
+    } catch (const canopy::gpu::NoPresentationError& e) {
         std::fprintf(stderr, "canopy: error: %s\n", e.what());
         return 2;
     } catch (const canopy::gpu::DeviceChoiceError& e) {

@@ -1,0 +1,285 @@
+// canopy view on a virtual X display (Xvfb, started here) with lavapipe, the
+// validation layer on (--validate: any message fails the command with exit
+// 4): its screenshot equals the headless render of the same camera and size;
+// the heat maps of two structures differ while their shaded images agree;
+// key presses sent to the window switch the structure; without a display
+// the command says so and exits 2.
+#include <csignal>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <thread>
+
+#include "cli_support.h"
+
+// After GoogleTest: Xlib's macros (None, Bool, Status) would break its headers.
+#include <X11/Xlib.h>
+#include <X11/Xutil.h>
+#include <X11/keysym.h>
+
+namespace {
+
+using namespace cli_test;
+namespace fs = std::filesystem;
+
+// One Xvfb for the whole suite, on a display number no one else uses.
+class XvfbDisplay {
+public:
+    static XvfbDisplay& get() {
+        static XvfbDisplay d;
+        return d;
+    }
+    bool ok() const { return pid_ > 0; }
+    const std::string& name() const { return name_; }
+    const std::string& why() const { return why_; }
+    ~XvfbDisplay() {
+        if (pid_ > 0) {
+            ::kill(pid_, SIGTERM);
+            int status = 0;
+            ::waitpid(pid_, &status, 0);
+        }
+    }
+
+private:
+    pid_t pid_ = -1;
+    std::string name_, why_;
+    XvfbDisplay() {
+        const char* xvfb = "/usr/bin/Xvfb";
+        if (!fs::exists(xvfb)) {
+            why_ = "Xvfb is not installed (Debian: xvfb; tools/setup.sh test installs it)";
+            return;
+        }
+        for (int n = 90 + int(::getpid() % 400); n < 1000; ++n) {
+            if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) || fs::exists("/tmp/.X" + std::to_string(n) + "-lock"))
+                continue;
+            name_ = ":" + std::to_string(n);
+            std::vector<std::string> args = {xvfb, name_, "-screen", "0", "1280x1024x24", "-nolisten", "tcp"};
+            std::vector<char*> argv;
+            for (std::string& a : args) argv.push_back(a.data());
+            argv.push_back(nullptr);
+            posix_spawn_file_actions_t fa;
+            posix_spawn_file_actions_init(&fa);
+            posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+            posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+            if (posix_spawn(&pid_, xvfb, &fa, nullptr, argv.data(), environ) != 0) pid_ = -1;
+            posix_spawn_file_actions_destroy(&fa);
+            if (pid_ <= 0) break;
+            for (int i = 0; i < 100; ++i) {  // up to 10 s for the server to take connections
+                if (Display* d = XOpenDisplay(name_.c_str())) {
+                    XCloseDisplay(d);
+                    return;
+                }
+                std::this_thread::sleep_for(std::chrono::milliseconds(100));
+            }
+            ::kill(pid_, SIGKILL);
+            ::waitpid(pid_, nullptr, 0);
+            pid_ = -1;
+        }
+        why_ = "could not start Xvfb";
+    }
+};
+
+class View : public Cli {
+protected:
+    void SetUp() override {
+        Cli::SetUp();
+        if (!XvfbDisplay::get().ok()) GTEST_SKIP() << XvfbDisplay::get().why();
+    }
+    std::vector<std::string> display_env() const { return {"DISPLAY=" + XvfbDisplay::get().name(), "WAYLAND_DISPLAY="}; }
+    Result view(std::vector<std::string> args, int timeout_s = 120) {
+        args.insert(args.begin(), "view");
+        args.push_back("--validate");
+        return run(args, timeout_s, display_env());
+    }
+};
+
+// Fewer than 0.1% of pixels differ by more than 1/255.
+void expect_same_image(const canopy::Image& a, const canopy::Image& b, const std::string& what) {
+    ASSERT_EQ(a.width, b.width) << what;
+    ASSERT_EQ(a.height, b.height) << what;
+    const size_t differ = canopy::test::differing_pixels(a, b, 1);
+    EXPECT_LE(double(differ), 1e-3 * double(a.pixels.size())) << what << ": " << differ << " pixels differ";
+}
+
+TEST_F(View, ScreenshotEqualsTheHeadlessRender) {
+    for (const char* accel : {"sah", "embree"}) {
+        SCOPED_TRACE(accel);
+        const Result v = view({"--width", "320", "--height", "240", "--frames", "3", "--accel", accel, "--screenshot",
+                               path("view.png")});
+        ASSERT_EQ(v.code, 0) << v;
+        EXPECT_NE(v.out.find("wrote"), std::string::npos) << v;
+        const Result r = run({"render", "--width", "320", "--height", "240", "--accel", accel, "--out", path("render.png")});
+        ASSERT_EQ(r.code, 0) << r;
+        const canopy::Image shot = canopy::read_png(path("view.png")), image = canopy::read_png(path("render.png"));
+        expect_same_image(shot, image, std::string("view against render, ") + accel);
+        // Not a blank window: the scene is there (the image has more than two colours).
+        std::set<uint32_t> colours(shot.pixels.begin(), shot.pixels.end());
+        EXPECT_GT(colours.size(), 100u);
+    }
+}
+
+TEST_F(View, HeatMapsOfTwoStructuresDifferWhileTheirShadedImagesAgree) {
+    // 640 x 480: the pixels where two structures' hits differ (silhouettes and
+    // the room's corners, rays within rounding of an edge) grow with the
+    // image's width, the image with its area.
+    std::map<std::string, canopy::Image> shaded, heat;
+    for (const char* accel : {"sah", "grid"}) {
+        for (const char* mode : {"shaded", "heat"}) {
+            const std::string file = path(std::string(accel) + "_" + mode + ".png");
+            const Result v = view({"--width", "640", "--height", "480", "--frames", "2", "--accel", accel, "--mode", mode,
+                                   "--screenshot", file});
+            ASSERT_EQ(v.code, 0) << v;
+            (std::string(mode) == "shaded" ? shaded : heat)[accel] = canopy::read_png(file);
+        }
+    }
+    expect_same_image(shaded["sah"], shaded["grid"], "shaded sah against shaded grid");
+    const size_t differ = canopy::test::differing_pixels(heat["sah"], heat["grid"], 8);
+    EXPECT_GT(double(differ), 0.2 * double(heat["sah"].pixels.size()))
+        << "the heat maps of the BVH and the grid should differ (nodes against cells visited)";
+    // And a heat map is not the shaded image.
+    EXPECT_GT(canopy::test::differing_pixels(heat["sah"], shaded["sah"], 8), heat["sah"].pixels.size() / 2);
+}
+
+TEST_F(View, BoxesViewDrawsTheStructureOverTheImage) {
+    const Result shaded = view({"--width", "256", "--height", "192", "--frames", "2", "--screenshot", path("s.png")});
+    ASSERT_EQ(shaded.code, 0) << shaded;
+    for (const char* accel : {"sah", "grid"}) {
+        const Result boxes = view({"--width", "256", "--height", "192", "--frames", "2", "--mode", "boxes", "--accel",
+                                   accel, "--screenshot", path("b.png")});
+        ASSERT_EQ(boxes.code, 0) << boxes;
+        const size_t differ = canopy::test::differing_pixels(canopy::read_png(path("b.png")), canopy::read_png(path("s.png")), 8);
+        EXPECT_GT(differ, 500u) << accel << ": no box edges drawn";
+    }
+}
+
+// X errors (a window gone between the search and the event) are counted, not
+// fatal: Xlib's default handler would end the test process.
+int g_x_errors = 0;
+int count_x_error(Display*, XErrorEvent*) {
+    ++g_x_errors;
+    return 0;
+}
+
+// The window titled "canopy" on `d`, or 0.
+Window find_window(Display* d, Window w) {
+    char* name = nullptr;
+    if (XFetchName(d, w, &name) && name) {
+        const bool match = std::string(name) == "canopy";
+        XFree(name);
+        if (match) return w;
+    }
+    Window root, parent, *children = nullptr;
+    unsigned n = 0;
+    if (!XQueryTree(d, w, &root, &parent, &children, &n)) return 0;
+    Window found = 0;
+    for (unsigned i = 0; i < n && !found; ++i) found = find_window(d, children[i]);
+    if (children) XFree(children);
+    return found;
+}
+
+void send_key(Display* d, Window w, KeySym sym) {
+    for (int type : {KeyPress, KeyRelease}) {
+        XKeyEvent e{};
+        e.type = type;
+        e.display = d;
+        e.window = w;
+        e.root = DefaultRootWindow(d);
+        e.subwindow = None;
+        e.time = CurrentTime;
+        e.same_screen = True;
+        e.keycode = XKeysymToKeycode(d, sym);
+        e.state = 0;
+        XSendEvent(d, w, True, type == KeyPress ? KeyPressMask : KeyReleaseMask, reinterpret_cast<XEvent*>(&e));
+        XFlush(d);
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+}
+
+TEST_F(View, KeyPressesSentToTheWindowSwitchTheStructure) {
+    // The viewer runs until Escape; its stdout goes to a file we watch.
+    const std::string out = path("view_stdout"), err = path("view_stderr");
+    std::vector<std::string> args = {CANOPY_BINARY, "view", "--width", "200", "--height", "150", "--validate"};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::vector<std::string> env_s;
+    for (char** e = environ; *e; ++e)
+        if (std::strncmp(*e, "DISPLAY=", 8) != 0 && std::strncmp(*e, "WAYLAND_DISPLAY=", 16) != 0) env_s.push_back(*e);
+    for (const std::string& e : display_env()) env_s.push_back(e);
+    std::vector<char*> envp;
+    for (std::string& e : env_s) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    pid_t pid = -1;
+    ASSERT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), envp.data()), 0);
+    posix_spawn_file_actions_destroy(&fa);
+    struct Reap {
+        pid_t pid;
+        ~Reap() {
+            if (pid > 0 && ::waitpid(pid, nullptr, WNOHANG) == 0) {
+                ::kill(pid, SIGKILL);
+                ::waitpid(pid, nullptr, 0);
+            }
+        }
+    } reap{pid};
+
+    auto wait_for = [&](const std::string& text, int seconds) {
+        for (int i = 0; i < seconds * 10; ++i) {
+            if (slurp(out).find(text) != std::string::npos) return true;
+            std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        }
+        return false;
+    };
+    ASSERT_TRUE(wait_for("built sah", 60)) << slurp(out) << slurp(err);
+    XSetErrorHandler(count_x_error);
+    Display* d = XOpenDisplay(XvfbDisplay::get().name().c_str());
+    ASSERT_NE(d, nullptr);
+    Window w = 0;
+    for (int i = 0; i < 100 && !w; ++i) {
+        w = find_window(d, DefaultRootWindow(d));
+        if (!w) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ASSERT_NE(w, 0u) << "no window titled canopy";
+    send_key(d, w, XK_Tab);  // SAH -> grid
+    EXPECT_TRUE(wait_for("structure: sah -> grid", 30)) << slurp(out);
+    EXPECT_TRUE(wait_for("built grid", 60)) << slurp(out);
+    send_key(d, w, XK_1);  // -> LBVH
+    EXPECT_TRUE(wait_for("structure: grid -> lbvh", 30)) << slurp(out);
+    send_key(d, w, XK_4);  // -> Embree
+    EXPECT_TRUE(wait_for("structure: lbvh -> embree", 30)) << slurp(out);
+    send_key(d, w, XK_m);  // shaded -> heat
+    EXPECT_TRUE(wait_for("mode: shaded -> heat-nodes", 30)) << slurp(out);
+    send_key(d, w, XK_Escape);
+    XCloseDisplay(d);
+    int status = -1;
+    for (int i = 0; i < 300; ++i) {
+        if (::waitpid(pid, &status, WNOHANG) == pid) {
+            reap.pid = -1;
+            break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    ASSERT_EQ(reap.pid, -1) << "the viewer did not close on Escape";
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << slurp(out) << slurp(err);
+}
+
+TEST_F(Cli, ViewWithoutADisplaySaysSoAndExits2) {
+    const Result r = run({"view", "--frames", "1"}, 60, {"DISPLAY=", "WAYLAND_DISPLAY="});
+    EXPECT_EQ(r.code, 2) << r;
+    EXPECT_NE(r.err.find("display"), std::string::npos) << r;
+    EXPECT_EQ(count_lines(r.err), 1) << r;
+}
+
+TEST_F(Cli, ViewScreenshotNeedsFrames) {
+    const Result r = run({"view", "--screenshot", "x.png"}, 60, {"DISPLAY=", "WAYLAND_DISPLAY="});
+    EXPECT_EQ(r.code, 2) << r;
+    EXPECT_NE(r.err.find("--frames"), std::string::npos) << r;
+}
+
+}  // namespace
