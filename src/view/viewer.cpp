@@ -145,6 +145,7 @@ private:
     RenderStats last_stats_;
     uint32_t heat_max_ = 1;
     std::string notice_;           // one line for the panel (Embree has no heat map, ...)
+    std::string last_logged_;      // the structure and mode of the last frame logged
     std::vector<Segment2> segments_;
     size_t boxes_left_out_ = 0;
     double drag_x_ = 0, drag_y_ = 0;
@@ -455,6 +456,12 @@ void Viewer::draw_frame(bool full) {
         image_ = r.render(cam, w, h, &last_stats_);
     }
     last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const std::string what = std::string(accel_name(accel_)) + " " + view_mode_name(mode_);
+    if (what != last_logged_) {  // the first frame of each structure and mode: what a switch costs
+        std::printf("first %s frame: %dx%d in %.1f ms\n", what.c_str(), w, h, last_ms_);
+        std::fflush(stdout);
+        last_logged_ = what;
+    }
     segments_.clear();
     boxes_left_out_ = 0;
     if (mode_ == ViewMode::Boxes && r.gpu_tracer()) {
