@@ -79,15 +79,15 @@ protected:
         return run_program(argv_s, timeout_s, env);
     }
 
-    // The same for any program (argv[0] a path), in the test's directory.
-    Result run_program(std::vector<std::string> argv_s, int timeout_s = 60, const std::vector<std::string>& env = {}) {
-        static int n = 0;
-        const std::string tag = std::to_string(n++);
-        const std::string out_path = path("stdout_" + tag), err_path = path("stderr_" + tag);
+    // Starts a program (argv[0] a path) in the test's directory without waiting:
+    // stdout and stderr to `out_path` and `err_path`, `env` entries ("NAME=value")
+    // added to (or replacing those of) this process's environment. Returns its
+    // pid, or -1 (the failure reported).
+    pid_t spawn_program(std::vector<std::string> argv_s, const std::string& out_path, const std::string& err_path,
+                        const std::vector<std::string>& env = {}) {
         std::vector<char*> argv;
         for (std::string& a : argv_s) argv.push_back(a.data());
         argv.push_back(nullptr);
-
         posix_spawn_file_actions_t fa;
         posix_spawn_file_actions_init(&fa);
         posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
@@ -112,11 +112,21 @@ protected:
         const int rc = posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), envp.data());
         fs::current_path(old_cwd);
         posix_spawn_file_actions_destroy(&fa);
-        Result r;
         if (rc != 0) {
             ADD_FAILURE() << "posix_spawn " << argv_s[0] << ": " << std::strerror(rc);
-            return r;
+            return -1;
         }
+        return pid;
+    }
+
+    // The same, waiting for it (killed after `timeout_s`).
+    Result run_program(std::vector<std::string> argv_s, int timeout_s = 60, const std::vector<std::string>& env = {}) {
+        static int n = 0;
+        const std::string tag = std::to_string(n++);
+        const std::string out_path = path("stdout_" + tag), err_path = path("stderr_" + tag);
+        Result r;
+        const pid_t pid = spawn_program(std::move(argv_s), out_path, err_path, env);
+        if (pid < 0) return r;
         const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(timeout_s);
         int status = 0;
         for (;;) {

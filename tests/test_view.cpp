@@ -200,25 +200,9 @@ void send_key(Display* d, Window w, KeySym sym) {
 TEST_F(View, KeyPressesSentToTheWindowSwitchTheStructure) {
     // The viewer runs until Escape; its stdout goes to a file we watch.
     const std::string out = path("view_stdout"), err = path("view_stderr");
-    std::vector<std::string> args = {CANOPY_BINARY, "view", "--width", "200", "--height", "150", "--validate"};
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e; ++e)
-        if (std::strncmp(*e, "DISPLAY=", 8) != 0 && std::strncmp(*e, "WAYLAND_DISPLAY=", 16) != 0) env_s.push_back(*e);
-    for (const std::string& e : display_env()) env_s.push_back(e);
-    std::vector<char*> envp;
-    for (std::string& e : env_s) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    pid_t pid = -1;
-    ASSERT_EQ(posix_spawn(&pid, argv[0], &fa, nullptr, argv.data(), envp.data()), 0);
-    posix_spawn_file_actions_destroy(&fa);
+    const pid_t pid =
+        spawn_program({CANOPY_BINARY, "view", "--width", "200", "--height", "150", "--validate"}, out, err, display_env());
+    ASSERT_GT(pid, 0);
     struct Reap {
         pid_t pid;
         ~Reap() {
