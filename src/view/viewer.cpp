@@ -133,7 +133,7 @@ private:
     int box_depth_ = 3;
     bool panel_ = true;
     bool shadows_ = true, reflections_ = true;
-    int accuracy_ = 1;  // 0 fast, 1 the options' (robust by default)
+    int accuracy_ = 1;  // the panel's preset: 0 fast, 1 robust
     float scale_ = 1.0f;
     std::map<std::string, std::unique_ptr<Renderer>> renderers_;
     Image image_;                  // the last frame traced
@@ -176,7 +176,10 @@ RenderOptions Viewer::render_options(Accel a) const {
     o.accel = a;
     o.effects.shadows = options_.render.effects.shadows && shadows_;
     o.effects.reflections = options_.render.effects.reflections && reflections_;
+    // The panel's preset: fast, or robust (the command's own knobs, unless
+    // they were the fast preset).
     if (!accuracy_) o.accuracy = Accuracy::fast();
+    else if (o.accuracy == Accuracy::fast()) o.accuracy = Accuracy::robust();
     o.capture = false;
     o.progress = {};
     return o;
@@ -726,6 +729,7 @@ void Viewer::run() {
     accel_ = options_.accel;
     mode_ = options_.mode;
     box_depth_ = options_.box_depth;
+    accuracy_ = options_.render.accuracy == Accuracy::fast() ? 0 : 1;
     // In a screenshot the panel only when asked for; interactively by default.
     panel_ = options_.panel;
     camera_ = CameraController(scene_.soup.bounds());
