@@ -752,6 +752,12 @@ void Viewer::run() {
     while (!glfwWindowShouldClose(window_)) {
         if (options_.frames > 0 && frame_ >= uint64_t(options_.frames)) break;
         glfwPollEvents();
+        int fw = 0, fh = 0;
+        glfwGetFramebufferSize(window_, &fw, &fh);
+        if (fw == 0 || fh == 0) {  // minimised: nothing to draw into
+            glfwWaitEventsTimeout(0.1);
+            continue;
+        }
         const auto now = std::chrono::steady_clock::now();
         const double seconds = std::chrono::duration<double>(now - last).count();
         last = now;
