@@ -146,6 +146,7 @@ private:
     uint32_t heat_max_ = 1;
     std::string notice_;           // one line for the panel (Embree has no heat map, ...)
     std::string last_logged_;      // the structure and mode of the last frame logged
+    Effects scene_effects_;        // what the scene calls for with the command's effects on
     std::vector<Segment2> segments_;
     size_t boxes_left_out_ = 0;
     double drag_x_ = 0, drag_y_ = 0;
@@ -581,9 +582,9 @@ void Viewer::draw_panel() {
         ImGui::SliderInt("box depth ([ ])", &box_depth_, 0, std::max(0, bvh_depth(*r.gpu_tracer()->structure().bvh()) - 1));
     }
     if (boxes_left_out_) ImGui::Text("%zu more non-empty cells not drawn", boxes_left_out_);
-    const Effects& fx = r.effects();
-    if (analyse_effects(scene_, options_.render.effects).lighting) ImGui::Checkbox("shadows", &shadows_);
-    if (analyse_effects(scene_, options_.render.effects).reflections || fx.reflections) ImGui::Checkbox("reflections", &reflections_);
+    // Controls for the effects the scene has (analysed once, with every effect on).
+    if (scene_effects_.shadows) ImGui::Checkbox("shadows", &shadows_);
+    if (scene_effects_.reflections) ImGui::Checkbox("reflections", &reflections_);
     ImGui::Combo("accuracy", &accuracy_, "fast\0robust\0");
     ImGui::SliderFloat("resolution", &scale_, 0.1f, 1.0f, "%.2f");
     if (!notice_.empty()) ImGui::TextColored(ImVec4(1.0f, 0.8f, 0.3f, 1.0f), "%s", notice_.c_str());
@@ -730,6 +731,7 @@ void Viewer::run() {
     mode_ = options_.mode;
     box_depth_ = options_.box_depth;
     accuracy_ = options_.render.accuracy == Accuracy::fast() ? 0 : 1;
+    scene_effects_ = analyse_effects(scene_, options_.render.effects);
     // In a screenshot the panel only when asked for; interactively by default.
     panel_ = options_.panel;
     camera_ = CameraController(scene_.soup.bounds());
