@@ -41,9 +41,11 @@ inline glm::vec3 offset_ray(const glm::vec3& p, const glm::vec3& n, float scale)
     glm::vec3 out;
     for (int a = 0; a < 3; ++a) {
         const int32_t of = static_cast<int32_t>(kIntScale * n[a]);
-        int32_t bits;
+        // In uint32_t: the GLSL's int addition wraps, C++'s signed one may not
+        // (p = -0.0 is INT_MIN; that sum is never used, as |p| < near_zero).
+        uint32_t bits;
         std::memcpy(&bits, &p[a], sizeof bits);
-        bits += p[a] < 0.0f ? -of : of;
+        bits += static_cast<uint32_t>(p[a] < 0.0f ? -of : of);
         float p_i;
         std::memcpy(&p_i, &bits, sizeof p_i);
         out[a] = std::fabs(p[a]) < near_zero ? p[a] + float_scale * n[a] : p_i;
