@@ -164,11 +164,14 @@ size_t RenderStats::reflection_rays() const {
     return std::accumulate(reflection_by_depth.begin(), reflection_by_depth.end(), size_t(0));
 }
 
-std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
+namespace {
+
+// The camera kernel's rays for `camera`, tile by tile, brought to the host.
+std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& kernel, const Camera& camera, int width,
+                                      int height) {
     const size_t n = size_t(width) * size_t(height);
     const size_t tile = std::min(n, tile_pixels(ctx));
     gpu::Buffer rays(ctx, tile * sizeof(gl::GpuRay), "the ray buffer");
-    gpu::ComputePipeline kernel(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
     kernel.bind(gl::kCameraBindingRays, rays);
     gl::CameraParams cam = camera_params(camera, width, height);
     std::vector<Ray> out(n);
@@ -182,6 +185,13 @@ std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width,
         rays.download(out.data() + first, cam.count * sizeof(Ray));
     }
     return out;
+}
+
+}  // namespace
+
+std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
+    gpu::ComputePipeline kernel(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
+    return download_camera_rays(ctx, kernel, camera, width, height);
 }
 
 // Everything a render needs that does not depend on the camera or the image
@@ -312,6 +322,10 @@ Renderer::~Renderer() = default;
 
 Image Renderer::render(const Camera& camera, int width, int height, RenderStats* stats) {
     return impl_->render(camera, width, height, stats);
+}
+std::vector<Ray> Renderer::camera_rays(const Camera& camera, int width, int height) {
+    // (render() binds the camera kernel's ray buffer again before each tile.)
+    return download_camera_rays(impl_->ctx, impl_->camera, camera, width, height);
 }
 double Renderer::build_ms() const { return impl_->tracer.build_ms(); }
 GpuTracer* Renderer::gpu_tracer() { return impl_->tracer.gpu(); }

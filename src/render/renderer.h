@@ -92,6 +92,9 @@ public:
     Renderer(const Renderer&) = delete;
     Renderer& operator=(const Renderer&) = delete;
     Image render(const Camera& camera, int width, int height, RenderStats* stats = nullptr);
+    // The primary rays render() traces for that camera and size (camera_rays
+    // below, with this renderer's camera pipeline instead of a new one).
+    std::vector<Ray> camera_rays(const Camera& camera, int width, int height);
     double build_ms() const;
     // Our structure's tracer (null for Embree).
     GpuTracer* gpu_tracer();

@@ -444,12 +444,11 @@ void Viewer::draw_frame(bool full) {
     const auto start = std::chrono::steady_clock::now();
     if (heat && r.gpu_tracer()) {
         // The primary rays' work, counted by the trace kernel itself.
-        const std::vector<Ray> rays = camera_rays(*ctx_, cam, w, h);
+        const std::vector<Ray> rays = r.camera_rays(cam, w, h);
         std::vector<TraversalCounts> counts;
         r.gpu_tracer()->trace_counted(rays, Query::Closest, counts);
-        std::vector<uint32_t> values(counts.size());
-        for (size_t i = 0; i < counts.size(); ++i)
-            values[i] = uint32_t(mode_ == ViewMode::HeatNodes ? counts[i].nodes : counts[i].triangles);
+        const std::vector<uint32_t> values =
+            heat_values(counts, mode_ == ViewMode::HeatNodes ? HeatMetric::Nodes : HeatMetric::Triangles);
         heat_max_ = heat_scale_max(values);
         image_ = heat_image(values, w, h, heat_max_);
         last_stats_ = RenderStats{};
