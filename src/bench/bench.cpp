@@ -232,6 +232,8 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
         }
     }
 
+    // Bit equality with the CPU twin only for the robust tests (validate_hits).
+    const bool exact_twin = options.accuracy.watertight() && options.accuracy.robust_box();
     for (Accel accel : options.accels) {
         GpuTracer gpu(ctx, scene.soup, accel, options.build, options.accuracy);
         const StructureStats& stats = gpu.structure().stats;
@@ -253,7 +255,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             row.ratio_vs_embree = embree > 0 ? mrays_per_s(row.rays, row.time.median_ms) / embree : 0.0;
 
             const std::vector<Hit> cpu = CpuTracer(gpu.structure(), options.accuracy).trace(set.rays, set.query);
-            const Validation v = validate_hits(set, scene.soup, hits, cpu, reference[s], options.accuracy.watertight() && options.accuracy.robust_box());
+            const Validation v = validate_hits(set, scene.soup, hits, cpu, reference[s], exact_twin);
             row.valid = v.valid;
             row.validation = v.summary;
 
@@ -267,7 +269,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
                 row.sorted_time = summarize(gpu.time_trace(sorted, set.query, repeats, sorted_hits));
                 std::vector<Hit> unsorted(sorted_hits.size());
                 for (size_t k = 0; k < order.size(); ++k) unsorted[order[k]] = sorted_hits[k];
-                const Validation sv = validate_hits(set, scene.soup, unsorted, cpu, reference[s], options.accuracy.watertight() && options.accuracy.robust_box());
+                const Validation sv = validate_hits(set, scene.soup, unsorted, cpu, reference[s], exact_twin);
                 row.sorted_valid = sv.valid;
                 if (!sv.valid) row.validation += "; sorted: " + sv.summary;
             }
