@@ -16,7 +16,7 @@ namespace {
 // [0,1]^3 with 2 triangles and [2,3]x[0,1]^2 with 3 (area 6 each).
 Bvh two_leaf_tree() {
     Bvh bvh;
-    bvh.nodes.resize(3);
+    bvh.nodes = LargeArray<BvhNode>(3);
     bvh.nodes[0] = BvhNode{Aabb{glm::vec3(0), glm::vec3(3, 1, 1)}, 1, 0};
     bvh.nodes[1] = BvhNode{Aabb{glm::vec3(0), glm::vec3(1)}, 0, 2};
     bvh.nodes[2] = BvhNode{Aabb{glm::vec3(2, 0, 0), glm::vec3(3, 1, 1)}, 2, 3};

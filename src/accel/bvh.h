@@ -18,7 +18,7 @@ struct BvhNode {
 };
 
 struct Bvh {
-    LargeVector<BvhNode> nodes;           // nodes[0] is the root
+    LargeArray<BvhNode> nodes;            // nodes[0] is the root
     LargeVector<uint32_t> prim_indices;   // triangle ids, grouped by leaf
 };
 

@@ -75,6 +75,34 @@ struct LargeAllocator {
     bool operator==(const LargeAllocator<U>&) const { return true; }
 };
 
+// A fixed-size array of uninitialised elements in large_alloc storage, for
+// outputs that are written in parallel at computed indices (BVH nodes): sized
+// once, every element written by its producer, then possibly shrunk to what
+// was used, which never moves or copies it.
+template <class T>
+class LargeArray {
+public:
+    LargeArray() = default;
+    explicit LargeArray(size_t n) : data_(allocate_uninitialised<T>(n)), size_(n) {}
+    size_t size() const { return size_; }
+    bool empty() const { return size_ == 0; }
+    T* data() { return data_.get(); }
+    const T* data() const { return data_.get(); }
+    T& operator[](size_t i) { return data_[i]; }
+    const T& operator[](size_t i) const { return data_[i]; }
+    T* begin() { return data(); }
+    T* end() { return data() + size_; }
+    const T* begin() const { return data(); }
+    const T* end() const { return data() + size_; }
+    // Keeps the first n elements (n <= size()); the rest of the storage stays
+    // allocated but, never written, costs no memory.
+    void shrink(size_t n) { size_ = n < size_ ? n : size_; }
+
+private:
+    LargeBuffer<T> data_;
+    size_t size_ = 0;
+};
+
 // A std::vector whose storage comes from allocate_large and whose resize()
 // does not zero trivial elements.
 template <class T>

@@ -220,19 +220,21 @@ public:
     Bvh run() {
         Bvh bvh;
         if (n_ == 0) {
-            bvh.nodes.emplace_back();  // no triangles: an empty root, as SahBuilder gives
+            bvh.nodes = LargeArray<BvhNode>(1);
+            bvh.nodes[0] = BvhNode{};  // no triangles: an empty root, as SahBuilder gives
             return bvh;
         }
         if (n_ == 1) {
             bvh.prim_indices = {0};
-            bvh.nodes.push_back(BvhNode{to_aabb(bounds(soup_.triangles[0])), 0, 1});
+            bvh.nodes = LargeArray<BvhNode>(1);
+            bvh.nodes[0] = BvhNode{to_aabb(bounds(soup_.triangles[0])), 0, 1};
             return bvh;
         }
         sort(bvh.prim_indices);
         order_ = bvh.prim_indices.data();
         radix_tree();
         bottom_up();
-        bvh.nodes.resize(node_count(0, 1));
+        bvh.nodes = LargeArray<BvhNode>(node_count(0, 1));  // emit() writes every one
         out_ = bvh.nodes.data();
         emit(0, 0, 1, 1);
         return bvh;

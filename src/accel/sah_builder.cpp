@@ -22,6 +22,7 @@
 #include <atomic>
 #include <bit>
 #include <memory>
+#include <type_traits>
 
 #include <immintrin.h>
 
@@ -80,36 +81,44 @@ float lane(__m128 v, int i) {
     return f[i];
 }
 
-// Plain data, cleared explicitly: a node touches only the bins it uses, so
-// small nodes do not pay for initialising kMaxBins of them.
+// Plain data (no member initialisers, so declaring one writes nothing),
+// cleared explicitly: a node touches only the bins it uses, so small nodes do
+// not pay for initialising kMaxBins of them on every axis.
 struct AxisBins {
-    Box box[3][kMaxBins];
+    __m128 lo[3][kMaxBins], hi[3][kMaxBins];
     uint32_t count[3][kMaxBins];
     void clear(int nb) {
+        const Box empty;
         for (int a = 0; a < 3; ++a)
             for (int k = 0; k < nb; ++k) {
-                box[a][k] = Box{};
+                lo[a][k] = empty.lo;
+                hi[a][k] = empty.hi;
                 count[a][k] = 0;
             }
+    }
+    void grow(int a, int k, __m128 l, __m128 h) {
+        lo[a][k] = _mm_min_ps(lo[a][k], l);
+        hi[a][k] = _mm_max_ps(hi[a][k], h);
     }
     void merge(const AxisBins& o, int nb) {
         for (int a = 0; a < 3; ++a)
             for (int k = 0; k < nb; ++k) {
-                box[a][k].grow(o.box[a][k]);
+                grow(a, k, o.lo[a][k], o.hi[a][k]);
                 count[a][k] += o.count[a][k];
             }
     }
     void add(__m128i k, const PrimRef& p) {
         const int k0 = _mm_cvtsi128_si32(k), k1 = _mm_cvtsi128_si32(_mm_srli_si128(k, 4)),
                   k2 = _mm_cvtsi128_si32(_mm_srli_si128(k, 8));
-        box[0][k0].grow(p.lo, p.hi);
-        box[1][k1].grow(p.lo, p.hi);
-        box[2][k2].grow(p.lo, p.hi);
+        grow(0, k0, p.lo, p.hi);
+        grow(1, k1, p.lo, p.hi);
+        grow(2, k2, p.lo, p.hi);
         ++count[0][k0];
         ++count[1][k1];
         ++count[2][k2];
     }
 };
+static_assert(std::is_trivially_default_constructible_v<AxisBins>);
 
 // Which bin a centroid falls in, on all three axes at once; the one mapping
 // binning and partitioning share, so both see the same split.
@@ -152,7 +161,7 @@ public:
         // Uninitialised: every reference is written by run(), and of the 2n - 1
         // node slots a tree may need only those handed out are ever written.
         refs_ = allocate_uninitialised<PrimRef>(std::max<size_t>(n, 1));
-        nodes_ = allocate_uninitialised<BvhNode>(n > 0 ? 2 * n - 1 : 1);
+        nodes_ = LargeArray<BvhNode>(n > 0 ? 2 * n - 1 : 1);
         nodes_[0] = BvhNode{};
     }
 
@@ -180,7 +189,8 @@ public:
                 });
             build(Task{0, 0, static_cast<uint32_t>(n), all.box, all.centroids, 0});
         }
-        bvh.nodes.assign(nodes_.get(), nodes_.get() + next_node_);
+        nodes_.shrink(next_node_);
+        bvh.nodes = std::move(nodes_);
         bvh.prim_indices.resize(n);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 8192), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) bvh.prim_indices[i] = refs_[i].id();
@@ -247,12 +257,13 @@ private:
         uint32_t right_count[kMaxBins];
         for (int axis = 0; axis < 3; ++axis) {
             if (binner.flat(axis)) continue;  // no split on this axis
-            const Box* b = bins.box[axis];
+            const __m128* lo = bins.lo[axis];
+            const __m128* hi = bins.hi[axis];
             const uint32_t* c = bins.count[axis];
             Box acc;
             uint32_t count = 0;
             for (int k = nb - 1; k > 0; --k) {
-                acc.grow(b[k]);
+                acc.grow(lo[k], hi[k]);
                 count += c[k];
                 right_cost[k] = acc.half_area() * count;
                 right_count[k] = count;
@@ -260,7 +271,7 @@ private:
             acc = Box{};
             count = 0;
             for (int k = 0; k < nb - 1; ++k) {
-                acc.grow(b[k]);
+                acc.grow(lo[k], hi[k]);
                 count += c[k];
                 if (count == 0 || right_count[k + 1] == 0) continue;
                 const float cost = config_.traversal_cost * area +
@@ -274,7 +285,7 @@ private:
         }
         if (best.axis >= 0) {
             best.bins = nb;
-            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).grow(bins.box[best.axis][k]);
+            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).grow(bins.lo[best.axis][k], bins.hi[best.axis][k]);
         }
         return best;
     }
@@ -402,7 +413,7 @@ private:
     const TriangleSoup& soup_;
     SahBuilder::Config config_;
     LargeBuffer<PrimRef> refs_;
-    LargeBuffer<BvhNode> nodes_;
+    LargeArray<BvhNode> nodes_;
     std::atomic<uint32_t> next_node_{1};
 };
 

@@ -3,7 +3,11 @@
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <functional>
 #include <stdexcept>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
 #include "accel/cpu_traversal.h"
 
@@ -53,11 +57,23 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
     const auto start = std::chrono::steady_clock::now();
     // Zero-area triangles are left out (see zero_area); the rest keep their
     // ids. A soup of nothing else is built as it is.
+    // Counted in parallel first: most scenes have none, and then the soup is
+    // used as it is, without a list of ids.
+    const size_t zero = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, input.size(), 8192), size_t(0),
+        [&](const tbb::blocked_range<size_t>& r, size_t z) {
+            for (size_t i = r.begin(); i != r.end(); ++i) z += zero_area(input.triangles[i]);
+            return z;
+        },
+        std::plus<>());
     std::vector<uint32_t> ids;
     TriangleSoup kept;
-    for (uint32_t i = 0; i < input.size(); ++i)
-        if (!zero_area(input.triangles[i])) ids.push_back(i);
-    const bool filtered = !ids.empty() && ids.size() < input.size();
+    if (zero > 0 && zero < input.size()) {
+        ids.reserve(input.size() - zero);
+        for (uint32_t i = 0; i < input.size(); ++i)
+            if (!zero_area(input.triangles[i])) ids.push_back(i);
+    }
+    const bool filtered = !ids.empty();
     if (filtered) {
         kept.triangles.reserve(ids.size());
         for (uint32_t i : ids) kept.triangles.push_back(input.triangles[i]);
