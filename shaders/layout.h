@@ -85,7 +85,7 @@ CANOPY_GPU_STRUCT(GpuGridHeader) {
 // id in the scene (see src/scene/triangle_soup.h).
 CANOPY_GPU_STRUCT(GpuTriangle) {
     vec3 v0; uint id;
-    vec3 v1; uint pad1;
+    vec3 v1; uint material;  // index into the material buffer (kShadeHits reads it; 0 when the soup has none)
     vec3 v2; uint pad2;
 };
 
@@ -105,6 +105,12 @@ CANOPY_GPU_STRUCT(GpuMaterial) {
     vec4 diffuse;     // rgb: Lambertian albedo (base colour times 1 - metallic); a: roughness
     vec4 emissive;    // rgb emission; a: 1 when the material is a mirror (spawns reflection rays), else 0
     vec4 f0;          // rgb: reflectance at normal incidence; a: f90 (reflectance at grazing incidence)
+    // rgb: what the surface reflects diffusely and glossily, for the ambient
+    // and headlight terms: diffuse + f0, or diffuse alone for a mirror (whose
+    // specular part comes from its reflection ray); a: 0. Summed on the host
+    // (one float add per channel, as a shader would), so headlight.glsl reads
+    // 3 values instead of 7.
+    vec4 albedo;
 };
 
 // A punctual light (KHR_lights_punctual) as the shade kernel reads it.
@@ -177,6 +183,13 @@ CANOPY_CONST(uint, kSpecOriginEpsilon, 10u);  // float, shade: the fixed epsilon
 // Counted where the CPU twins count (TraversalCounts in src/accel/ray.h); when
 // false the counters fold away and the kernel is the plain one.
 CANOPY_CONST(uint, kSpecCountWork, 11u);
+// bool, trace kernels (closest hit): the one-wave render of a scene without
+// lights (headlight) and without reflection rays. The trace kernel also
+// shades its ray's hit (headlight.glsl, the function shade.comp uses there,
+// from the same vertices and material)
+// and writes the sRGB pixel to kTraceBindingImage, so no shade pass runs and
+// no kernel reads the rays and hits back. The hit is still written.
+CANOPY_CONST(uint, kSpecShadeHits, 12u);
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
 CANOPY_CONST(uint, kTriangleWatertight, 1u);
 CANOPY_CONST(uint, kBoxPlain, 0u);
@@ -249,7 +262,14 @@ CANOPY_CONST(uint, kTraceBindingStatus, 4u);     // uint[1]: rays written as kIn
 // otherwise): x = interior nodes visited (grid: cells visited), y = triangles
 // tested. A descriptor in the by-address variants too (a per-ray buffer).
 CANOPY_CONST(uint, kTraceBindingWork, 5u);
-CANOPY_CONST(uint, kTraceBindingCount, 6u);
+// kShadeHits only (always bound, dummies otherwise): the materials, and the
+// RGBA8 image of the tile, at the ray's index. (The hit's triangle is the one
+// the kernel just tested, in cache: its GpuTriangle has all the headlight
+// needs; reading GpuShadeTriangle instead, a second 64-byte record per hit
+// at random, cost 3.5% of the trace time on lavapipe.)
+CANOPY_CONST(uint, kTraceBindingMaterials, 6u);
+CANOPY_CONST(uint, kTraceBindingImage, 7u);
+CANOPY_CONST(uint, kTraceBindingCount, 8u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
 CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits
@@ -298,7 +318,8 @@ static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && of
 static_assert(sizeof(GpuShadeTriangle) == 64 && offsetof(GpuShadeTriangle, material) == 12 &&
               offsetof(GpuShadeTriangle, v1) == 16 && offsetof(GpuShadeTriangle, v2) == 32 &&
               offsetof(GpuShadeTriangle, normal) == 48);
-static_assert(sizeof(GpuMaterial) == 48 && offsetof(GpuMaterial, emissive) == 16 && offsetof(GpuMaterial, f0) == 32);
+static_assert(sizeof(GpuMaterial) == 64 && offsetof(GpuMaterial, emissive) == 16 && offsetof(GpuMaterial, f0) == 32 &&
+              offsetof(GpuMaterial, albedo) == 48);
 static_assert(sizeof(GpuLight) == 64 && offsetof(GpuLight, type) == 12 && offsetof(GpuLight, direction) == 16 &&
               offsetof(GpuLight, range) == 28 && offsetof(GpuLight, radiance) == 32 &&
               offsetof(GpuLight, cos_outer) == 44 && offsetof(GpuLight, cos_inner) == 48);

@@ -15,10 +15,11 @@
 //   while depth < kMaxDepth and the path weight stays >= kMinPathWeight.
 // All are specialisation constants: a scene without lights or mirrors gets a
 // pipeline in which that code is folded away. Without lights the scene is lit
-// by a headlight at the eye, which needs no shadow rays (the eye sees exactly
-// what it lights). With kWritePixels (no shadow rays, no reflections: one
-// wave is the whole render) the kernel writes the final sRGB pixels itself and
-// finish_image.comp does not run.
+// by a headlight at the eye (headlight.glsl). With kWritePixels (no shadow
+// rays, no reflections: one wave is the whole render) the kernel writes the
+// final sRGB pixels itself and finish_image.comp does not run; without lights
+// either, the trace kernel usually shades the hits itself (kShadeHits in
+// layout.h) and this kernel runs only after rays had to be finished on the CPU.
 #include "layout.h"
 
 layout(local_size_x = kGroupSize) in;
@@ -52,6 +53,7 @@ layout(push_constant) uniform Push { RangeParams range; };
 #define kInfinity uintBitsToFloat(0x7F800000u)
 #include "ray_offset.glsl"
 #include "shading.glsl"
+#include "headlight.glsl"
 #include "srgb.glsl"
 
 void main() {
@@ -76,11 +78,8 @@ void main() {
         if (dot(n, d) > 0.0) n = -n;  // the side the ray arrives from
         vec3 v = -d;
         bool mirror = materials[m].emissive.a > 0.5;
-        // What the surface reflects diffusely and glossily, for the ambient
-        // and headlight terms (a mirror's specular part comes from its
-        // reflection ray instead).
-        vec3 albedo = materials[m].diffuse.rgb + (mirror ? vec3(0.0) : materials[m].f0.rgb);
-        color = weight * materials[m].emissive.rgb;
+        vec3 albedo = materials[m].albedo.rgb;  // (layout.h)
+        color = kLighting ? weight * materials[m].emissive.rgb : vec3(0.0);
         vec3 p = hit_point(shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, hits[i].u, hits[i].v);
         vec3 origin = spawn_origin(p, n, range.origin_scale);
         if (kLighting && !kShadows) {
@@ -116,7 +115,7 @@ void main() {
                 }
             }
         } else {
-            color += weight * albedo * (0.1 + 0.9 * abs(dot(n, d)));
+            color = weight * headlit(m, shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, d);
         }
         if (kReflections && mirror && range.depth < kMaxDepth) {
             vec3 w = weight * schlick(materials[m].f0.rgb, materials[m].f0.a, dot(n, v));

@@ -4,7 +4,6 @@
 // The includer declares `lights` and `materials`.
 
 #define kPi 3.14159265358979
-#define kBackground vec3(0.05, 0.05, 0.08)
 
 float max3(vec3 c) { return max(c.r, max(c.g, c.b)); }
 

@@ -34,8 +34,9 @@ bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out flo
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
 // elsewhere (`counted` is then partial).
-bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
+bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uint hit_slot,
+               out uvec2 counted) {
+    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_slot = 0u;
     counted = uvec2(0u);
     float best = r.tmax;
     uint stack_index[kStackSize];
@@ -88,7 +89,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             float t, u, v;
             if (intersect_leaf_triangle(r, i, best, t, u, v)) {
                 best = t;
-                hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v;
+                hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v; hit_slot = i;
                 if (kAnyHit) return true;
             }
         }

@@ -48,8 +48,9 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
     return t;
 }
 
-bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0;
+bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uint hit_slot,
+                out uvec2 counted) {
+    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_slot = 0u;
     counted = uvec2(0u);
     float best = r.tmax;
     vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
@@ -116,7 +117,7 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                 float t, u, v;
                 if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
                     best = t;
-                    hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v;
+                    hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v; hit_slot = id;
                     if (kAnyHit) return true;
                 }
             }

@@ -261,6 +261,7 @@ Scene gap_scene(float s, float gap) {
 
 class RendererTest : public test::VulkanTest<> {
 protected:
+    bool shade_in_trace_ = true;  // RenderOptions::shade_in_trace of render_stats()
 
     RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
                              const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr,
@@ -272,6 +273,7 @@ protected:
         o.accel = accel;
         o.effects = effects;
         o.capture = capture;
+        o.shade_in_trace = shade_in_trace_;
         RenderStats st;
         Image img = render(*ctx_, scene, o, &st);
         EXPECT_EQ(img.pixels.size(), size_t(width) * size_t(height));
@@ -307,6 +309,41 @@ TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
         }
         std::printf("[ no_lights %s ] %zu rays; kernels: %s\n", accel_name(accel), all_rays(st), all_kernels(st).c_str());
     }
+}
+
+// 1a'. The one-wave render (no lights, no reflection rays) on our structures:
+// the trace kernel shades its own hits (kSpecShadeHits) and no shade pass
+// runs; its pixels are the shade pass's bit for bit (the same headlight
+// function on the same vertices, the material from the structure's triangle
+// record: step_pyramid has three materials).
+TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
+    for (const char* name : {"no_lights.gltf", "step_pyramid.gltf"}) {
+        const Scene scene = small_scene(name);
+        for (Accel accel : kGpuAccels) {
+            SCOPED_TRACE(std::string(name) + " " + accel_name(accel));
+            Image fused, separate;
+            shade_in_trace_ = true;
+            const RenderStats a = render_stats(scene, accel, kWidth, kHeight, {}, false, &fused);
+            shade_in_trace_ = false;
+            const RenderStats b = render_stats(scene, accel, kWidth, kHeight, {}, false, &separate);
+            EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
+            EXPECT_FALSE(has_kernel(b, "shade_hits")) << all_kernels(b);
+            if (a.gpu_timed) {
+                EXPECT_EQ(a.shade_ms, 0.0);  // no shade dispatch at all
+                EXPECT_GT(b.shade_ms, 0.0);
+            }
+            EXPECT_EQ(a.primary_rays, b.primary_rays);
+            ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
+            size_t differ = 0, lit = 0;
+            for (size_t i = 0; i < fused.pixels.size(); ++i) {
+                differ += fused.pixels[i] != separate.pixels[i];
+                lit += fused.pixels[i] != fused.pixels[0];
+            }
+            EXPECT_EQ(differ, 0u);
+            EXPECT_GT(lit, fused.pixels.size() / 10) << "the image should not be one colour";
+        }
+    }
+    shade_in_trace_ = true;
 }
 
 // 1b. Lights that are all behind every visible surface: lighting and shadows
@@ -507,6 +544,27 @@ TEST_F(RendererTest, SharedModelImageMatchesEmbree) {
                 b.shadow_rays, b.reflection_rays());
     EXPECT_LT(differ * 1000, ours.pixels.size());
     EXPECT_GT(a.reflection_rays(), 0u) << "toy_car should have mirrors";
+}
+
+// 2c. A real model without lights or mirrors (one wave, shaded in the trace
+// kernel on our structures, by the shade pass on Embree's hits).
+TEST_F(RendererTest, SharedModelOneWaveImageMatchesEmbree) {
+    const std::filesystem::path file = test::shared_scenes() / "stanford_bunny.glb";
+    if (!std::filesystem::exists(file)) GTEST_SKIP() << file << " is absent (shared scenes not installed)";
+    const Scene scene = load_gltf(file);
+    Image embree;
+    const RenderStats e = render_stats(scene, Accel::Embree, 400, 300, {}, false, &embree);
+    ASSERT_EQ(e.waves.size(), 1u) << "the bunny should have no lights and no mirrors";
+    for (Accel accel : kGpuAccels) {
+        SCOPED_TRACE(accel_name(accel));
+        Image ours;
+        const RenderStats a = render_stats(scene, accel, 400, 300, {}, false, &ours);
+        EXPECT_TRUE(has_kernel(a, "shade_hits")) << all_kernels(a);
+        const size_t differ = test::differing_pixels(ours, embree, 1);
+        std::printf("[ stanford_bunny 400x300 one wave, %s ] %zu of %zu pixels differ from Embree's by more than 1\n",
+                    accel_name(accel), differ, ours.pixels.size());
+        EXPECT_LT(differ * 1000, ours.pixels.size());
+    }
 }
 
 // 3. No secondary ray's closest hit is the triangle it leaves, at any scale or

@@ -31,7 +31,8 @@ FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
             }
             const uint32_t id = bvh.prim_indices[i];
             const Triangle& t = soup.triangles[id];
-            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), 0, to_gl(t.v[2]), 0};
+            const uint32_t material = soup.material.size() > id ? soup.material[id] : 0;
+            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), material, to_gl(t.v[2]), 0};
         }
     });
     const gl::GpuBvhNode nothing{{0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0,

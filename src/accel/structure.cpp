@@ -77,6 +77,8 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
     if (filtered) {
         kept.triangles.reserve(ids.size());
         for (uint32_t i : ids) kept.triangles.push_back(input.triangles[i]);
+        if (input.material.size() == input.size())
+            for (uint32_t i : ids) kept.material.push_back(input.material[i]);
     }
     const TriangleSoup& soup = filtered ? kept : input;
     auto restore_ids = [&](auto& triangles) {

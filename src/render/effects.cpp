@@ -81,9 +81,12 @@ gl::GpuMaterial gpu_material(const Material& m) {
     const glm::vec3 diffuse = base * (1.0f - m.metallic);
     const glm::vec3 f0 = reflectance_f0(m);
     const float f90 = m.specular + (1.0f - m.specular) * m.metallic;
+    const bool mirror = is_mirror(m);
+    const glm::vec3 albedo = mirror ? diffuse : diffuse + f0;
     return gl::GpuMaterial{{diffuse.r, diffuse.g, diffuse.b, m.roughness},
-                           {m.emissive.r, m.emissive.g, m.emissive.b, is_mirror(m) ? 1.0f : 0.0f},
-                           {f0.r, f0.g, f0.b, f90}};
+                           {m.emissive.r, m.emissive.g, m.emissive.b, mirror ? 1.0f : 0.0f},
+                           {f0.r, f0.g, f0.b, f90},
+                           {albedo.r, albedo.g, albedo.b, 0.0f}};
 }
 
 gl::GpuLight gpu_light(const Light& l) {

@@ -94,6 +94,7 @@ public:
         std::vector<std::string> k;
         const std::string name = gpu_ ? gpu_->kernel_name() : "";
         if (gpu_ && gpu_->has_pipeline(Query::Closest)) k.push_back(name + " closest-hit");
+        if (gpu_ && gpu_->has_shading_pipeline()) k.push_back(name + " closest-hit shade_hits");
         if (gpu_ && gpu_->has_pipeline(Query::Any)) k.push_back(name + " any-hit");
         return k;
     }
@@ -101,7 +102,13 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     // Traces rays [0, n) of `rays` into `hits`; returns the trace time in ms.
-    double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query) {
+    // With `shading` (our structures only), the kernel also shades the hits
+    // into shading->image; `shaded` says whether every pixel got written
+    // (not when some rays had to be finished on the CPU: their hits are
+    // right, and the caller shades them with the shade pass).
+    double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
+                 const HitShading* shading = nullptr, bool* shaded = nullptr) {
+        if (shaded) *shaded = false;
         if (n == 0) return 0.0;
         if (embree_) {
             const std::vector<Ray> host_rays = rays.download<Ray>(n);
@@ -110,7 +117,7 @@ public:
         }
         ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
             time_.begin(cmd);
-            gpu_->record(cmd, rays, hits, n, query);
+            gpu_->record(cmd, rays, hits, n, query, nullptr, shading);
             time_.end(cmd);
             gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
         });
@@ -120,6 +127,8 @@ public:
             std::vector<Hit> host_hits = hits.download<Hit>(n);
             finished_on_cpu_ += gpu_->finish_on_cpu(host_rays.data(), host_hits.data(), n, query);
             hits.upload(host_hits);
+        } else if (shaded) {
+            *shaded = shading != nullptr;
         }
         return gpu_timed() ? time_.ms() : 0.0;
     }
@@ -207,6 +216,7 @@ struct Renderer::Impl {
     bool shade_by_address;
     gpu::Buffer shade_tris, materials, lights;
     bool write_pixels;
+    bool shade_hits;  // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
     gpu::ComputePipeline camera;
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
     std::vector<std::string> kernels;
@@ -247,6 +257,7 @@ struct Renderer::Impl {
           lights(c, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer"),
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
+          shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && tracer.gpu()),
           camera(c, shaders::camera(), 1, sizeof(gl::CameraParams)),
           origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
         shade_tris.upload(inputs.triangles);
@@ -374,7 +385,10 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             WaveBuffers& w = waves[cur];
             WaveBuffers& next = waves[cur ^ 1u];
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
-            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest);
+            bool shaded = false;
+            const HitShading shading{&materials, &image};
+            const double trace_ms =
+                tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, shade_hits ? &shading : nullptr, &shaded);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;
@@ -397,6 +411,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 wave_hits = c.hits;
                 st.captured.push_back(std::move(c));
             }
+
+            if (shaded) break;  // one wave, its pixels written: nothing to shade, nothing follows
 
             shade->bind(gl::kShadeBindingRays, w.rays);
             shade->bind(gl::kShadeBindingHits, w.hits);

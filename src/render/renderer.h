@@ -47,6 +47,10 @@ struct RenderOptions {
     // secondary-ray origins (Embree: ROBUST or not, accel/accuracy.h).
     Accuracy accuracy;
     bool capture = false;      // keep every wave's rays and hits (RenderStats::captured)
+    // A one-wave render without lights (headlight), on our structures: the
+    // trace kernel shades its hits itself (kSpecShadeHits) instead of a shade
+    // pass reading rays and hits back. Same pixels either way (tests compare).
+    bool shade_in_trace = true;
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;
 };
@@ -61,7 +65,7 @@ struct WaveStats {
 struct RenderStats {
     Effects effects;
     double build_ms = 0.0;     // structure build (our build + flatten, or Embree's commit)
-    double primary_ms = 0.0;   // trace time per kind, summed over tiles
+    double primary_ms = 0.0;   // trace time per kind, summed over tiles (primary: with its shading where shade_in_trace)
     double shadow_ms = 0.0;
     double reflection_ms = 0.0;
     double camera_ms = 0.0;    // the camera kernel (GPU timestamps)

@@ -1,6 +1,7 @@
 #include "trace/gpu_tracer.h"
 
 #include <algorithm>
+#include <stdexcept>
 
 #include "gpu/embedded_shaders.h"
 
@@ -73,11 +74,13 @@ std::string GpuTracer::kernel_name() const {
            (by_address_ ? "_by_address" : "");
 }
 
-gpu::ComputePipeline& GpuTracer::pipeline(Query query, bool counting) {
-    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[counting ? 1 : 0][query == Query::Any ? 1 : 0];
+gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
+    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[int(variant)][query == Query::Any ? 1 : 0];
     if (!p) {
+        const bool counting = variant == Variant::Counting, shading = variant == Variant::Shading;
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
+        spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
         // Packed for closest hits only: measured on lavapipe (dragon, fastest of 8
         // alternating runs) -7% primary, -8% random, -6% LBVH primary, but +3-4%
         // for any-hit shadow rays, which keep no entry distances anyway.
@@ -99,15 +102,26 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, bool counting) {
         // The work buffer is statically used, so it must be bound even where
         // kCountWork folds its one store away: once, to the dummy.
         if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
+        if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
+            p->bind(gl::kTraceBindingMaterials, *no_work_);
+            p->bind(gl::kTraceBindingImage, *no_work_);
+        }
     }
     return *p;
 }
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                       Query query, const gpu::Buffer* work) {
-    gpu::ComputePipeline& kernel = pipeline(query, work != nullptr);
+                       Query query, const gpu::Buffer* work, const HitShading* shading) {
+    if (shading && (work || query != Query::Closest))
+        throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
+    gpu::ComputePipeline& kernel =
+        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain);
     kernel.bind(gl::kTraceBindingRays, rays);
     if (work) kernel.bind(gl::kTraceBindingWork, *work);
+    if (shading) {
+        kernel.bind(gl::kTraceBindingMaterials, *shading->materials);
+        kernel.bind(gl::kTraceBindingImage, *shading->image);
+    }
     kernel.bind(gl::kTraceBindingHits, hits);
     if (!by_address_) {
         kernel.bind(gl::kTraceBindingNodes, *nodes_);

@@ -25,6 +25,15 @@ namespace canopy {
 // when `traced` by our kernels, sizeof(GpuShadeTriangle) each when `shaded`.
 void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool shaded);
 
+// What the closest-hit kernel needs to shade its own hits (kSpecShadeHits in
+// shaders/layout.h: the one-wave render of a scene without lights): the
+// renderer's materials (GpuMaterial, indexed by the structure's
+// GpuTriangle::material) and the image its pixels go to (one uint per ray).
+struct HitShading {
+    const gpu::Buffer* materials = nullptr;
+    const gpu::Buffer* image = nullptr;
+};
+
 class GpuTracer : public Tracer {
 public:
     // `accuracy`: the box and triangle tests the kernels are specialised for.
@@ -58,8 +67,11 @@ public:
     // per ray), records the counting kernel, which writes ray i's work there:
     // x = interior nodes (grid: cells) visited, y = triangles tested; those of
     // unfinished rays are partial (finish_on_cpu replaces them).
+    // With `shading` (closest hits, no `work`), records the shading kernel,
+    // which also writes each finished ray's pixel to shading->image; the
+    // pixels of unfinished rays are left to the caller.
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                Query query = Query::Closest, const gpu::Buffer* work = nullptr);
+                Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
@@ -89,18 +101,23 @@ public:
     bool has_pipeline(Query query, bool counting = false) const {
         return pipelines_[counting ? 1 : 0][query == Query::Any ? 1 : 0] != nullptr;
     }
+    // Whether the shading pipeline (record() with `shading`) has been created.
+    bool has_shading_pipeline() const { return pipelines_[2][0] != nullptr; }
 
 private:
     gpu::Context& ctx_;
     Structure structure_;
     Accuracy accuracy_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
-    std::unique_ptr<gpu::Buffer> no_work_;  // bound as the plain kernels' work buffer, which they never touch
+    // Bound where a kernel's specialisation never touches a binding (the plain
+    // kernels' work, the non-shading kernels' shading buffers).
+    std::unique_ptr<gpu::Buffer> no_work_;
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
     bool packed_stack_ = false;
-    gpu::ComputePipeline& pipeline(Query query, bool counting);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[2][2];  // by counting, Query
+    enum class Variant { Plain = 0, Counting = 1, Shading = 2 };
+    gpu::ComputePipeline& pipeline(Query query, Variant variant);
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2];  // by Variant, Query
 };
 
 }  // namespace canopy
