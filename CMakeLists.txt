@@ -127,6 +127,7 @@ add_library(canopy_lib STATIC
   src/util/output_file.cpp
   src/bench/bench.cpp
   src/bench/accuracy_sweep.cpp
+  src/bench/one_wave.cpp
   ${EMBEDDED_SOURCES})
 target_include_directories(canopy_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${SHADER_DIR})
 target_link_libraries(canopy_lib PUBLIC Vulkan::Vulkan glm::glm embree TinyGLTF::TinyGLTF TBB::tbb PkgConfig::STB)

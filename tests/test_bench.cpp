@@ -235,6 +235,32 @@ TEST_F(BenchCli, AccuracySweepTimesEveryModeAndCountsItsErrors) {
     EXPECT_EQ(std::system(check.c_str()), 0) << cli_test::slurp(path("s.json"));
 }
 
+// --one-wave: scenes without lights or mirrors rendered both ways against
+// their primary rays alone; a scene with lights or mirrors is skipped and
+// says why. The shading trace kernel's pixels equal the shade pass's.
+TEST_F(BenchCli, OneWaveComparesRendersWithTheirPrimaryRaysAlone) {
+    const std::string scenes = std::string(CANOPY_SOURCE_DIR) + "/scenes/";
+    const cli_test::Result r =
+        run({"bench", scenes + "no_lights.gltf", scenes + "one_mirror.gltf", "--one-wave", "--repeat", "3", "--accel",
+             "sah,grid", "--width", "96", "--height", "64", "--json", path("w.json"), "--markdown", path("w.md"),
+             "--validate"},
+            300);
+    ASSERT_EQ(r.code, 0) << r;
+    EXPECT_NE(r.out.find("skipped: it calls for more than one wave"), std::string::npos) << r;
+    const std::string md = cli_test::slurp(path("w.md"));
+    EXPECT_NE(md.find("| no_lights.gltf | 14 | 6144 | sah |"), std::string::npos) << md;
+    EXPECT_NE(md.find("| no_lights.gltf | 14 | 6144 | grid |"), std::string::npos) << md;
+    EXPECT_EQ(md.find("one_mirror"), std::string::npos) << md;
+    if (std::system("python3 -c '' 2>/dev/null") != 0) GTEST_SKIP() << "no python3 to read the JSON";
+    const std::string check =
+        "python3 -c 'import json,sys; r=json.load(open(sys.argv[1]))[\"one_wave\"]; "
+        "ok = len(r) == 2 and all(x[\"same_pixels\"] and x[\"primary_alone_ms\"] > 0 and x[\"render_ms\"] > 0 and "
+        "x[\"wavefront_ms\"] > x[\"primary_alone_ms\"] and x[\"render_ratio\"] > 0 for x in r); "
+        "sys.exit(0 if ok else 1)' '" +
+        path("w.json") + "'";
+    EXPECT_EQ(std::system(check.c_str()), 0) << cli_test::slurp(path("w.json"));
+}
+
 TEST_F(BenchCli, BadListsAreUsageErrors) {
     cli_test::Result r = run({"bench", "builtin", "--rays", "primary,sideways"});
     expect_input_error(r, "--rays sideways", {"expected primary, shadow, reflection or random"});

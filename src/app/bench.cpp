@@ -1,5 +1,5 @@
 // canopy bench [SCENE...] [--accel LIST] [--rays LIST] [--json FILE] [--markdown FILE] [--plot FILE.png] [--quick]
-//              [--accuracy fast|robust ...] [--accuracy-sweep]
+//              [--accuracy fast|robust ...] [--accuracy-sweep] [--one-wave]
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +12,7 @@
 #include "app/commands.h"
 #include "bench/accuracy_sweep.h"
 #include "bench/bench.h"
+#include "bench/one_wave.h"
 #include "util/output_file.h"
 
 namespace canopy {
@@ -135,6 +136,34 @@ void run_sweep(gpu::Context& ctx, const std::string& device, const std::vector<s
     if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
 }
 
+template <class Args>
+void run_one_wave(gpu::Context& ctx, const std::string& device, const std::vector<std::string>& scenes,
+                  const BenchOptions& o, const Args& args) {
+    std::vector<OneWaveRow> rows;
+    size_t differ = 0;
+    for (const std::string& path : scenes) {
+        const Scene scene = load_scene_and_warn(path);
+        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+        std::fflush(stdout);
+        std::string skipped;
+        const std::vector<OneWaveRow> r = one_wave_bench(ctx, scene, o, &skipped, [](const std::string& line) {
+            std::printf("  %s\n", line.c_str());
+            std::fflush(stdout);
+        });
+        if (!skipped.empty()) std::printf("  skipped: %s\n", skipped.c_str());
+        for (const OneWaveRow& row : r) differ += !row.same_pixels;
+        rows.insert(rows.end(), r.begin(), r.end());
+    }
+    const std::string markdown = one_wave_markdown(device, rows);
+    std::printf("\n%s", markdown.c_str());
+    write_reports(one_wave_json(device, rows), markdown, args.json, args.markdown, "");
+    if (differ > 0) {
+        std::fprintf(stderr, "canopy: error: %zu one-wave render(s) differ from the wavefront render's pixels\n", differ);
+        throw CLI::RuntimeError(5);
+    }
+    if (int rc = finish(ctx)) throw CLI::RuntimeError(rc);
+}
+
 }  // namespace
 
 void add_bench_command(CLI::App& app) {
@@ -142,7 +171,7 @@ void add_bench_command(CLI::App& app) {
         std::vector<std::string> scenes;
         std::string accels = "sah,lbvh,grid", rays = "primary,shadow,reflection,random";
         std::string json, markdown, plot;
-        bool quick = false, sweep = false;
+        bool quick = false, sweep = false, one_wave = false;
         int repeat = 0, width = 0, height = 0;
         StructureOptions structure;
         AccuracyOptions accuracy;
@@ -170,9 +199,16 @@ void add_bench_command(CLI::App& app) {
                   "Instead: each structure in each accuracy mode (fast, each robust knob alone, robust) on the same "
                   "rays, beside its misses, self-hits and leaks in verify's cases, and Embree default vs ROBUST; "
                   "default scene: the largest shared model");
+    cmd->add_flag("--one-wave", args->one_wave,
+                  "Instead: scenes without lights or mirrors rendered as canopy render does (the trace kernel shading "
+                  "its hits) and as a wavefront render (trace, then shade), against their primary rays alone; "
+                  "15 repeats unless --repeat")
+        ->excludes("--accuracy-sweep")
+        ->excludes("--plot");
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         BenchOptions o = args->quick ? quick_bench_options() : BenchOptions{};
+        if (args->one_wave) o.repeats = args->quick ? 5 : 15;  // a few percent to resolve: more pairs
         if (args->repeat) o.repeats = args->repeat;
         if (args->width) o.width = args->width;
         if (args->height) o.height = args->height;
@@ -200,6 +236,10 @@ void add_bench_command(CLI::App& app) {
         gpu::Context ctx(args->gpu.context());
         const std::string device = ctx.description();
         std::printf("device: %s\n", device.c_str());
+        if (args->one_wave) {
+            run_one_wave(ctx, device, scenes, o, *args);
+            return;
+        }
         if (args->sweep) {
             if (args->scenes.empty() && scenes.size() > 1) scenes = {largest_file(scenes)};
             run_sweep(ctx, device, scenes, o, *args);
