@@ -61,6 +61,8 @@ CANOPY_GPU_STRUCT(GpuHit) {
 // A child with count == 0 is an interior node (index into the node array); with
 // count > 0 it is a leaf of `count` triangles starting at `index` in the
 // triangle array.
+// traverse_bvh.glsl reads a node as four uvec4 words in this field order (the
+// static_assert at the end holds it).
 CANOPY_GPU_STRUCT(GpuBvhNode) {
     vec3 left_lo;  uint left_index;
     vec3 left_hi;  uint left_count;

@@ -1,7 +1,7 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
 // child first; with kAnyHit, farther child first, ending at the first hit
 // found; the includer
-// declares `nodes`, `triangles`, kAnyHit, kPackedStack, kBoxTest, kTriangleTest
+// declares `node_words`, `triangles`, kAnyHit, kPackedStack, kBoxTest, kTriangleTest
 // and kCountWork. Mirrors trace_cpu in src/accel/cpu_traversal.cpp, and with
 // kCountWork counts as it does: `counted` = (interior nodes visited, triangles
 // tested); without, the counts are 0 and fold away.
@@ -51,10 +51,18 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     for (;;) {
         while (cur_count == 0u) {
             if (kCountWork) ++counted.x;
-            uint ai = nodes[cur_index].left_index, ac = nodes[cur_index].left_count;
-            uint bi = nodes[cur_index].right_index, bc = nodes[cur_index].right_count;
-            float at = ai != kInvalidChild ? intersect_box(r, nodes[cur_index].left_lo, nodes[cur_index].left_hi, best) : kMissT;
-            float bt = bi != kInvalidChild ? intersect_box(r, nodes[cur_index].right_lo, nodes[cur_index].right_hi, best) : kMissT;
+            // The node as four 16-byte loads (GpuBvhNode's words in order:
+            // left_lo, left_index; left_hi, left_count; the same for the
+            // right child): llvmpipe fetches storage buffers lane by lane,
+            // once per load instruction, so four vector loads cost far less
+            // than the eight field loads (dragon, lavapipe: primary rays +20%,
+            // shadow +29%, reflection +28%).
+            uvec4 q0 = node_words[4u * cur_index], q1 = node_words[4u * cur_index + 1u];
+            uvec4 q2 = node_words[4u * cur_index + 2u], q3 = node_words[4u * cur_index + 3u];
+            uint ai = q0.w, ac = q1.w;
+            uint bi = q2.w, bc = q3.w;
+            float at = ai != kInvalidChild ? intersect_box(r, uintBitsToFloat(q0.xyz), uintBitsToFloat(q1.xyz), best) : kMissT;
+            float bt = bi != kInvalidChild ? intersect_box(r, uintBitsToFloat(q2.xyz), uintBitsToFloat(q3.xyz), best) : kMissT;
             // Closest hit: the nearer child first. Any hit: the farther child
             // first (one the ray misses last): a shadow ray starts on a surface
             // facing its light, where no occluder can be, and the boxes about
