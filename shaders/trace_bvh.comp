@@ -18,8 +18,10 @@ layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 
 layout(local_size_x = kGroupSize) in;
 
-layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { GpuRay rays[]; };
-layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { GpuHit hits[]; };
+// A GpuRay as two uvec4 words and a GpuHit as one, in their field order
+// (layout.h; one load or store instruction per word: see traverse_bvh.glsl).
+layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { uvec4 ray_words[]; };
+layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { uvec4 hit_words[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
 layout(std430, set = 0, binding = kTraceBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
@@ -40,7 +42,8 @@ void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= range.count) return;
     i += range.offset;
-    RayPrep r = prepare_ray(rays[i].origin, rays[i].dir, rays[i].tmin, rays[i].tmax);
+    uvec4 w0 = ray_words[2u * i], w1 = ray_words[2u * i + 1u];
+    RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
     float t, u, v;
     uint id;
     uint slot;  // the hit triangle's index in `triangles`
@@ -49,10 +52,7 @@ void main() {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }
-    hits[i].t = t;
-    hits[i].triangle = id;
-    hits[i].u = u;
-    hits[i].v = v;
+    hit_words[i] = uvec4(floatBitsToUint(t), id, floatBitsToUint(u), floatBitsToUint(v));
     // An unfinished ray's counts are partial: the host replaces them.
     if (kCountWork) work[i] = counted;
     // An unfinished ray's pixel is left to the shade pass the host then runs.
