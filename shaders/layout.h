@@ -210,11 +210,21 @@ CANOPY_GPU_STRUCT(CameraParams) {
     uint first_pixel; uint count; uint pad0; uint pad1;
 };
 
+// Rows per band of the primary rays' dispatch order (RangeParams::image_width).
+// Measured on lavapipe, dragon, against row order: 2 rows +1-5%, 4 rows
+// +5-7%, 8 rows +1-3%, 8x8 Morton tiles +1-3%.
+CANOPY_CONST(uint, kCoherentRows, 4u);
+
 // Push constants of the 1D kernels (trace, shade, resolve, finish): entries
 // [offset, offset + count) of their buffers. `depth` is the wave's reflection
 // depth (0: primary rays) and `lights` the light count, for the shade kernel;
 // `capacity` bounds the shadow rays one shade dispatch may write, and
 // `origin_scale` is the scene's size for the ray-origin offset (ray_offset.glsl).
+// `image_width`, trace kernels: non-zero when the rays are an image's primary
+// rays in pixel order, that many a row; the lanes then take them in
+// kCoherentRows-row bands, column by column (ray_order.glsl), so that the 8
+// lanes of a lavapipe SIMD packet trace a 2x4 block of pixels instead of 8 in
+// a row. Only the order of the work changes: ray i's hit is still hit i.
 //
 // The buffers that grow with the scene can exceed maxStorageBufferRange (128
 // MiB on lavapipe): the scene-reading kernels (trace_bvh, trace_grid, shade)
@@ -230,7 +240,7 @@ CANOPY_GPU_STRUCT(CameraParams) {
 // the host tiles them to fit.
 CANOPY_GPU_STRUCT(RangeParams) {
     uint offset; uint count; uint depth; uint lights;
-    uint capacity; float origin_scale; uint pad1; uint pad2;
+    uint capacity; float origin_scale; uint image_width; uint pad2;
     uvec2 nodes; uvec2 triangles;
     uvec2 shade_triangles; uvec2 pad3;
 };

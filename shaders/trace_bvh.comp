@@ -32,6 +32,7 @@ layout(push_constant) uniform Push { RangeParams range; };
 #include "scene_buffers.glsl"
 
 #include "ray.glsl"
+#include "ray_order.glsl"
 #include "headlight.glsl"
 #include "srgb.glsl"
 #include "intersect_box.glsl"
@@ -39,9 +40,9 @@ layout(push_constant) uniform Push { RangeParams range; };
 #include "traverse_bvh.glsl"
 
 void main() {
-    uint i = gl_GlobalInvocationID.x;
-    if (i >= range.count) return;
-    i += range.offset;
+    uint g = gl_GlobalInvocationID.x;
+    if (g >= range.count) return;
+    uint i = range.offset + coherent_ray(g, range.count, range.image_width);
     uvec4 w0 = ray_words[2u * i], w1 = ray_words[2u * i + 1u];
     RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
     float t, u, v;

@@ -86,6 +86,31 @@ TEST_P(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
     check(scene.soup, rays, rays.size() * 9 / 10, "cornell primary", kPrimaryTolerance);
 }
 
+// Primary rays taken by the lanes in bands of rows (RangeParams::image_width):
+// every ray traced once, its hit where it belongs, bit for bit the hits of
+// the same rays in order. 43 rows: ten full 4-row bands and a 3-row tail,
+// 101 columns: bands that are not a multiple of a workgroup.
+TEST_P(GpuTracerTest, PrimaryRaysInBandsOfRowsGiveTheSameHits) {
+    const Scene scene = builtin_cornell_box();
+    const int width = 101, height = 43;
+    const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), width, height);
+    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    std::vector<Hit> in_order, in_bands;
+    gpu.time_trace(rays, Query::Closest, 1, in_order);
+    gpu.time_trace(rays, Query::Closest, 1, in_bands, nullptr, uint32_t(width));
+    ASSERT_EQ(in_bands.size(), rays.size());
+    size_t differ = 0, hits = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+        differ += std::memcmp(&in_order[i], &in_bands[i], sizeof(Hit)) != 0;
+        hits += in_bands[i].triangle != gl::kNoHit;
+    }
+    EXPECT_EQ(differ, 0u);
+    EXPECT_GT(hits, rays.size() / 2);  // the box fills most of this wide view
+    const std::vector<Hit> cpu = CpuTracer(gpu.structure()).trace(rays);
+    const test::Agreement a = test::compare_hits(rays, cpu, in_bands, kPrimaryTolerance, &scene.soup, false);
+    EXPECT_EQ(a.hit_miss_differ + a.id_differ_not_tie + a.t_differ, 0u) << a.summary();
+}
+
 // Above add_terrain's unit square, looking down at 45 degrees.
 Camera terrain_camera() {
     Camera cam;

@@ -96,11 +96,12 @@ AccuracySweep accuracy_sweep(gpu::Context& ctx, const Scene& scene, const SweepO
             std::vector<std::vector<double>> ms(modes.size());
             std::vector<Hit> hits;
             for (size_t i = 0; i < modes.size(); ++i)  // a warm-up trace each (pipeline creation)
-                tracers[i]->time_trace(set_for(modes[i].accuracy, k).rays, set_for(modes[i].accuracy, k).query, 1, hits);
+                tracers[i]->time_trace(set_for(modes[i].accuracy, k).rays, set_for(modes[i].accuracy, k).query, 1, hits,
+                                       nullptr, set_for(modes[i].accuracy, k).image_width);
             for (int r = 0; r < repeats; ++r)
                 for (size_t i = 0; i < modes.size(); ++i) {
                     const RaySet& set = set_for(modes[i].accuracy, k);
-                    ms[i].push_back(tracers[i]->time_trace(set.rays, set.query, 1, hits)[0]);
+                    ms[i].push_back(tracers[i]->time_trace(set.rays, set.query, 1, hits, nullptr, set.image_width)[0]);
                 }
             const Timing fast = summarize(ms[0]);
             for (size_t i = 0; i < modes.size(); ++i) {

@@ -130,6 +130,7 @@ std::vector<RaySet> make_ray_sets(gpu::Context& ctx, const Scene& scene, const B
         if (kind == RayKind::Primary) {
             set.rays = camera_rays(ctx, render_camera(scene), options.width, options.height);
             set.source = std::to_string(options.width) + "x" + std::to_string(options.height) + " camera rays";
+            set.image_width = uint32_t(options.width);
         } else if (kind == RayKind::Shadow) {
             set.query = Query::Any;
             Scene lit = scene;
@@ -249,7 +250,7 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             row.sah_cost = stats.sah_cost;
             std::vector<Hit> hits;
             const size_t before = gpu.finished_on_cpu();
-            row.time = summarize(gpu.time_trace(set.rays, set.query, repeats, hits));
+            row.time = summarize(gpu.time_trace(set.rays, set.query, repeats, hits, nullptr, set.image_width));
             row.finished_on_cpu = gpu.finished_on_cpu() - before;
             const double embree = mrays_per_s(row.rays, out.embree[s].robust1.median_ms);
             row.ratio_vs_embree = embree > 0 ? mrays_per_s(row.rays, row.time.median_ms) / embree : 0.0;

@@ -70,6 +70,9 @@ struct RaySet {
     Query query = Query::Closest;
     std::vector<Ray> rays;
     std::string source;  // how the rays were made, for the report
+    // Primary rays (an image's, in pixel order): its width, so the kernels
+    // take them in bands of rows as a render does (GpuTracer::record).
+    uint32_t image_width = 0;
 };
 
 std::vector<RaySet> make_ray_sets(gpu::Context& ctx, const Scene& scene, const BenchOptions& options);

@@ -106,8 +106,9 @@ public:
     // into shading->image; `shaded` says whether every pixel got written
     // (not when some rays had to be finished on the CPU: their hits are
     // right, and the caller shades them with the shade pass).
+    // `image_width`: GpuTracer::record's (primary rays in pixel order).
     double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
-                 const HitShading* shading = nullptr, bool* shaded = nullptr) {
+                 const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0) {
         if (shaded) *shaded = false;
         if (n == 0) return 0.0;
         if (embree_) {
@@ -117,7 +118,7 @@ public:
         }
         ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
             time_.begin(cmd);
-            gpu_->record(cmd, rays, hits, n, query, nullptr, shading);
+            gpu_->record(cmd, rays, hits, n, query, nullptr, shading, image_width);
             time_.end(cmd);
             gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
         });
@@ -387,8 +388,10 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
             bool shaded = false;
             const HitShading shading{&materials, &image};
-            const double trace_ms =
-                tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, shade_hits ? &shading : nullptr, &shaded);
+            // Primary rays: in pixel order from pixel `first`, traced in bands of rows.
+            const uint32_t image_width = depth == 0 && first % size_t(width) == 0 ? uint32_t(width) : 0u;
+            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest,
+                                                 shade_hits ? &shading : nullptr, &shaded, image_width);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;

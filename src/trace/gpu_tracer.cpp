@@ -111,7 +111,7 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
 }
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                       Query query, const gpu::Buffer* work, const HitShading* shading) {
+                       Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width) {
     if (shading && (work || query != Query::Closest))
         throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
     gpu::ComputePipeline& kernel =
@@ -141,6 +141,7 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
         }
         range.offset = offset;
         range.count = std::min(per_dispatch, count - offset);
+        range.image_width = offset % std::max(image_width, 1u) == 0 ? image_width : 0;  // bands start on a row
         kernel.dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
     }
 }
@@ -161,7 +162,8 @@ std::vector<Hit> GpuTracer::trace_counted(std::span<const Ray> rays, Query query
 }
 
 std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query, int repeats,
-                                          std::vector<Hit>& hits, std::vector<TraversalCounts>* counts) {
+                                          std::vector<Hit>& hits, std::vector<TraversalCounts>* counts,
+                                          uint32_t image_width) {
     hits.assign(rays.size(), Hit{});
     if (counts) counts->assign(rays.size(), TraversalCounts{});
     std::vector<double> ms(size_t(std::max(repeats, 1)), 0.0);
@@ -183,7 +185,8 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
         for (double& m : ms) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time.begin(cmd);
-                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get());
+                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get(), nullptr,
+                       first % std::max<size_t>(image_width, 1) == 0 ? image_width : 0);
                 time.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the host reads them
             });

@@ -59,8 +59,9 @@ public:
     // repeat's kernel milliseconds, and the hits (of the last repeat, with
     // unfinished rays finished on the CPU) in `hits`. With `counts`, times the
     // counting kernel instead and fills `counts` as trace_counted() does.
+    // `image_width`: as record()'s.
     std::vector<double> time_trace(std::span<const Ray> rays, Query query, int repeats, std::vector<Hit>& hits,
-                                   std::vector<TraversalCounts>* counts = nullptr);
+                                   std::vector<TraversalCounts>* counts = nullptr, uint32_t image_width = 0);
 
     // Records the trace kernel for rays [0, count) of `rays` into `hits`
     // (resetting the count of unfinished rays first). With `work` (a gl::uvec2
@@ -70,8 +71,12 @@ public:
     // With `shading` (closest hits, no `work`), records the shading kernel,
     // which also writes each finished ray's pixel to shading->image; the
     // pixels of unfinished rays are left to the caller.
+    // `image_width` (non-zero): the rays are an image's primary rays in pixel
+    // order, that many a row, and the kernel's lanes take them in bands of
+    // rows (RangeParams::image_width in shaders/layout.h); the hits are the same.
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr);
+                Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr,
+                uint32_t image_width = 0);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
