@@ -114,6 +114,20 @@ void write_reports(const std::string& json, const std::string& markdown, const s
     }
 }
 
+// Loads a scene (warnings printed) and prints its line of the report.
+Scene load_and_announce(const std::string& path) {
+    Scene scene = load_scene_and_warn(path);
+    std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
+    std::fflush(stdout);
+    return scene;
+}
+
+// A measurement's line, indented under its scene, shown as it comes.
+void log_line(const std::string& line) {
+    std::printf("  %s\n", line.c_str());
+    std::fflush(stdout);
+}
+
 template <class Args>
 void run_sweep(gpu::Context& ctx, const std::string& device, const std::vector<std::string>& scenes,
                const BenchOptions& o, const Args& args) {
@@ -122,13 +136,8 @@ void run_sweep(gpu::Context& ctx, const std::string& device, const std::vector<s
     if (args.quick) so.verify_rays = 5000;
     std::vector<AccuracySweep> sweeps;
     for (const std::string& path : scenes) {
-        const Scene scene = load_scene_and_warn(path);
-        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
-        std::fflush(stdout);
-        sweeps.push_back(accuracy_sweep(ctx, scene, so, [](const std::string& line) {
-            std::printf("  %s\n", line.c_str());
-            std::fflush(stdout);
-        }));
+        const Scene scene = load_and_announce(path);
+        sweeps.push_back(accuracy_sweep(ctx, scene, so, log_line));
     }
     const std::string markdown = sweep_markdown(device, sweeps);
     std::printf("\n%s", markdown.c_str());
@@ -142,14 +151,9 @@ void run_one_wave(gpu::Context& ctx, const std::string& device, const std::vecto
     std::vector<OneWaveRow> rows;
     size_t differ = 0;
     for (const std::string& path : scenes) {
-        const Scene scene = load_scene_and_warn(path);
-        std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
-        std::fflush(stdout);
+        const Scene scene = load_and_announce(path);
         std::string skipped;
-        const std::vector<OneWaveRow> r = one_wave_bench(ctx, scene, o, &skipped, [](const std::string& line) {
-            std::printf("  %s\n", line.c_str());
-            std::fflush(stdout);
-        });
+        const std::vector<OneWaveRow> r = one_wave_bench(ctx, scene, o, &skipped, log_line);
         if (!skipped.empty()) std::printf("  skipped: %s\n", skipped.c_str());
         for (const OneWaveRow& row : r) differ += !row.same_pixels;
         rows.insert(rows.end(), r.begin(), r.end());
@@ -248,13 +252,8 @@ void add_bench_command(CLI::App& app) {
         std::vector<SceneBench> results;
         size_t wrong = 0;
         for (const std::string& path : scenes) {
-            const Scene scene = load_scene_and_warn(path);
-            std::printf("scene: %s, %zu triangles\n", scene.name.c_str(), scene.soup.size());
-            std::fflush(stdout);
-            results.push_back(bench_scene(ctx, scene, o, [](const std::string& line) {
-                std::printf("  %s\n", line.c_str());
-                std::fflush(stdout);
-            }));
+            const Scene scene = load_and_announce(path);
+            results.push_back(bench_scene(ctx, scene, o, log_line));
             for (const BenchRow& r : results.back().rows) wrong += !r.valid || !r.sorted_valid;
         }
         write_reports(bench_json(device, results), bench_markdown(device, results), args->json, args->markdown,
