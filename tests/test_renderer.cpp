@@ -301,11 +301,14 @@ TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
         EXPECT_FALSE(st.effects.reflections);
         EXPECT_FALSE(has_kernel(st, "any-hit")) << all_kernels(st);
         EXPECT_FALSE(has_kernel(st, "resolve")) << all_kernels(st);
-        const auto spec = shade_spec(st);
-        EXPECT_EQ(spec.count("shadows") ? spec.at("shadows") : "?", "0") << all_kernels(st);
-        EXPECT_EQ(spec.count("reflections") ? spec.at("reflections") : "?", "0") << all_kernels(st);
         if (accel != Accel::Embree) {
-            EXPECT_TRUE(has_kernel(st, "closest-hit")) << all_kernels(st);
+            // The trace kernel shades the one wave: no shade kernel is even built.
+            EXPECT_TRUE(has_kernel(st, "closest-hit shade_hits")) << all_kernels(st);
+            EXPECT_FALSE(has_kernel(st, "shade ")) << all_kernels(st);
+        } else {
+            const auto spec = shade_spec(st);
+            EXPECT_EQ(spec.count("shadows") ? spec.at("shadows") : "?", "0") << all_kernels(st);
+            EXPECT_EQ(spec.count("reflections") ? spec.at("reflections") : "?", "0") << all_kernels(st);
         }
         std::printf("[ no_lights %s ] %zu rays; kernels: %s\n", accel_name(accel), all_rays(st), all_kernels(st).c_str());
     }
@@ -344,6 +347,44 @@ TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
         }
     }
     shade_in_trace_ = true;
+}
+
+// 1a''. The one-wave render's fallback: rays that lavapipe cuts short (its
+// loops end after 65,535 iterations per SIMD packet) are finished on the CPU,
+// and then their tile is shaded by the shade pass, created for it on the way.
+// A stack of 20,000 coincident quads makes the rays that meet it test every
+// copy; the image must still be the wavefront render's, pixel for pixel.
+TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
+    Scene scene;
+    scene.name = "coincident quads";
+    scene.materials = {rough({0.7f, 0.6f, 0.5f}), rough({0.2f, 0.4f, 0.8f})};
+    using glm::vec3;
+    add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
+    for (int k = 0; k < 20000; ++k)
+        add_quad(scene.soup, vec3(-0.5f, 0.5f, 0), vec3(0.5f, 0.5f, 0), vec3(0.5f, 1.5f, 0), vec3(-0.5f, 1.5f, 0), 1);
+    Camera cam;
+    cam.eye = vec3(0.0f, 1.0f, 4.0f);
+    cam.forward = vec3(0.0f, -0.1f, -1.0f);
+    cam.up = vec3(0.0f, 1.0f, 0.0f);
+    cam.yfov = 0.9f;
+    scene.camera = cam;
+    for (Accel accel : {Accel::Sah, Accel::Grid}) {
+        SCOPED_TRACE(accel_name(accel));
+        Image fused, separate;
+        shade_in_trace_ = true;
+        const RenderStats a = render_stats(scene, accel, 64, 48, {}, false, &fused);
+        shade_in_trace_ = false;
+        const RenderStats b = render_stats(scene, accel, 64, 48, {}, false, &separate);
+        shade_in_trace_ = true;
+        std::printf("[ coincident quads %s ] %zu of %zu rays finished on the CPU; kernels: %s\n", accel_name(accel),
+                    a.finished_on_cpu, a.primary_rays, all_kernels(a).c_str());
+        ASSERT_GT(a.finished_on_cpu, 0u) << "the scene should exceed lavapipe's loop limit";
+        EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
+        EXPECT_TRUE(has_kernel(a, "shade ")) << "the fallback's shade kernel: " << all_kernels(a);
+        size_t differ = 0;
+        for (size_t i = 0; i < fused.pixels.size(); ++i) differ += fused.pixels[i] != separate.pixels[i];
+        EXPECT_EQ(differ, 0u);
+    }
 }
 
 // 1b. Lights that are all behind every visible surface: lighting and shadows

@@ -220,6 +220,8 @@ struct Renderer::Impl {
     bool shade_hits;  // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
     gpu::ComputePipeline camera;
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
+    std::vector<gpu::SpecConstant> shade_spec;
+    std::string shade_name;  // the shade kernel and its specialisation, as the kernel list shows it
     std::vector<std::string> kernels;
     float origin_scale;
 
@@ -264,20 +266,21 @@ struct Renderer::Impl {
         shade_tris.upload(inputs.triangles);
         materials.upload(inputs.materials);
         lights.upload(inputs.lights);
-        const std::vector<gpu::SpecConstant> spec{{gl::kSpecLighting, fx.lighting ? 1u : 0u},
-                                                  {gl::kSpecShadows, fx.shadows ? 1u : 0u},
-                                                  {gl::kSpecReflections, fx.reflections ? 1u : 0u},
-                                                  {gl::kSpecMaxDepth, fx.max_depth},
-                                                  {gl::kSpecWritePixels, write_pixels ? 1u : 0u},
-                                                  {gl::kSpecOriginMethod, uint32_t(options.accuracy.origin)},
-                                                  {gl::kSpecOriginEpsilon, std::bit_cast<uint32_t>(options.accuracy.epsilon)}};
-        shade = std::make_unique<gpu::ComputePipeline>(ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(),
-                                                       gl::kShadeBindingCount, sizeof(gl::RangeParams), spec);
-        kernels = {"camera", std::string(shade_by_address ? "shade_by_address" : "shade") +
-                                 " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
-                                 " reflections=" + std::to_string(fx.reflections) +
-                                 " max_depth=" + std::to_string(fx.max_depth) + " write_pixels=" + std::to_string(write_pixels) +
-                                 " origin=" + origin_method_name(options.accuracy.origin)};
+        shade_spec = {{gl::kSpecLighting, fx.lighting ? 1u : 0u},
+                      {gl::kSpecShadows, fx.shadows ? 1u : 0u},
+                      {gl::kSpecReflections, fx.reflections ? 1u : 0u},
+                      {gl::kSpecMaxDepth, fx.max_depth},
+                      {gl::kSpecWritePixels, write_pixels ? 1u : 0u},
+                      {gl::kSpecOriginMethod, uint32_t(options.accuracy.origin)},
+                      {gl::kSpecOriginEpsilon, std::bit_cast<uint32_t>(options.accuracy.epsilon)}};
+        shade_name = std::string(shade_by_address ? "shade_by_address" : "shade") +
+                     " lighting=" + std::to_string(fx.lighting) + " shadows=" + std::to_string(fx.shadows) +
+                     " reflections=" + std::to_string(fx.reflections) + " max_depth=" + std::to_string(fx.max_depth) +
+                     " write_pixels=" + std::to_string(write_pixels) + " origin=" + origin_method_name(options.accuracy.origin);
+        kernels = {"camera"};
+        // Where the trace kernel shades the one wave, the shade kernel is only
+        // the fallback for rays finished on the CPU: created when first needed.
+        if (!shade_hits) shade_pipeline();
         if (fx.shadows) kernels.push_back("resolve");
         if (!write_pixels) kernels.push_back("finish_image");
         if (fx.shadows)
@@ -286,6 +289,30 @@ struct Renderer::Impl {
         if (!write_pixels)
             finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
                                                             sizeof(gl::RangeParams));
+    }
+
+    // The shade kernel, created (and bound to the buffers that exist) on first use.
+    gpu::ComputePipeline& shade_pipeline() {
+        if (!shade) {
+            shade = std::make_unique<gpu::ComputePipeline>(
+                ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(), gl::kShadeBindingCount,
+                sizeof(gl::RangeParams), shade_spec);
+            kernels.insert(kernels.begin() + 1, shade_name);
+            if (buffers) bind_shade(*buffers);
+        }
+        return *shade;
+    }
+
+    void bind_shade(TileBuffers& b) {
+        if (!shade_by_address) shade->bind(gl::kShadeBindingTriangles, shade_tris);
+        shade->bind(gl::kShadeBindingMaterials, materials);
+        shade->bind(gl::kShadeBindingLights, lights);
+        shade->bind(gl::kShadeBindingAccum, b.accum);
+        shade->bind(gl::kShadeBindingShadowRays, b.shadow_rays);
+        shade->bind(gl::kShadeBindingShadowLight, b.shadow_light);
+        shade->bind(gl::kShadeBindingShadowRanges, b.ranges);
+        shade->bind(gl::kShadeBindingCounters, b.counters);
+        shade->bind(gl::kShadeBindingImage, b.image);
     }
 
     // The per-tile buffers for an image of n pixels, bound to the kernels.
@@ -303,15 +330,7 @@ struct Renderer::Impl {
         buffers.reset();
         buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity);
         TileBuffers& b = *buffers;
-        if (!shade_by_address) shade->bind(gl::kShadeBindingTriangles, shade_tris);
-        shade->bind(gl::kShadeBindingMaterials, materials);
-        shade->bind(gl::kShadeBindingLights, lights);
-        shade->bind(gl::kShadeBindingAccum, b.accum);
-        shade->bind(gl::kShadeBindingShadowRays, b.shadow_rays);
-        shade->bind(gl::kShadeBindingShadowLight, b.shadow_light);
-        shade->bind(gl::kShadeBindingShadowRanges, b.ranges);
-        shade->bind(gl::kShadeBindingCounters, b.counters);
-        shade->bind(gl::kShadeBindingImage, b.image);
+        if (shade) bind_shade(b);
         if (resolve) {
             resolve->bind(gl::kResolveBindingRanges, b.ranges);
             resolve->bind(gl::kResolveBindingOcclusion, b.shadow_hits);
@@ -359,7 +378,6 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
     st.build_ms = tracer.build_ms();
     st.gpu_timed = tracer.gpu_timed();
     st.reflection_by_depth.assign(fx.max_depth, 0);
-    st.kernels = kernels;
     const size_t finished_before = tracer.finished_on_cpu();
     TileBuffers& b = tile_buffers(n);
     const size_t tile = b.tile, shadow_capacity = b.shadow_capacity, shade_chunk = b.shade_chunk;
@@ -417,11 +435,12 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
 
             if (shaded) break;  // one wave, its pixels written: nothing to shade, nothing follows
 
-            shade->bind(gl::kShadeBindingRays, w.rays);
-            shade->bind(gl::kShadeBindingHits, w.hits);
-            shade->bind(gl::kShadeBindingPaths, w.paths);
-            shade->bind(gl::kShadeBindingNextRays, next.rays);
-            shade->bind(gl::kShadeBindingNextPaths, next.paths);
+            gpu::ComputePipeline& shade = shade_pipeline();
+            shade.bind(gl::kShadeBindingRays, w.rays);
+            shade.bind(gl::kShadeBindingHits, w.hits);
+            shade.bind(gl::kShadeBindingPaths, w.paths);
+            shade.bind(gl::kShadeBindingNextRays, next.rays);
+            shade.bind(gl::kShadeBindingNextPaths, next.paths);
             bool first_chunk = true;
             for (uint32_t offset = 0; offset < wave_rays; offset += uint32_t(shade_chunk)) {
                 gl::RangeParams params = range_params(offset, std::min<uint32_t>(uint32_t(shade_chunk), wave_rays - offset));
@@ -434,7 +453,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                     // Both counters at a wave's first dispatch, the shadow count at each.
                     vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);
                     gpu::stage_barrier(cmd);
-                    shade->dispatch(cmd, &params, groups(params.count));
+                    shade.dispatch(cmd, &params, groups(params.count));
                 });
                 first_chunk = false;
                 if (!fx.shadows) continue;
@@ -472,6 +491,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
     }
     st.finished_on_cpu = tracer.finished_on_cpu() - finished_before;
+    st.kernels = kernels;  // after the waves: the shade kernel may have been created on the way
     for (std::string& k : tracer.kernels()) st.kernels.push_back(std::move(k));
     st.total_ms = ms_since(start);
     if (stats) *stats = std::move(st);
