@@ -29,11 +29,15 @@ class WorkCountsTest : public test::VulkanTest<::testing::TestWithParam<Accel>> 
 protected:
     // The counting kernel's hits are the plain kernel's, bit for bit; its
     // counts are the CPU twin's for every ray, whose hits are the same too.
-    Totals check(GpuTracer& gpu, const std::vector<Ray>& rays, Query query, const std::string& name) {
+    // `image_width`: the rays are an image's, traced in bands of rows (the
+    // viewer's heat maps), which must change nothing of the above.
+    Totals check(GpuTracer& gpu, const std::vector<Ray>& rays, Query query, const std::string& name,
+                 uint32_t image_width = 0) {
         const std::string what = std::string(accel_name(GetParam())) + ", " + name +
-                                 (query == Query::Any ? ", any hit" : ", closest hit");
+                                 (query == Query::Any ? ", any hit" : ", closest hit") +
+                                 (image_width ? ", in bands of rows" : "");
         std::vector<TraversalCounts> counts;
-        const std::vector<Hit> counted = gpu.trace_counted(rays, query, counts);
+        const std::vector<Hit> counted = gpu.trace_counted(rays, query, counts, image_width);
         const std::vector<Hit> plain = gpu.trace(rays, query);
         Totals totals;
         EXPECT_EQ(counted.size(), rays.size()) << what;
@@ -94,6 +98,7 @@ TEST_P(WorkCountsTest, CornellBoxCameraRays) {
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 160, 120);
     GpuTracer gpu(*ctx_, scene.soup, GetParam());
     check(gpu, rays, Query::Closest, "Cornell box primary");
+    check(gpu, rays, Query::Closest, "Cornell box primary", 160);
     check(gpu, rays, Query::Any, "Cornell box primary");
     // From a point inside the box, in every direction: most rays start amid
     // the structure, not outside it.
@@ -120,6 +125,7 @@ TEST_P(WorkCountsTest, TerrainCameraRays) {
     const std::vector<Ray> rays = camera_rays(*ctx_, frame_bounds(soup.bounds()), 160, 120);
     GpuTracer gpu(*ctx_, soup, GetParam());
     check(gpu, rays, Query::Closest, "terrain primary");
+    check(gpu, rays, Query::Closest, "terrain primary", 160);
     check(gpu, rays, Query::Any, "terrain primary");
 }
 

@@ -154,9 +154,9 @@ std::vector<Hit> GpuTracer::trace(std::span<const Ray> rays, Query query) {
 }
 
 std::vector<Hit> GpuTracer::trace_counted(std::span<const Ray> rays, Query query,
-                                          std::vector<TraversalCounts>& counts) {
+                                          std::vector<TraversalCounts>& counts, uint32_t image_width) {
     std::vector<Hit> hits;
-    const std::vector<double> ms = time_trace(rays, query, 1, hits, &counts);
+    const std::vector<double> ms = time_trace(rays, query, 1, hits, &counts, image_width);
     trace_ms_ = ms.empty() ? 0.0 : ms[0];
     return hits;
 }

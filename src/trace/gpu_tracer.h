@@ -52,7 +52,9 @@ public:
     // tested, exactly what the CPU reference (trace_cpu with counts) counts
     // for that ray. Runs the counting kernel (kSpecCountWork); its hits are
     // the plain kernel's. Rays finished on the CPU take their counts from it.
-    std::vector<Hit> trace_counted(std::span<const Ray> rays, Query query, std::vector<TraversalCounts>& counts);
+    // `image_width`: as record()'s (an image's primary rays, traced in bands of rows).
+    std::vector<Hit> trace_counted(std::span<const Ray> rays, Query query, std::vector<TraversalCounts>& counts,
+                                   uint32_t image_width = 0);
 
     // Traces `rays` `repeats` times from buffers uploaded once (benchmarks):
     // one GPU-timestamped submission per repeat and chunk; returns each

@@ -446,7 +446,7 @@ void Viewer::draw_frame(bool full) {
         // The primary rays' work, counted by the trace kernel itself.
         const std::vector<Ray> rays = r.camera_rays(cam, w, h);
         std::vector<TraversalCounts> counts;
-        r.gpu_tracer()->trace_counted(rays, Query::Closest, counts);
+        r.gpu_tracer()->trace_counted(rays, Query::Closest, counts, uint32_t(w));
         const std::vector<uint32_t> values =
             heat_values(counts, mode_ == ViewMode::HeatNodes ? HeatMetric::Nodes : HeatMetric::Triangles);
         heat_max_ = heat_scale_max(values);
