@@ -4,6 +4,9 @@
 // the heat maps of two structures differ while their shaded images agree;
 // key presses sent to the window switch the structure; without a display
 // the command says so and exits 2.
+#include <poll.h>
+#include <unistd.h>
+
 #include <csignal>
 #include <cstdlib>
 #include <filesystem>
@@ -24,7 +27,10 @@ namespace {
 using namespace cli_test;
 namespace fs = std::filesystem;
 
-// One Xvfb for the whole suite, on a display number no one else uses.
+// One Xvfb per test process (ctest runs each test in its own, several at
+// once), on a display number the server picks itself (-displayfd): choosing
+// a free number here raced with a concurrent test's Xvfb, whose server this
+// process then used until that test ended and took it away.
 class XvfbDisplay {
 public:
     static XvfbDisplay& get() {
@@ -51,28 +57,46 @@ private:
             why_ = "Xvfb is not installed (Debian: xvfb; tools/setup.sh test installs it)";
             return;
         }
-        for (int n = 90 + int(::getpid() % 400); n < 1000; ++n) {
-            if (fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) || fs::exists("/tmp/.X" + std::to_string(n) + "-lock"))
+        int fds[2];
+        if (::pipe(fds) != 0) {
+            why_ = "could not make a pipe for Xvfb's display number";
+            return;
+        }
+        std::vector<std::string> args = {xvfb, "-displayfd", std::to_string(fds[1]), "-screen", "0", "1280x1024x24",
+                                         "-nolisten", "tcp"};
+        std::vector<char*> argv;
+        for (std::string& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        posix_spawn_file_actions_t fa;
+        posix_spawn_file_actions_init(&fa);
+        posix_spawn_file_actions_addclose(&fa, fds[0]);
+        posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+        posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+        if (posix_spawn(&pid_, xvfb, &fa, nullptr, argv.data(), environ) != 0) pid_ = -1;
+        posix_spawn_file_actions_destroy(&fa);
+        ::close(fds[1]);
+        // The server writes its display number and a newline once it listens
+        // (or closes the pipe and exits if it cannot start); up to 10 s.
+        std::string number;
+        for (int waited = 0; pid_ > 0 && waited < 100;) {
+            pollfd p{fds[0], POLLIN, 0};
+            if (::poll(&p, 1, 100) <= 0) {
+                ++waited;
                 continue;
-            name_ = ":" + std::to_string(n);
-            std::vector<std::string> args = {xvfb, name_, "-screen", "0", "1280x1024x24", "-nolisten", "tcp"};
-            std::vector<char*> argv;
-            for (std::string& a : args) argv.push_back(a.data());
-            argv.push_back(nullptr);
-            posix_spawn_file_actions_t fa;
-            posix_spawn_file_actions_init(&fa);
-            posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
-            posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
-            if (posix_spawn(&pid_, xvfb, &fa, nullptr, argv.data(), environ) != 0) pid_ = -1;
-            posix_spawn_file_actions_destroy(&fa);
-            if (pid_ <= 0) break;
-            for (int i = 0; i < 100; ++i) {  // up to 10 s for the server to take connections
-                if (Display* d = XOpenDisplay(name_.c_str())) {
-                    XCloseDisplay(d);
-                    return;
-                }
-                std::this_thread::sleep_for(std::chrono::milliseconds(100));
             }
+            char c = 0;
+            if (::read(fds[0], &c, 1) != 1 || c == '\n') break;
+            number += c;
+        }
+        ::close(fds[0]);
+        if (pid_ > 0 && !number.empty()) {
+            name_ = ":" + number;
+            if (Display* d = XOpenDisplay(name_.c_str())) {
+                XCloseDisplay(d);
+                return;
+            }
+        }
+        if (pid_ > 0) {
             ::kill(pid_, SIGKILL);
             ::waitpid(pid_, nullptr, 0);
             pid_ = -1;
