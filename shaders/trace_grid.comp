@@ -4,59 +4,7 @@
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_buffer_reference_uvec2 : require
 #endif
-// Trace kernel over the uniform grid: one ray in, one hit record out; closest
-// or (kAnyHit) any hit; with kCountWork, its work. Same bindings, push and
-// specialisation constants as trace_bvh.comp.
-#include "layout.h"
-
-layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
-layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWatertight;
-layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
-layout(constant_id = kSpecCountWork) const bool kCountWork = false;
-layout(constant_id = kSpecShadeHits) const bool kShadeHits = false;
-
-layout(local_size_x = kGroupSize) in;
-
-// A GpuRay as two uvec4 words and a GpuHit as one, in their field order
-// (layout.h; one load or store instruction per word: see traverse_bvh.glsl).
-layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { uvec4 ray_words[]; };
-layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { uvec4 hit_words[]; };
-layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
-layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
-layout(std430, set = 0, binding = kTraceBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
-layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
-layout(push_constant) uniform Push { RangeParams range; };
-
+// Trace kernel over the uniform grid (traverse_grid.glsl); the kernel itself,
+// shared with trace_bvh.comp, is trace_kernel.glsl.
 #define CANOPY_TRACE_GRID
-#include "scene_buffers.glsl"
-
-#include "ray.glsl"
-#include "ray_order.glsl"
-#include "headlight.glsl"
-#include "srgb.glsl"
-#include "intersect_triangle.glsl"
-#include "traverse_grid.glsl"
-
-void main() {
-    uint g = gl_GlobalInvocationID.x;
-    if (g >= range.count) return;
-    uint i = range.offset + coherent_ray(g, range.count, range.image_width);
-    uvec4 w0 = ray_words[2u * i], w1 = ray_words[2u * i + 1u];
-    RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
-    float t, u, v;
-    uint id;
-    uint slot;  // the hit triangle's index in `triangles`
-    uvec2 counted;
-    if (!trace_grid(r, t, id, u, v, slot, counted)) {
-        id = kIncomplete;
-        atomicAdd(incomplete, 1u);
-    }
-    hit_words[i] = uvec4(floatBitsToUint(t), id, floatBitsToUint(u), floatBitsToUint(v));
-    // An unfinished ray's counts are partial: the host replaces them.
-    if (kCountWork) work[i] = counted;
-    // An unfinished ray's pixel is left to the shade pass the host then runs.
-    if (kShadeHits && id != kIncomplete)
-        pixels[i] = srgb_pixel(id == kNoHit ? kBackground
-                                            : headlit(triangles[slot].material, triangles[slot].v0, triangles[slot].v1,
-                                                      triangles[slot].v2, normalize(r.dir)));
-}
+#include "trace_kernel.glsl"
