@@ -89,7 +89,8 @@ TEST_P(GpuTracerTest, DefaultScenePrimaryRaysMatchEmbree) {
 // Primary rays taken by the lanes in bands of rows (RangeParams::image_width):
 // every ray traced once, its hit where it belongs, bit for bit the hits of
 // the same rays in order. 43 rows: ten full 4-row bands and a 3-row tail,
-// 101 columns: bands that are not a multiple of a workgroup.
+// 101 columns: bands that are not a multiple of a workgroup; and the same rays
+// from the middle of a row.
 TEST_P(GpuTracerTest, PrimaryRaysInBandsOfRowsGiveTheSameHits) {
     const Scene scene = builtin_cornell_box();
     const int width = 101, height = 43;
@@ -109,6 +110,15 @@ TEST_P(GpuTracerTest, PrimaryRaysInBandsOfRowsGiveTheSameHits) {
     const std::vector<Hit> cpu = CpuTracer(gpu.structure()).trace(rays);
     const test::Agreement a = test::compare_hits(rays, cpu, in_bands, kPrimaryTolerance, &scene.soup, false);
     EXPECT_EQ(a.hit_miss_differ + a.id_differ_not_tie + a.t_differ, 0u) << a.summary();
+    // Rays that start mid-row (as a tile of a large image may): the same.
+    const size_t skip = 37;
+    std::vector<Hit> from_mid_row;
+    gpu.time_trace(std::span<const Ray>(rays).subspan(skip), Query::Closest, 1, from_mid_row, nullptr, uint32_t(width));
+    ASSERT_EQ(from_mid_row.size(), rays.size() - skip);
+    size_t differ_mid = 0;
+    for (size_t i = 0; i < from_mid_row.size(); ++i)
+        differ_mid += std::memcmp(&in_order[skip + i], &from_mid_row[i], sizeof(Hit)) != 0;
+    EXPECT_EQ(differ_mid, 0u);
 }
 
 // Above add_terrain's unit square, looking down at 45 degrees.

@@ -406,8 +406,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
             bool shaded = false;
             const HitShading shading{&materials, &image};
-            // Primary rays: in pixel order from pixel `first`, traced in bands of rows.
-            const uint32_t image_width = depth == 0 && first % size_t(width) == 0 ? uint32_t(width) : 0u;
+            // Primary rays: in pixel order, traced in bands of rows.
+            const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
             const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest,
                                                  shade_hits ? &shading : nullptr, &shaded, image_width);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;

@@ -141,7 +141,7 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
         }
         range.offset = offset;
         range.count = std::min(per_dispatch, count - offset);
-        range.image_width = offset % std::max(image_width, 1u) == 0 ? image_width : 0;  // bands start on a row
+        range.image_width = image_width;
         kernel.dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
     }
 }
@@ -185,8 +185,7 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
         for (double& m : ms) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time.begin(cmd);
-                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get(), nullptr,
-                       first % std::max<size_t>(image_width, 1) == 0 ? image_width : 0);
+                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get(), nullptr, image_width);
                 time.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the host reads them
             });
