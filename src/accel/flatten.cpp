@@ -31,8 +31,7 @@ FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
             }
             const uint32_t id = bvh.prim_indices[i];
             const Triangle& t = soup.triangles[id];
-            const uint32_t material = soup.material.size() > id ? soup.material[id] : 0;
-            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), material, to_gl(t.v[2]), 0};
+            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup.material_of(id), to_gl(t.v[2]), 0};
         }
     });
     const gl::GpuBvhNode nothing{{0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0,

@@ -467,7 +467,7 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
         g.v1 = {t.v[1].x, t.v[1].y, t.v[1].z};
         g.v2 = {t.v[2].x, t.v[2].y, t.v[2].z};
         g.id = uint32_t(i);
-        g.material = soup.material.size() > i ? soup.material[i] : 0;
+        g.material = soup.material_of(i);
         g.pad2 = 0;
     });
     return flat;

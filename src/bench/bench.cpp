@@ -56,13 +56,18 @@ Light bench_light(const Aabb& bounds) {
 
 double mrays_per_s(size_t rays, double ms) { return ms > 0.0 ? double(rays) / (ms * 1e3) : 0.0; }
 
+double median(std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
 Timing summarize(std::vector<double> ms) {
     Timing t;
     if (ms.empty()) return t;
-    std::sort(ms.begin(), ms.end());
-    t.median_ms = ms.size() % 2 ? ms[ms.size() / 2] : 0.5 * (ms[ms.size() / 2 - 1] + ms[ms.size() / 2]);
-    t.min_ms = ms.front();
-    t.max_ms = ms.back();
+    t.median_ms = median(ms);
+    t.min_ms = *std::min_element(ms.begin(), ms.end());
+    t.max_ms = *std::max_element(ms.begin(), ms.end());
     return t;
 }
 

@@ -82,6 +82,8 @@ struct Timing {
 };
 // Mrays/s of `rays` traced in `ms`.
 double mrays_per_s(size_t rays, double ms);
+// The median of `v` (the mean of the middle two for an even count; 0 if empty).
+double median(std::vector<double> v);
 Timing summarize(std::vector<double> ms);
 
 struct BenchRow {

@@ -9,15 +9,6 @@
 #include "util/json.h"
 
 namespace canopy {
-namespace {
-
-double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? 0.0 : v[v.size() / 2];
-}
-
-}  // namespace
-
 std::vector<OneWaveRow> one_wave_bench(gpu::Context& ctx, const Scene& scene, const BenchOptions& options,
                                        std::string* skipped, const std::function<void(const std::string&)>& log) {
     std::vector<OneWaveRow> rows;

@@ -49,6 +49,8 @@ struct TriangleSoup {
     std::vector<uint32_t> material;    // per triangle, index into Scene::materials
 
     size_t size() const { return triangles.size(); }
+    // Triangle i's material, 0 for a soup without materials.
+    uint32_t material_of(size_t i) const { return i < material.size() ? material[i] : 0; }
     Aabb bounds() const {
         Aabb b;
         for (const Triangle& t : triangles) b.grow(t.bounds());
