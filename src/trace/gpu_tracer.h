@@ -35,6 +35,8 @@ struct HitShading {
 };
 
 class GpuTracer : public Tracer {
+    enum class Variant { Plain = 0, Counting = 1, Shading = 2 };  // of the trace pipelines (pipelines_)
+
 public:
     // `accuracy`: the box and triangle tests the kernels are specialised for.
     GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& accuracy = {});
@@ -106,10 +108,10 @@ public:
     // Whether the pipeline for `query` has been created (by a trace of that kind),
     // the plain one or (`counting`) the one that counts work.
     bool has_pipeline(Query query, bool counting = false) const {
-        return pipelines_[counting ? 1 : 0][query == Query::Any ? 1 : 0] != nullptr;
+        return pipelines_[int(counting ? Variant::Counting : Variant::Plain)][query == Query::Any ? 1 : 0] != nullptr;
     }
     // Whether the shading pipeline (record() with `shading`) has been created.
-    bool has_shading_pipeline() const { return pipelines_[2][0] != nullptr; }
+    bool has_shading_pipeline() const { return pipelines_[int(Variant::Shading)][0] != nullptr; }
 
 private:
     gpu::Context& ctx_;
@@ -122,7 +124,6 @@ private:
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
     bool packed_stack_ = false;
-    enum class Variant { Plain = 0, Counting = 1, Shading = 2 };
     gpu::ComputePipeline& pipeline(Query query, Variant variant);
     std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2];  // by Variant, Query
 };
