@@ -70,12 +70,12 @@ CANOPY_GPU_STRUCT(GpuBvhNode) {
     vec3 right_hi; uint right_count;
 };
 
-// Uniform grid (src/accel/grid_builder.h), the head of the grid buffer. After
-// it, `cell_count + 1` uint offsets (cell c lists refs [offset[c],
-// offset[c+1])), then the triangle ids those ranges index ("refs"). Cells are
-// numbered x fastest: c = x + res_x * (y + res_y * z). The triangle buffer
-// holds the triangles in id order. A grid buffer is declared in GLSL as
-// `{ GpuGridHeader grid; uint grid_data[]; }`; grid_data[0] is offset[0].
+// Uniform grid (src/accel/grid_builder.h): its header, which the trace kernel
+// takes in its push constants (TraceParams). The grid buffer holds
+// `cell_count + 1` uint offsets (cell c lists refs [offset[c], offset[c+1])),
+// then the triangle ids those ranges index ("refs"). Cells are numbered x
+// fastest: c = x + res_x * (y + res_y * z). The triangle buffer holds the
+// triangles in id order.
 CANOPY_GPU_STRUCT(GpuGridHeader) {
     vec3 lo;        uint res_x;
     vec3 hi;        uint res_y;
@@ -83,8 +83,9 @@ CANOPY_GPU_STRUCT(GpuGridHeader) {
     vec3 inv_cell;  uint cell_count;
 };
 
-// A triangle as the trace kernels read it, in leaf order; `id` is its triangle
-// id in the scene (see src/scene/triangle_soup.h).
+// A triangle as the trace kernels read it (as its three 16-byte words), in
+// leaf order; `id` is its triangle id in the scene (see
+// src/scene/triangle_soup.h).
 CANOPY_GPU_STRUCT(GpuTriangle) {
     vec3 v0; uint id;
     vec3 v1; uint material;  // index into the material buffer (kShadeHits reads it; 0 when the soup has none)
@@ -226,23 +227,34 @@ CANOPY_CONST(uint, kCoherentRows, 4u);
 // lanes of a lavapipe SIMD packet trace a 2x4 block of pixels instead of 8 in
 // a row. Only the order of the work changes: ray i's hit is still hit i.
 //
-// The buffers that grow with the scene can exceed maxStorageBufferRange (128
-// MiB on lavapipe): the scene-reading kernels (trace_bvh, trace_grid, shade)
-// therefore come in two SPIR-V variants. The plain one binds those buffers
-// as descriptors; the `_by_address` one (compiled with CANOPY_BY_ADDRESS)
-// reaches them through the device addresses here (GL_EXT_buffer_reference),
-// which no descriptor range bounds: `nodes` (the BVH's GpuBvhNode array, or
-// the grid buffer: GpuGridHeader then its uint data) and `triangles`
-// (GpuTriangle) for the trace kernels, `shade_triangles` (GpuShadeTriangle)
-// for the shade kernel. The host picks the by-address variant only when a
-// buffer exceeds the range: on lavapipe it traces 2.5 times slower (llvmpipe
-// loads global memory lane by lane). Per-ray buffers are always descriptors:
-// the host tiles them to fit.
+// The buffers that grow with the scene can exceed what a descriptor reaches:
+// the scene-reading kernels (trace_bvh, trace_grid, shade) therefore come in
+// two SPIR-V variants. The plain one binds those buffers as descriptors (the
+// trace kernels' as uniform texel buffers, at most maxTexelBufferElements
+// texels, 2^27 on lavapipe; the shade kernel's as a storage buffer, at most
+// maxStorageBufferRange, 128 MiB on lavapipe: see scene_buffers.glsl); the
+// `_by_address` one (compiled with CANOPY_BY_ADDRESS) reaches them through
+// the device addresses here (GL_EXT_buffer_reference), which no descriptor
+// range bounds: `nodes` (the BVH's GpuBvhNode array, or the grid's uint data)
+// and `triangles` (GpuTriangle) for the trace kernels, `shade_triangles`
+// (GpuShadeTriangle) for the shade kernel. The host picks the by-address
+// variant only when a buffer exceeds its descriptor's limit: on lavapipe it
+// traces 2.5 times slower than storage-buffer descriptors (llvmpipe loads
+// global memory lane by lane), and slower again than texel buffers. Per-ray
+// buffers are always storage-buffer descriptors: the host tiles them to fit.
 CANOPY_GPU_STRUCT(RangeParams) {
     uint offset; uint count; uint depth; uint lights;
     uint capacity; float origin_scale; uint image_width; uint pad2;
     uvec2 nodes; uvec2 triangles;
     uvec2 shade_triangles; uvec2 pad3;
+};
+
+// The trace kernels' push constants: the range, and for trace_grid the grid's
+// header (uniform for every ray, so it costs no loads). 128 bytes, the least
+// maxPushConstantsSize Vulkan allows.
+CANOPY_GPU_STRUCT(TraceParams) {
+    RangeParams range;
+    GpuGridHeader grid;  // trace_grid only
 };
 
 // pbrt's conservative slab test scales each slab's far distance by
@@ -321,6 +333,7 @@ static_assert(sizeof(GpuBvhNode) == 64 && offsetof(GpuBvhNode, left_index) == 12
               offsetof(GpuBvhNode, left_hi) == 16 && offsetof(GpuBvhNode, left_count) == 28 &&
               offsetof(GpuBvhNode, right_lo) == 32 && offsetof(GpuBvhNode, right_index) == 44 &&
               offsetof(GpuBvhNode, right_hi) == 48 && offsetof(GpuBvhNode, right_count) == 60);
+static_assert(sizeof(TraceParams) == 128 && offsetof(TraceParams, grid) == sizeof(RangeParams));
 static_assert(sizeof(GpuGridHeader) == 64 && offsetof(GpuGridHeader, res_x) == 12 &&
               offsetof(GpuGridHeader, hi) == 16 && offsetof(GpuGridHeader, res_y) == 28 &&
               offsetof(GpuGridHeader, cell_size) == 32 && offsetof(GpuGridHeader, res_z) == 44 &&

@@ -1,36 +1,47 @@
-// The buffers that grow with the scene, as the includer's arrays
-// `node_words` (the BVH's GpuBvhNode array read as uvec4 words, four per
-// node in its field order: see traverse_bvh.glsl), `grid` and `grid_data`,
-// `triangles` (CANOPY_TRACE_BVH / CANOPY_TRACE_GRID)
-// or `shade_tris` (CANOPY_SHADE). Plain variant: descriptors. CANOPY_BY_ADDRESS
-// variant: buffer references at RangeParams' device addresses (layout.h says
-// when each is used); #defines give them the same names, so the code that
-// reads them is one. Included after the push constant block `range`.
+// The buffers that grow with the scene. The trace kernels read them through
+// NODE_WORD(i) (CANOPY_TRACE_BVH: the GpuBvhNode array as 16-byte words, four
+// per node in its field order), GRID_WORD(i) (CANOPY_TRACE_GRID: the grid's
+// uint data) and TRIANGLE_WORD(i) (GpuTriangle, three 16-byte words per
+// triangle); the shade kernel (CANOPY_SHADE) reads `shade_tris`. Included
+// after the push constant block `range`.
+//
+// Plain variant: the BVH nodes and the triangles are uniform texel buffers of
+// RGBA32UI texels, read by texelFetch; the grid's data and the shade
+// kernel's triangles are storage buffers. On lavapipe a storage-buffer load
+// is a loop over the SIMD lanes with a branch per lane and per component
+// (llvmpipe's emit_load_mem), a texel fetch a gather whose cost hardly
+// depends on the components: 16-byte words are cheaper as texels (dragon,
+// SAH: +22-35% on every ray kind), single words (the grid's offsets and refs)
+// as storage (measured: R32UI texels cost the grid 10-30% on random rays).
+// GPUs have read scene data through the texture path since Aila and Laine
+// (2009).
+// CANOPY_BY_ADDRESS variant, for buffers beyond maxTexelBufferElements or
+// maxStorageBufferRange: buffer references at RangeParams' device addresses
+// (layout.h says when each is used). The macros give both the same names, so
+// the code that reads them is one.
 #ifdef CANOPY_BY_ADDRESS
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer GridArray { GpuGridHeader header; uint data[]; };
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer TriangleArray { GpuTriangle triangle[]; };
+layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer Words { uvec4 w[]; };
+layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer Uints { uint u[]; };
 layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer ShadeTriangleArray { GpuShadeTriangle triangle[]; };
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer NodeWords { uvec4 w[]; };
-#if defined(CANOPY_TRACE_BVH)
-#define node_words NodeWords(range.nodes).w
-#elif defined(CANOPY_TRACE_GRID)
-#define grid GridArray(range.nodes).header
-#define grid_data GridArray(range.nodes).data
-#endif
 #if defined(CANOPY_TRACE_BVH) || defined(CANOPY_TRACE_GRID)
-#define triangles TriangleArray(range.triangles).triangle
+#define NODE_WORD(i) Words(range.nodes).w[i]
+#define GRID_WORD(i) Uints(range.nodes).u[i]
+#define TRIANGLE_WORD(i) Words(range.triangles).w[i]
 #endif
 #ifdef CANOPY_SHADE
 #define shade_tris ShadeTriangleArray(range.shade_triangles).triangle
 #endif
 #else
-#if defined(CANOPY_TRACE_BVH)
-layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer Nodes { uvec4 node_words[]; };
-#elif defined(CANOPY_TRACE_GRID)
-layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer GridBuffer { GpuGridHeader grid; uint grid_data[]; };
-#endif
 #if defined(CANOPY_TRACE_BVH) || defined(CANOPY_TRACE_GRID)
-layout(std430, set = 0, binding = kTraceBindingTriangles) readonly buffer Triangles { GpuTriangle triangles[]; };
+#ifdef CANOPY_TRACE_BVH
+layout(set = 0, binding = kTraceBindingNodes) uniform usamplerBuffer node_texels;
+#define NODE_WORD(i) texelFetch(node_texels, int(i))
+#else
+layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer GridData { uint grid_data[]; };
+#define GRID_WORD(i) grid_data[i]
+#endif
+layout(set = 0, binding = kTraceBindingTriangles) uniform usamplerBuffer triangle_texels;
+#define TRIANGLE_WORD(i) texelFetch(triangle_texels, int(i))
 #endif
 #ifdef CANOPY_SHADE
 layout(std430, set = 0, binding = kShadeBindingTriangles) readonly buffer ShadeTriangles { GpuShadeTriangle shade_tris[]; };

@@ -24,7 +24,7 @@ layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint inco
 layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
 layout(std430, set = 0, binding = kTraceBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
-layout(push_constant) uniform Push { RangeParams range; };
+layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
 #include "scene_buffers.glsl"
 
@@ -33,6 +33,23 @@ layout(push_constant) uniform Push { RangeParams range; };
 #include "headlight.glsl"
 #include "srgb.glsl"
 #include "intersect_triangle.glsl"
+
+// Tests the triangle in slot i, read as its three words (GpuTriangle: v0 and
+// id, v1 and material, v2); `id` is its scene id.
+bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out float v, out uint id) {
+    uvec4 w0 = TRIANGLE_WORD(3u * i), w1 = TRIANGLE_WORD(3u * i + 1u), w2 = TRIANGLE_WORD(3u * i + 2u);
+    id = w0.w;
+    return intersect_triangle(r, uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w2.xyz), tmax, t, u,
+                              v);
+}
+
+// The headlight's radiance from the triangle in slot i (headlight.glsl).
+vec3 headlit_slot(uint i, vec3 d) {
+    uvec4 w1 = TRIANGLE_WORD(3u * i + 1u);
+    return headlit(w1.w, uintBitsToFloat(TRIANGLE_WORD(3u * i).xyz), uintBitsToFloat(w1.xyz),
+                   uintBitsToFloat(TRIANGLE_WORD(3u * i + 2u).xyz), d);
+}
+
 #ifdef CANOPY_TRACE_BVH
 #include "intersect_box.glsl"
 #include "traverse_bvh.glsl"
@@ -62,6 +79,5 @@ void main() {
     // An unfinished ray's pixel is left to the shade pass the host then runs.
     if (kShadeHits && id != kIncomplete)
         pixels[i] = srgb_pixel(id == kNoHit ? kBackground
-                                            : headlit(triangles[slot].material, triangles[slot].v0, triangles[slot].v1,
-                                                      triangles[slot].v2, normalize(r.dir)));
+                                            : headlit_slot(slot, normalize(r.dir)));
 }

@@ -1,15 +1,10 @@
 // Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
 // child first; with kAnyHit, farther child first, ending at the first hit
 // found; the includer
-// declares `node_words`, `triangles`, kAnyHit, kPackedStack, kBoxTest, kTriangleTest
+// includes scene_buffers.glsl (NODE_WORD, TRIANGLE_WORD) and declares kAnyHit, kPackedStack, kBoxTest, kTriangleTest
 // and kCountWork. Mirrors trace_cpu in src/accel/cpu_traversal.cpp, and with
 // kCountWork counts as it does: `counted` = (interior nodes visited, triangles
 // tested); without, the counts are 0 and fold away.
-
-// Reads one triangle's vertices field by field (no struct copies; see layout.h).
-bool intersect_leaf_triangle(RayPrep r, uint i, float tmax, out float t, out float u, out float v) {
-    return intersect_triangle(r, triangles[i].v0, triangles[i].v1, triangles[i].v2, tmax, t, u, v);
-}
 
 // Pops the nearest pending child that can still hold a closer hit into cur,
 // or ends the walk (returns true) when none is left. A macro, not a function:
@@ -51,14 +46,15 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     for (;;) {
         while (cur_count == 0u) {
             if (kCountWork) ++counted.x;
-            // The node as four 16-byte loads (GpuBvhNode's words in order:
-            // left_lo, left_index; left_hi, left_count; the same for the
-            // right child): llvmpipe fetches storage buffers lane by lane,
-            // once per load instruction, so four vector loads cost far less
-            // than the eight field loads (dragon, lavapipe: primary rays +20%,
-            // shadow +29%, reflection +28%).
-            uvec4 q0 = node_words[4u * cur_index], q1 = node_words[4u * cur_index + 1u];
-            uvec4 q2 = node_words[4u * cur_index + 2u], q3 = node_words[4u * cur_index + 3u];
+            // The node as four 16-byte words (GpuBvhNode's in order: left_lo,
+            // left_index; left_hi, left_count; the same for the right child):
+            // llvmpipe fetched storage buffers lane by lane, once per load
+            // instruction, so four word loads cost far less than the eight
+            // field loads (dragon, lavapipe: primary rays +20%, shadow +29%,
+            // reflection +28%); texel fetches of the words, less again
+            // (scene_buffers.glsl).
+            uvec4 q0 = NODE_WORD(4u * cur_index), q1 = NODE_WORD(4u * cur_index + 1u);
+            uvec4 q2 = NODE_WORD(4u * cur_index + 2u), q3 = NODE_WORD(4u * cur_index + 3u);
             uint ai = q0.w, ac = q1.w;
             uint bi = q2.w, bc = q3.w;
             float at = ai != kInvalidChild ? intersect_box(r, uintBitsToFloat(q0.xyz), uintBitsToFloat(q1.xyz), best) : kMissT;
@@ -95,9 +91,10 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         for (uint i = cur_index; i < cur_index + cur_count; ++i) {
             if (kCountWork) ++counted.y;
             float t, u, v;
-            if (intersect_leaf_triangle(r, i, best, t, u, v)) {
+            uint id;
+            if (intersect_slot(r, i, best, t, u, v, id)) {
                 best = t;
-                hit_t = t; hit_id = triangles[i].id; hit_u = u; hit_v = v; hit_slot = i;
+                hit_t = t; hit_id = id; hit_u = u; hit_v = v; hit_slot = i;
                 if (kAnyHit) return true;
             }
         }

@@ -1,8 +1,9 @@
 // 3D-DDA closest-hit traversal of the uniform grid (J. Amanatides and A. Woo,
 // "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987),
 // ending at the first hit found when kAnyHit; the includer declares `grid`
-// (GpuGridHeader), `grid_data` (cell_count + 1 offsets, then the refs),
-// `triangles`, kAnyHit, kBoxTest, kTriangleTest and kCountWork. Mirrors
+// (GpuGridHeader, push constants), includes scene_buffers.glsl (GRID_WORD,
+// TRIANGLE_WORD) and intersect_slot, and declares kAnyHit, kBoxTest,
+// kTriangleTest and kCountWork. Mirrors
 // trace_cpu(const FlatGrid&, const Ray&, Query, TraversalCounts*) in
 // src/accel/grid_traversal.cpp operation by operation, and with kCountWork
 // counts as it does: `counted` = (cells visited, triangles tested, mailbox
@@ -106,18 +107,19 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
     for (; s < max_steps && walking; ++s) {
         float t_exit = min(t_next.x, min(t_next.y, t_next.z));
         uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
-        uint begin = grid_data[c], end = grid_data[c + 1u];
+        uint begin = GRID_WORD(c), end = GRID_WORD(c + 1u);
         if (kCountWork) ++counted.x;
         for (uint k = begin; k < end; ++k) {
-            uint id = grid_data[ref_base + k];
+            uint id = GRID_WORD(ref_base + k);
             if (!any(equal(mail_a, uvec4(id))) && !any(equal(mail_b, uvec4(id)))) {
                 mail_b = uvec4(mail_a.w, mail_b.xyz);
                 mail_a = uvec4(id, mail_a.xyz);
                 if (kCountWork) ++counted.y;
                 float t, u, v;
-                if (intersect_triangle(r, triangles[id].v0, triangles[id].v1, triangles[id].v2, best, t, u, v)) {
+                uint scene_id;
+                if (intersect_slot(r, id, best, t, u, v, scene_id)) {
                     best = t;
-                    hit_t = t; hit_id = triangles[id].id; hit_u = u; hit_v = v; hit_slot = id;
+                    hit_t = t; hit_id = scene_id; hit_u = u; hit_v = v; hit_slot = id;
                     if (kAnyHit) return true;
                 }
             }

@@ -122,16 +122,21 @@ TEST_F(Limits, SceneLargerThanTheDeviceFailsBeforeTheBuild) {
                 double(heap) / 1048576.0);
 }
 
-// 3 million triangles: the triangle buffer (144 MB), the SAH tree's nodes
-// and the shading buffer (192 MB) exceed lavapipe's 128 MiB descriptor
-// range, so the by-address kernels trace and shade it; the image must match
-// Embree's, and the GPU's hits Embree's ray by ray, for each structure.
+// 3 million triangles: the triangle buffer (144 MB) and the shading buffer
+// (192 MB) exceed lavapipe's 128 MiB storage-buffer range, so the shade
+// kernel reaches its buffer by address, while the trace kernels read theirs
+// as texel buffers (up to 2^27 16-byte texels on lavapipe: 2 GiB), past the
+// 128 MiB a storage descriptor would reach. The image must match Embree's,
+// and the GPU's hits Embree's ray by ray, for each structure.
 TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     const Scene scene = terrain_scene(1225);
     ASSERT_GE(scene.soup.size(), 3000000u);
     const VkDeviceSize range = ctx_->properties().limits.maxStorageBufferRange;
-    const bool beyond = scene.soup.size() * sizeof(gl::GpuTriangle) > range;
+    const VkDeviceSize triangle_bytes = scene.soup.size() * sizeof(gl::GpuTriangle);
+    const bool beyond = triangle_bytes > range;
     if (!beyond) std::printf("note: this device's maxStorageBufferRange holds the whole scene\n");
+    // Whether the trace kernels' triangles fit a texel buffer (they do on lavapipe).
+    const bool texels = ctx_->texels_hold(triangle_bytes);
 
     RenderOptions o;
     o.width = 256;
@@ -143,10 +148,9 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     std::string kernels;
     for (const std::string& k : ours_st.kernels) kernels += k + "; ";
     if (beyond) {
-        EXPECT_NE(kernels.find("trace_bvh_by_address closest-hit"), std::string::npos) << kernels;
-        EXPECT_NE(kernels.find("trace_bvh_by_address any-hit"), std::string::npos) << kernels;
         EXPECT_NE(kernels.find("shade_by_address"), std::string::npos) << kernels;
     }
+    EXPECT_EQ(kernels.find("trace_bvh_by_address") == std::string::npos, texels) << kernels;
     EXPECT_GT(ours_st.shadow_rays, o.width * o.height / 4u);
     const size_t differ = test::differing_pixels(ours, embree, 1);
     std::printf("[ 3M terrain %dx%d ] %zu of %zu pixels differ by more than 1/255; kernels: %s\n", o.width, o.height,
@@ -165,7 +169,11 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     EXPECT_GT(beyond_range, rays.size() / 20);
     for (Accel a : {Accel::Lbvh, Accel::Grid}) {
         GpuTracer gpu(*ctx_, scene.soup, a);
-        EXPECT_EQ(gpu.by_address(), beyond) << accel_name(a);
+        // By address only where a descriptor cannot hold a buffer: the triangles
+        // a texel buffer, the grid's data a storage buffer.
+        const FlatGrid* grid = gpu.structure().grid();
+        const bool grid_beyond = grid && ctx_->by_address(grid->data.size() * sizeof(uint32_t));
+        EXPECT_EQ(gpu.by_address(), !texels || grid_beyond) << accel_name(a);
         const std::vector<Hit> hits = gpu.trace(rays);
         const test::Agreement agree = test::compare_hits(rays, reference, hits, 1e-5);
         std::printf("[ 3M terrain, %s ] GPU vs Embree: %s\n", accel_name(a), agree.summary().c_str());

@@ -14,12 +14,14 @@ struct Allocation {
     bool host_visible = false;
 };
 
-Allocation allocate(Context& ctx, VkDeviceSize bytes, bool want_host, bool addressable, const std::string& what) {
+Allocation allocate(Context& ctx, VkDeviceSize bytes, bool want_host, bool addressable, bool texels,
+                    const std::string& what) {
     Allocation a;
     VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
     info.size = bytes;
     info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
     if (addressable) info.usage |= VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT;
+    if (texels) info.usage |= VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
     info.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
     check(vkCreateBuffer(ctx.device(), &info, nullptr, &a.buffer), "vkCreateBuffer");
     VkMemoryRequirements req;
@@ -79,11 +81,16 @@ Buffer::Buffer(Context& ctx, VkDeviceSize bytes, const char* what, Access access
         const VkDeviceSize limit = ctx.properties().limits.maxStorageBufferRange;
         if (bytes > limit) too_big(limit, "maxStorageBufferRange");
     } else {
+        if (access == Access::Texels) {
+            const VkDeviceSize limit = VkDeviceSize(ctx.properties().limits.maxTexelBufferElements) * kTexelBytes;
+            if (bytes > limit) too_big(limit, "maxTexelBufferElements (16-byte texels)");
+        }
         if (bytes > ctx.max_allocation_bytes()) too_big(ctx.max_allocation_bytes(), "maxMemoryAllocationSize");
         if (bytes > ctx.max_buffer_bytes()) too_big(ctx.max_buffer_bytes(), "maxBufferSize");
     }
     size_ = bytes < 16 ? 16 : bytes;  // a zero-sized buffer is not allowed
-    Allocation a = allocate(ctx, size_, false, access == Access::Address, name);
+    if (access == Access::Texels) size_ = (size_ + kTexelBytes - 1) / kTexelBytes * kTexelBytes;  // whole texels
+    Allocation a = allocate(ctx, size_, false, access == Access::Address, access == Access::Texels, name);
     buffer_ = a.buffer;
     memory_ = a.memory;
     type_ = a.type;
@@ -94,12 +101,28 @@ Buffer::Buffer(Context& ctx, VkDeviceSize bytes, const char* what, Access access
         info.buffer = buffer_;
         address_ = vkGetBufferDeviceAddress(ctx.device(), &info);
     }
+    if (access == Access::Texels) {
+        VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+        info.buffer = buffer_;
+        info.format = VK_FORMAT_R32G32B32A32_UINT;
+        info.range = VK_WHOLE_SIZE;
+        const VkResult r = vkCreateBufferView(ctx.device(), &info, nullptr, &view_);
+        if (r != VK_SUCCESS) {
+            if (mapped_) vkUnmapMemory(ctx.device(), memory_);
+            vkDestroyBuffer(ctx.device(), buffer_, nullptr);
+            vkFreeMemory(ctx.device(), memory_, nullptr);
+            ctx.release_memory(type_, reserved_);
+            memory_ = VK_NULL_HANDLE;
+            check(r, "vkCreateBufferView");
+        }
+    }
 }
 
 Buffer::Buffer(Buffer&& o) noexcept
-    : ctx_(o.ctx_), buffer_(o.buffer_), memory_(o.memory_), size_(o.size_), address_(o.address_),
+    : ctx_(o.ctx_), buffer_(o.buffer_), memory_(o.memory_), size_(o.size_), address_(o.address_), view_(o.view_),
       type_(o.type_), reserved_(o.reserved_), mapped_(o.mapped_) {
     o.buffer_ = VK_NULL_HANDLE;
+    o.view_ = VK_NULL_HANDLE;
     o.memory_ = VK_NULL_HANDLE;
     o.mapped_ = nullptr;
 }
@@ -108,6 +131,7 @@ Buffer::~Buffer() {
     // A lost or hung device may still be reading this memory: leave it to the
     // process's end (see Context::lost()).
     if (memory_ && !ctx_->lost()) {
+        if (view_) vkDestroyBufferView(ctx_->device(), view_, nullptr);
         if (mapped_) vkUnmapMemory(ctx_->device(), memory_);
         vkDestroyBuffer(ctx_->device(), buffer_, nullptr);
         vkFreeMemory(ctx_->device(), memory_, nullptr);
@@ -132,7 +156,7 @@ void Buffer::upload(const void* data, VkDeviceSize bytes, VkDeviceSize offset) {
         std::memcpy(static_cast<char*>(mapped_) + offset, data, bytes);
         return;
     }
-    Allocation staging = allocate(*ctx_, bytes, true, false, "a staging buffer");
+    Allocation staging = allocate(*ctx_, bytes, true, false, false, "a staging buffer");
     void* p = nullptr;
     check(vkMapMemory(ctx_->device(), staging.memory, 0, VK_WHOLE_SIZE, 0, &p), "vkMapMemory");
     std::memcpy(p, data, bytes);
@@ -148,7 +172,7 @@ void Buffer::download(void* data, VkDeviceSize bytes, VkDeviceSize offset) const
         std::memcpy(data, static_cast<const char*>(mapped_) + offset, bytes);
         return;
     }
-    Allocation staging = allocate(*ctx_, bytes, true, false, "a staging buffer");
+    Allocation staging = allocate(*ctx_, bytes, true, false, false, "a staging buffer");
     copy(buffer_, staging.buffer, offset, 0, bytes);
     void* p = nullptr;
     check(vkMapMemory(ctx_->device(), staging.memory, 0, VK_WHOLE_SIZE, 0, &p), "vkMapMemory");

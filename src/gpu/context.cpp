@@ -204,6 +204,11 @@ Context::Context(const ContextOptions& options) {
     }
     vkGetPhysicalDeviceProperties(physical_, &properties_);
     vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
+    {
+        VkFormatProperties f{};
+        vkGetPhysicalDeviceFormatProperties(physical_, VK_FORMAT_R32G32B32A32_UINT, &f);
+        rgba32ui_texels_ = (f.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
+    }
     queue_family_ = static_cast<uint32_t>(surface_ ? present_family(physical_) : compute_queue_family(physical_));
     heap_used_.assign(memory_.memoryHeapCount, 0);
     {

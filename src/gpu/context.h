@@ -92,6 +92,14 @@ public:
     bool by_address(VkDeviceSize bytes) const {
         return force_by_address_ || bytes > properties_.limits.maxStorageBufferRange;
     }
+    // Whether a scene buffer of `bytes` can be read as a uniform texel buffer
+    // of 16-byte RGBA32UI texels (gpu::Buffer::Access::Texels): the format
+    // supports it (Vulkan requires it), the texels are at most
+    // maxTexelBufferElements, and ContextOptions::force_by_address is off.
+    bool texels_hold(VkDeviceSize bytes) const {
+        return !force_by_address_ && rgba32ui_texels_ &&
+               (bytes + 15) / 16 <= VkDeviceSize(properties_.limits.maxTexelBufferElements);
+    }
     // The largest single allocation and buffer the device allows.
     VkDeviceSize max_allocation_bytes() const { return max_allocation_; }
     VkDeviceSize max_buffer_bytes() const { return max_buffer_; }
@@ -137,6 +145,7 @@ private:
     VkFence fence_ = VK_NULL_HANDLE;
     bool validation_ = false;
     bool force_by_address_ = false;
+    bool rgba32ui_texels_ = false;  // RGBA32UI uniform texel buffers
     std::vector<std::string> messages_;
 };
 

@@ -3,8 +3,8 @@
 namespace canopy::gpu {
 
 ComputePipeline::ComputePipeline(Context& ctx, std::span<const uint32_t> spirv, uint32_t buffer_bindings,
-                                 uint32_t push_bytes, const std::vector<SpecConstant>& spec)
-    : ctx_(&ctx), push_bytes_(push_bytes) {
+                                 uint32_t push_bytes, const std::vector<SpecConstant>& spec, uint32_t texel_bindings)
+    : ctx_(&ctx), push_bytes_(push_bytes), texel_bindings_(texel_bindings) {
     VkDevice dev = ctx.device();
     VkShaderModuleCreateInfo sm{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
     sm.codeSize = spirv.size_bytes();
@@ -12,9 +12,14 @@ ComputePipeline::ComputePipeline(Context& ctx, std::span<const uint32_t> spirv, 
     check(vkCreateShaderModule(dev, &sm, nullptr, &module_), "vkCreateShaderModule");
 
     std::vector<VkDescriptorSetLayoutBinding> bindings(buffer_bindings);
-    for (uint32_t i = 0; i < buffer_bindings; ++i)
-        bindings[i] = VkDescriptorSetLayoutBinding{i, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_COMPUTE_BIT,
-                                                   nullptr};
+    uint32_t texels = 0;
+    for (uint32_t i = 0; i < buffer_bindings; ++i) {
+        const bool texel = (texel_bindings >> i) & 1u;
+        texels += texel;
+        bindings[i] = VkDescriptorSetLayoutBinding{
+            i, texel ? VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1,
+            VK_SHADER_STAGE_COMPUTE_BIT, nullptr};
+    }
     VkDescriptorSetLayoutCreateInfo sl{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
     sl.bindingCount = buffer_bindings;
     sl.pBindings = bindings.data();
@@ -45,11 +50,13 @@ ComputePipeline::ComputePipeline(Context& ctx, std::span<const uint32_t> spirv, 
     cp.layout = layout_;
     check(vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cp, nullptr, &pipeline_), "vkCreateComputePipelines");
 
-    VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffer_bindings};
+    std::vector<VkDescriptorPoolSize> sizes;
+    if (buffer_bindings > texels) sizes.push_back({VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffer_bindings - texels});
+    if (texels > 0) sizes.push_back({VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, texels});
     VkDescriptorPoolCreateInfo dp{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
     dp.maxSets = 1;
-    dp.poolSizeCount = 1;
-    dp.pPoolSizes = &size;
+    dp.poolSizeCount = static_cast<uint32_t>(sizes.size());
+    dp.pPoolSizes = sizes.data();
     check(vkCreateDescriptorPool(dev, &dp, nullptr, &pool_), "vkCreateDescriptorPool");
     VkDescriptorSetAllocateInfo da{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
     da.descriptorPool = pool_;
@@ -70,12 +77,19 @@ ComputePipeline::~ComputePipeline() {
 
 void ComputePipeline::bind(uint32_t binding, const Buffer& buffer) {
     VkDescriptorBufferInfo info{buffer.handle(), 0, VK_WHOLE_SIZE};
+    const VkBufferView view = buffer.texel_view();
     VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
     w.dstSet = set_;
     w.dstBinding = binding;
     w.descriptorCount = 1;
-    w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    w.pBufferInfo = &info;
+    if ((texel_bindings_ >> binding) & 1u) {
+        if (!view) throw GpuError("ComputePipeline::bind: a texel binding needs a buffer made with Access::Texels");
+        w.descriptorType = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+        w.pTexelBufferView = &view;
+    } else {
+        w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        w.pBufferInfo = &info;
+    }
     vkUpdateDescriptorSets(ctx_->device(), 1, &w, 0, nullptr);
 }
 

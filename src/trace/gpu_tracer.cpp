@@ -45,10 +45,12 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     const FlatBvh* bvh = structure_.bvh();
     const FlatGrid* grid = structure_.grid();
     const size_t grid_data_bytes = grid ? grid->data.size() * sizeof(uint32_t) : 0;
-    const size_t node_bytes = bvh ? bvh->nodes.size() * sizeof(gl::GpuBvhNode) : sizeof(grid->header) + grid_data_bytes;
+    const size_t node_bytes = bvh ? bvh->nodes.size() * sizeof(gl::GpuBvhNode) : grid_data_bytes;
     const size_t triangle_bytes = (bvh ? bvh->triangles.size() : grid->triangles.size()) * sizeof(gl::GpuTriangle);
-    // The by-address kernel only where a descriptor cannot hold the buffers (layout.h).
-    by_address_ = ctx.by_address(node_bytes) || ctx.by_address(triangle_bytes);
+    // Descriptors where the device's limits hold the buffers, by address
+    // otherwise (shaders/scene_buffers.glsl): BVH nodes and triangles as texel
+    // buffers, the grid's data (single words) as a storage buffer.
+    by_address_ = (bvh ? !ctx.texels_hold(node_bytes) : ctx.by_address(node_bytes)) || !ctx.texels_hold(triangle_bytes);
     if (bvh) {  // the packed stack where every reference fits it (layout.h)
         const size_t index_limit = size_t(1) << (32 - gl::kPackedCountBits);
         uint32_t max_count = 0;
@@ -56,15 +58,16 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
         packed_stack_ = bvh->nodes.size() < index_limit && bvh->triangles.size() < index_limit &&
                         max_count < (1u << gl::kPackedCountBits);
     }
-    const auto access = by_address_ ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor;
-    nodes_ = std::make_unique<gpu::Buffer>(ctx, node_bytes, bvh ? "the BVH node buffer" : "the grid buffer", access);
-    triangles_ = std::make_unique<gpu::Buffer>(ctx, triangle_bytes, "the triangle buffer", access);
+    using Access = gpu::Buffer::Access;
+    const Access node_access = by_address_ ? Access::Address : bvh ? Access::Texels : Access::Descriptor;
+    const Access triangle_access = by_address_ ? Access::Address : Access::Texels;
+    nodes_ = std::make_unique<gpu::Buffer>(ctx, node_bytes, bvh ? "the BVH node buffer" : "the grid buffer", node_access);
+    triangles_ = std::make_unique<gpu::Buffer>(ctx, triangle_bytes, "the triangle buffer", triangle_access);
     if (bvh) {
         nodes_->upload(bvh->nodes);
         triangles_->upload(bvh->triangles);
     } else {
-        nodes_->upload(&grid->header, sizeof(grid->header));
-        nodes_->upload(grid->data.data(), grid_data_bytes, sizeof(grid->header));
+        nodes_->upload(grid->data.data(), grid_data_bytes);
         triangles_->upload(grid->triangles);
     }
 }
@@ -98,7 +101,10 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
              {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}}};
         const std::span<const uint32_t> spirv =
             kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
-        p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::RangeParams), spec);
+        const uint32_t texels =
+            by_address_ ? 0u : (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
+        p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::TraceParams), spec,
+                                                   texels);
         // The work buffer is statically used, so it must be bound even where
         // kCountWork folds its one store away: once, to the dummy.
         if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
@@ -133,16 +139,18 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
     // Split so no dispatch exceeds the device's workgroup count limit.
     const uint32_t max_groups = ctx_.properties().limits.maxComputeWorkGroupCount[0];
     const uint32_t per_dispatch = static_cast<uint32_t>(std::min<uint64_t>(uint64_t(max_groups) * gl::kGroupSize, 1u << 30));
+    gl::TraceParams params{};
+    if (const FlatGrid* grid = structure_.grid()) params.grid = grid->header;
+    gl::RangeParams& range = params.range;
+    if (by_address_) {
+        range.nodes = gl::address(nodes_->address());
+        range.triangles = gl::address(triangles_->address());
+    }
+    range.image_width = image_width;
     for (uint32_t offset = 0; offset < count; offset += per_dispatch) {
-        gl::RangeParams range{};
-        if (by_address_) {
-            range.nodes = gl::address(nodes_->address());
-            range.triangles = gl::address(triangles_->address());
-        }
         range.offset = offset;
         range.count = std::min(per_dispatch, count - offset);
-        range.image_width = image_width;
-        kernel.dispatch(cmd, &range, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
+        kernel.dispatch(cmd, &params, (range.count + gl::kGroupSize - 1) / gl::kGroupSize);
     }
 }
 
