@@ -115,7 +115,8 @@ void main() {
                 }
             }
         } else {
-            color = weight * headlit(m, shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, d);
+            color = weight * headlit(materials[m].emissive.rgb, materials[m].albedo.rgb, shade_tris[id].v0,
+                                     shade_tris[id].v1, shade_tris[id].v2, d);
         }
         if (kReflections && mirror && range.depth < kMaxDepth) {
             vec3 w = weight * schlick(materials[m].f0.rgb, materials[m].f0.a, dot(n, v));

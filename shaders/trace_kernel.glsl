@@ -22,7 +22,8 @@ layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { uvec
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { uvec4 hit_words[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
-layout(std430, set = 0, binding = kTraceBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
+// GpuMaterial as 4 words (diffuse, emissive, f0, albedo): texels, as the scene buffers.
+layout(set = 0, binding = kTraceBindingMaterials) uniform usamplerBuffer material_texels;
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
 layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
@@ -46,7 +47,10 @@ bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out
 // The headlight's radiance from the triangle in slot i (headlight.glsl).
 vec3 headlit_slot(uint i, vec3 d) {
     uvec4 w1 = TRIANGLE_WORD(3u * i + 1u);
-    return headlit(w1.w, uintBitsToFloat(TRIANGLE_WORD(3u * i).xyz), uintBitsToFloat(w1.xyz),
+    uint m = w1.w;
+    return headlit(uintBitsToFloat(texelFetch(material_texels, int(4u * m + 1u)).xyz),
+                   uintBitsToFloat(texelFetch(material_texels, int(4u * m + 3u)).xyz),
+                   uintBitsToFloat(TRIANGLE_WORD(3u * i).xyz), uintBitsToFloat(w1.xyz),
                    uintBitsToFloat(TRIANGLE_WORD(3u * i + 2u).xyz), d);
 }
 

@@ -256,7 +256,9 @@ struct Renderer::Impl {
           shade_by_address(c.by_address(inputs.triangles.size() * sizeof(gl::GpuShadeTriangle))),  // shaders/layout.h
           shade_tris(c, inputs.triangles.size() * sizeof(gl::GpuShadeTriangle), "the shading triangle buffer",
                      shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor),
-          materials(c, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer"),
+          // Texels for the one-wave trace kernel, a storage buffer for the shade kernel.
+          materials(c, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer",
+                    gpu::Buffer::Access::Texels),
           lights(c, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer"),
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),

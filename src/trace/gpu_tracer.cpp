@@ -42,6 +42,8 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     build_ms_ = structure_.stats.build_ms;
     status_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace status buffer");
     no_work_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused work buffer");
+    no_texels_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused material buffer",
+                                               gpu::Buffer::Access::Texels);
     const FlatBvh* bvh = structure_.bvh();
     const FlatGrid* grid = structure_.grid();
     const size_t grid_data_bytes = grid ? grid->data.size() * sizeof(uint32_t) : 0;
@@ -101,15 +103,16 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
              {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}}};
         const std::span<const uint32_t> spirv =
             kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
-        const uint32_t texels =
-            by_address_ ? 0u : (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
+        // Materials always (tiny); the scene's buffers unless by address.
+        const uint32_t scene_texels = (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
+        const uint32_t texels = 1u << gl::kTraceBindingMaterials | (by_address_ ? 0u : scene_texels);
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::TraceParams), spec,
                                                    texels);
         // The work buffer is statically used, so it must be bound even where
         // kCountWork folds its one store away: once, to the dummy.
         if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
         if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
-            p->bind(gl::kTraceBindingMaterials, *no_work_);
+            p->bind(gl::kTraceBindingMaterials, *no_texels_);
             p->bind(gl::kTraceBindingImage, *no_work_);
         }
     }

@@ -118,6 +118,7 @@ private:
     Structure structure_;
     Accuracy accuracy_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
+    std::unique_ptr<gpu::Buffer> no_texels_;  // bound to the materials binding where no kernel reads it
     // Bound where a kernel's specialisation never touches a binding (the plain
     // kernels' work, the non-shading kernels' shading buffers).
     std::unique_ptr<gpu::Buffer> no_work_;
