@@ -72,7 +72,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             if (at < kMissT) {
                 if (bt < kMissT) {
                     // Packed (layout.h): one scattered store per push, not two
-                    // (the host packs closest-hit walks only; see GpuTracer).
+                    // (the host packs any walk where the tree fits; see GpuTracer).
                     if (kPackedStack) {
                         stack_index[sp] = (bi << kPackedCountBits) | bc;
                     } else {

@@ -86,10 +86,11 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
-        // Packed for closest hits only: measured on lavapipe (dragon, fastest of 8
-        // alternating runs) -7% primary, -8% random, -6% LBVH primary, but +3-4%
-        // for any-hit shadow rays, which keep no entry distances anyway.
-        const bool packed = packed_stack_ && query == Query::Closest;
+        // Packed wherever it fits: measured on lavapipe (dragon, fastest of 8
+        // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
+        // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
+        // alternating runs, medians) since the scene is read as texels.
+        const bool packed = packed_stack_;
         if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed ? 1u : 0u});
         spec.push_back({gl::kSpecTriangleTest, uint32_t(accuracy_.triangle)});
         spec.push_back({gl::kSpecBoxTest, uint32_t(accuracy_.box)});
