@@ -16,9 +16,10 @@ layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 
 layout(local_size_x = kGroupSize) in;
 
-// A GpuRay as two uvec4 words and a GpuHit as one, in their field order
-// (layout.h; one load or store instruction per word: see traverse_bvh.glsl).
-layout(std430, set = 0, binding = kTraceBindingRays) readonly buffer Rays { uvec4 ray_words[]; };
+// A GpuRay as two uvec4 words (texels, as the scene buffers: +3% primary and
+// shadow rays on lavapipe) and a GpuHit as one (a storage buffer: an
+// imageStore to a texel buffer was 10% slower), in their field order (layout.h).
+layout(set = 0, binding = kTraceBindingRays) uniform usamplerBuffer ray_texels;
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { uvec4 hit_words[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
@@ -67,7 +68,7 @@ void main() {
     uint g = gl_GlobalInvocationID.x;
     if (g >= range.count) return;
     uint i = range.offset + coherent_ray(g, range.count, range.image_width);
-    uvec4 w0 = ray_words[2u * i], w1 = ray_words[2u * i + 1u];
+    uvec4 w0 = texelFetch(ray_texels, int(2u * i)), w1 = texelFetch(ray_texels, int(2u * i + 1u));
     RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
     float t, u, v;
     uint id;

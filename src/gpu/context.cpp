@@ -208,6 +208,10 @@ Context::Context(const ContextOptions& options) {
         VkFormatProperties f{};
         vkGetPhysicalDeviceFormatProperties(physical_, VK_FORMAT_R32G32B32A32_UINT, &f);
         rgba32ui_texels_ = (f.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
+        // Vulkan requires it of every device; the trace kernels read their rays so.
+        if (!rgba32ui_texels_)
+            throw GpuError(std::string(properties_.deviceName) +
+                           ": no uniform texel buffers of VK_FORMAT_R32G32B32A32_UINT (Vulkan requires them)");
     }
     queue_family_ = static_cast<uint32_t>(surface_ ? present_family(physical_) : compute_queue_family(physical_));
     heap_used_.assign(memory_.memoryHeapCount, 0);

@@ -3,6 +3,8 @@
 // asked for (ContextOptions::make_surface, canopy view).
 #pragma once
 
+#include <algorithm>
+
 #include <functional>
 #include <stdexcept>
 #include <string>
@@ -99,6 +101,13 @@ public:
     bool texels_hold(VkDeviceSize bytes) const {
         return !force_by_address_ && rgba32ui_texels_ &&
                (bytes + 15) / 16 <= VkDeviceSize(properties_.limits.maxTexelBufferElements);
+    }
+    // The most bytes a buffer of rays may hold: the trace kernels read it as
+    // texels (RGBA32UI), the camera and shade kernels write it as a storage
+    // buffer, so both limits bound it.
+    VkDeviceSize max_ray_buffer_bytes() const {
+        return std::min<VkDeviceSize>(properties_.limits.maxStorageBufferRange,
+                                      VkDeviceSize(properties_.limits.maxTexelBufferElements) * 16);
     }
     // The largest single allocation and buffer the device allows.
     VkDeviceSize max_allocation_bytes() const { return max_allocation_; }

@@ -28,11 +28,12 @@ gl::CameraParams camera_params(const Camera& cam, int width, int height) {
 }
 
 // Pixels per tile: as many as the largest per-pixel buffer (the rays, 32
-// bytes each) can hold within the device's maxStorageBufferRange and one
-// dispatch can cover within maxComputeWorkGroupCount, at most 2^22.
+// bytes each) can hold within the device's limits for it
+// (Context::max_ray_buffer_bytes) and one dispatch can cover within
+// maxComputeWorkGroupCount, at most 2^22.
 size_t tile_pixels(const gpu::Context& ctx) {
     const VkPhysicalDeviceLimits& limits = ctx.properties().limits;
-    return std::min({size_t(limits.maxStorageBufferRange / sizeof(gl::GpuRay)),
+    return std::min({size_t(ctx.max_ray_buffer_bytes() / sizeof(gl::GpuRay)),
                      size_t(limits.maxComputeWorkGroupCount[0]) * gl::kGroupSize, size_t(1) << 22});
 }
 
@@ -159,7 +160,7 @@ double timed_submit(gpu::Context& ctx, const gpu::TimestampPair& time, F&& recor
 struct WaveBuffers {
     gpu::Buffer rays, hits, paths;
     WaveBuffers(gpu::Context& ctx, size_t n)
-        : rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer"),
+        : rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer", gpu::Buffer::Access::Texels),
           hits(ctx, n * sizeof(gl::GpuHit), "the hit buffer"),
           paths(ctx, n * sizeof(gl::GpuPath), "the path buffer") {}
 };
@@ -237,7 +238,8 @@ struct Renderer::Impl {
               accum(ctx, (fx.shadows || fx.reflections ? tile : 1) * sizeof(float) * 4, "the radiance buffer"),
               image(ctx, tile * sizeof(uint32_t), "the image buffer"),
               counters(ctx, sizeof(gl::GpuWaveCounters), "the wave counters"),
-              shadow_rays(ctx, shadow_capacity * sizeof(gl::GpuRay), "the shadow ray buffer"),
+              shadow_rays(ctx, shadow_capacity * sizeof(gl::GpuRay), "the shadow ray buffer",
+                          gpu::Buffer::Access::Texels),
               shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer"),
               shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer"),
               ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer") {}
@@ -325,8 +327,7 @@ struct Renderer::Impl {
         // per light per wave ray; a shade dispatch covers as many wave rays as
         // the shadow buffers can take.
         const size_t tile = std::min(n, tile_pixels(ctx));
-        const size_t ray_limit = std::min<size_t>(ctx.properties().limits.maxStorageBufferRange / sizeof(gl::GpuRay),
-                                                  size_t(1) << 22);
+        const size_t ray_limit = std::min<size_t>(ctx.max_ray_buffer_bytes() / sizeof(gl::GpuRay), size_t(1) << 22);
         const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
         if (buffers && buffers->tile == tile) return *buffers;
         buffers.reset();

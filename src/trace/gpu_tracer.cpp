@@ -104,9 +104,11 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
              {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}}};
         const std::span<const uint32_t> spirv =
             kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
-        // Materials always (tiny); the scene's buffers unless by address.
+        // Rays and materials always (tiled to fit, tiny); the scene's buffers
+        // unless by address.
         const uint32_t scene_texels = (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
-        const uint32_t texels = 1u << gl::kTraceBindingMaterials | (by_address_ ? 0u : scene_texels);
+        const uint32_t texels =
+            1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingMaterials | (by_address_ ? 0u : scene_texels);
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::TraceParams), spec,
                                                    texels);
         // The work buffer is statically used, so it must be bound even where
@@ -180,9 +182,9 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
     if (counts) counts->assign(rays.size(), TraversalCounts{});
     std::vector<double> ms(size_t(std::max(repeats, 1)), 0.0);
     if (rays.empty()) return ms;
-    const size_t limit = ctx_.properties().limits.maxStorageBufferRange / sizeof(Ray);
+    const size_t limit = ctx_.max_ray_buffer_bytes() / sizeof(Ray);
     const size_t chunk = std::min<size_t>({rays.size(), limit, size_t(1) << 22});
-    gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer");
+    gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer", gpu::Buffer::Access::Texels);
     gpu::Buffer hit_buf(ctx_, chunk * sizeof(Hit), "the hit buffer");
     std::unique_ptr<gpu::Buffer> work_buf;
     std::vector<gl::uvec2> work;

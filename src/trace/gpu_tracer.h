@@ -67,8 +67,9 @@ public:
     std::vector<double> time_trace(std::span<const Ray> rays, Query query, int repeats, std::vector<Hit>& hits,
                                    std::vector<TraversalCounts>* counts = nullptr, uint32_t image_width = 0);
 
-    // Records the trace kernel for rays [0, count) of `rays` into `hits`
-    // (resetting the count of unfinished rays first). With `work` (a gl::uvec2
+    // Records the trace kernel for rays [0, count) of `rays` (a buffer made
+    // with gpu::Buffer::Access::Texels: the kernel reads its rays as texels)
+    // into `hits` (resetting the count of unfinished rays first). With `work` (a gl::uvec2
     // per ray), records the counting kernel, which writes ray i's work there:
     // x = interior nodes (grid: cells) visited, y = triangles tested; those of
     // unfinished rays are partial (finish_on_cpu replaces them).
@@ -95,8 +96,10 @@ public:
 
     const Structure& structure() const { return structure_; }
     const Accuracy& accuracy() const { return accuracy_; }
-    // Whether the structure's buffers exceed maxStorageBufferRange, so the
-    // kernel reaches them by device address (shaders/layout.h), and its name:
+    // Whether the structure's buffers exceed what a descriptor holds (texel
+    // buffers for the BVH and the triangles, a storage buffer for the grid's
+    // data), so the kernel reaches them by device address (shaders/layout.h),
+    // and its name:
     // trace_bvh or trace_grid, then "_contracted" for the Moller-Trumbore
     // test (the variant without `precise`), then "_by_address".
     bool by_address() const { return by_address_; }
