@@ -36,23 +36,29 @@ layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  
 #include "srgb.glsl"
 #include "intersect_triangle.glsl"
 
-// Tests the triangle in slot i, read as its three words (GpuTriangle: v0 and
-// id, v1 and material, v2); `id` is its scene id.
-bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out float v, out uint id) {
-    uvec4 w0 = TRIANGLE_WORD(3u * i), w1 = TRIANGLE_WORD(3u * i + 1u), w2 = TRIANGLE_WORD(3u * i + 2u);
-    id = w0.w;
-    return intersect_triangle(r, uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w2.xyz), tmax, t, u,
-                              v);
-}
+// What the one-wave shading keeps of a hit (kShadeHits): the hit triangle's
+// (v1 - v0) x (v2 - v0), as headlight.glsl computes it, and its material
+// index, so that no shading reads the triangle again; nothing otherwise.
+struct HitShading {
+    vec3 n;
+    uint material;
+};
 
-// The headlight's radiance from the triangle in slot i (headlight.glsl).
-vec3 headlit_slot(uint i, vec3 d) {
-    uvec4 w1 = TRIANGLE_WORD(3u * i + 1u);
-    uint m = w1.w;
-    return headlit(uintBitsToFloat(texelFetch(material_texels, int(4u * m + 1u)).xyz),
-                   uintBitsToFloat(texelFetch(material_texels, int(4u * m + 3u)).xyz),
-                   uintBitsToFloat(TRIANGLE_WORD(3u * i).xyz), uintBitsToFloat(w1.xyz),
-                   uintBitsToFloat(TRIANGLE_WORD(3u * i + 2u).xyz), d);
+// Tests the triangle in slot i, read as its three words (GpuTriangle: v0 and
+// id, v1 and material, v2); `id` is its scene id, `hs` what shading keeps.
+bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out float v, out uint id,
+                    out HitShading hs) {
+    uvec4 w0 = TRIANGLE_WORD(3u * i), w1 = TRIANGLE_WORD(3u * i + 1u), w2 = TRIANGLE_WORD(3u * i + 2u);
+    vec3 v0 = uintBitsToFloat(w0.xyz), v1 = uintBitsToFloat(w1.xyz), v2 = uintBitsToFloat(w2.xyz);
+    id = w0.w;
+    hs.material = w1.w;
+    hs.n = vec3(0.0);
+    bool hit = intersect_triangle(r, v0, v1, v2, tmax, t, u, v);
+    if (kShadeHits && hit) {  // hits only: rays test many more triangles than they hit
+        precise vec3 n = cross(v1 - v0, v2 - v0);
+        hs.n = n;
+    }
+    return hit;
 }
 
 #ifdef CANOPY_TRACE_BVH
@@ -72,9 +78,9 @@ void main() {
     RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
     float t, u, v;
     uint id;
-    uint slot;  // the hit triangle's index in `triangles`
+    HitShading hs;
     uvec2 counted;
-    if (!CANOPY_TRACE(r, t, id, u, v, slot, counted)) {
+    if (!CANOPY_TRACE(r, t, id, u, v, hs, counted)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }
@@ -84,5 +90,7 @@ void main() {
     // An unfinished ray's pixel is left to the shade pass the host then runs.
     if (kShadeHits && id != kIncomplete)
         pixels[i] = srgb_pixel(id == kNoHit ? kBackground
-                                            : headlit_slot(slot, normalize(r.dir)));
+                                            : headlit_normal(uintBitsToFloat(texelFetch(material_texels, int(4u * hs.material + 1u)).xyz),
+                                                             uintBitsToFloat(texelFetch(material_texels, int(4u * hs.material + 3u)).xyz),
+                                                             hs.n, normalize(r.dir)));
 }

@@ -29,9 +29,9 @@
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
 // elsewhere (`counted` is then partial).
-bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uint hit_slot,
+bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out HitShading hit_shading,
                out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_slot = 0u;
+    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_shading = HitShading(vec3(0.0), 0u);
     counted = uvec2(0u);
     float best = r.tmax;
     uint stack_index[kStackSize];
@@ -92,9 +92,10 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
             if (kCountWork) ++counted.y;
             float t, u, v;
             uint id;
-            if (intersect_slot(r, i, best, t, u, v, id)) {
+            HitShading hs;
+            if (intersect_slot(r, i, best, t, u, v, id, hs)) {
                 best = t;
-                hit_t = t; hit_id = id; hit_u = u; hit_v = v; hit_slot = i;
+                hit_t = t; hit_id = id; hit_u = u; hit_v = v; hit_shading = hs;
                 if (kAnyHit) return true;
             }
         }

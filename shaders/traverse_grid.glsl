@@ -49,9 +49,9 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
     return t;
 }
 
-bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out uint hit_slot,
+bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out HitShading hit_shading,
                 out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_slot = 0u;
+    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_shading = HitShading(vec3(0.0), 0u);
     counted = uvec2(0u);
     float best = r.tmax;
     vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
@@ -117,9 +117,10 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                 if (kCountWork) ++counted.y;
                 float t, u, v;
                 uint scene_id;
-                if (intersect_slot(r, id, best, t, u, v, scene_id)) {
+                HitShading hs;
+                if (intersect_slot(r, id, best, t, u, v, scene_id, hs)) {
                     best = t;
-                    hit_t = t; hit_id = scene_id; hit_u = u; hit_v = v; hit_slot = id;
+                    hit_t = t; hit_id = scene_id; hit_u = u; hit_v = v; hit_shading = hs;
                     if (kAnyHit) return true;
                 }
             }

@@ -15,7 +15,7 @@ std::span<const uint32_t> shade();
 std::span<const uint32_t> resolve();
 std::span<const uint32_t> finish_image();
 // The scene-reading kernels with the scene's buffers reached by device address
-// (for buffers beyond maxStorageBufferRange; see shaders/layout.h).
+// (for buffers beyond their descriptors' limits; see shaders/layout.h).
 std::span<const uint32_t> trace_bvh_by_address();
 std::span<const uint32_t> trace_grid_by_address();
 std::span<const uint32_t> shade_by_address();
