@@ -14,6 +14,8 @@
 #include <glm/glm.hpp>
 
 #include "gpu/buffer.h"
+#include "gpu/embedded_shaders.h"
+#include "gpu/pipeline.h"
 #include "render/renderer.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
@@ -77,10 +79,36 @@ TEST_F(Limits, BuffersBeyondEachLimitFailNamingIt) {
         gpu::Buffer b(*ctx_, range + 1, "a big buffer", gpu::Buffer::Access::Address);
         EXPECT_NE(b.address(), 0u);
     }
+    // As texels (the trace kernels' scene buffers and rays): past the storage
+    // range where the texel limit allows it, never past that limit.
+    if (ctx_->texels_hold(range + 1) && range + 1 <= ctx_->max_allocation_bytes() &&
+        range + 1 <= ctx_->max_buffer_bytes() && range + 1 <= ctx_->device_memory_bytes() / 2) {
+        gpu::Buffer b(*ctx_, range + 1, "a big texel buffer", gpu::Buffer::Access::Texels);
+        EXPECT_NE(b.texel_view(), VkBufferView(VK_NULL_HANDLE));
+        EXPECT_EQ(b.size() % gpu::Buffer::kTexelBytes, 0u) << "whole texels";
+    }
+    const VkDeviceSize texels = VkDeviceSize(ctx_->properties().limits.maxTexelBufferElements) * gpu::Buffer::kTexelBytes;
+    EXPECT_FALSE(ctx_->texels_hold(texels + 1));
+    expect_gpu_error([&] { gpu::Buffer b(*ctx_, texels + 1, "a texel buffer", gpu::Buffer::Access::Texels); },
+                     {"a texel buffer", "maxTexelBufferElements", std::to_string(texels)});
     const bool allocation_first = ctx_->max_allocation_bytes() <= ctx_->max_buffer_bytes();
     const VkDeviceSize limit = std::min(ctx_->max_allocation_bytes(), ctx_->max_buffer_bytes());
     expect_gpu_error([&] { gpu::Buffer b(*ctx_, limit + 1, "a huge buffer", gpu::Buffer::Access::Address); },
                      {"a huge buffer", allocation_first ? "maxMemoryAllocationSize" : "maxBufferSize"});
+}
+
+// A pipeline's texel binding takes only a buffer made as texels: anything else
+// fails with a message rather than a descriptor the validation layer rejects.
+TEST_F(Limits, TexelBindingsRefuseStorageBuffers) {
+    gpu::ComputePipeline kernel(*ctx_, shaders::trace_bvh(), gl::kTraceBindingCount, sizeof(gl::TraceParams), {},
+                                1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingNodes |
+                                    1u << gl::kTraceBindingTriangles | 1u << gl::kTraceBindingMaterials);
+    gpu::Buffer storage(*ctx_, 64, "a storage buffer"), texels(*ctx_, 64, "a texel buffer", gpu::Buffer::Access::Texels);
+    EXPECT_EQ(storage.texel_view(), VkBufferView(VK_NULL_HANDLE));
+    expect_gpu_error([&] { kernel.bind(gl::kTraceBindingNodes, storage); }, {"texel binding", "Access::Texels"});
+    kernel.bind(gl::kTraceBindingNodes, texels);
+    kernel.bind(gl::kTraceBindingHits, storage);
+    EXPECT_EQ(ctx_->validation_messages(), 0u) << (ctx_->messages().empty() ? "" : ctx_->messages()[0]);
 }
 
 // Two buffers of just over half the device's memory: the second does not fit
