@@ -241,7 +241,9 @@ CANOPY_CONST(uint, kCoherentRows, 4u);
 // variant only when a buffer exceeds its descriptor's limit: on lavapipe it
 // traces 2.5 times slower than storage-buffer descriptors (llvmpipe loads
 // global memory lane by lane), and slower again than texel buffers. Per-ray
-// buffers are always storage-buffer descriptors: the host tiles them to fit.
+// buffers are always descriptors (the trace kernels read their rays as
+// texels, every other access is a storage buffer's): the host tiles them to
+// fit both limits (gpu::Context::max_ray_buffer_bytes).
 CANOPY_GPU_STRUCT(RangeParams) {
     uint offset; uint count; uint depth; uint lights;
     uint capacity; float origin_scale; uint image_width; uint pad2;
