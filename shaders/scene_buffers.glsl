@@ -2,12 +2,13 @@
 // NODE_WORD(i) (CANOPY_TRACE_BVH: the GpuBvhNode array as 16-byte words, four
 // per node in its field order), GRID_WORD(i) (CANOPY_TRACE_GRID: the grid's
 // uint data) and TRIANGLE_WORD(i) (GpuTriangle, three 16-byte words per
-// triangle); the shade kernel (CANOPY_SHADE) reads `shade_tris`. Included
-// after the push constant block `range`.
+// triangle); the shade kernel (CANOPY_SHADE) reads SHADE_TRIANGLE_WORD(i)
+// (GpuShadeTriangle, four words per triangle). Included after the push
+// constant block `range`.
 //
-// Plain variant: the BVH nodes and the triangles are uniform texel buffers of
-// RGBA32UI texels, read by texelFetch; the grid's data and the shade
-// kernel's triangles are storage buffers. On lavapipe a storage-buffer load
+// Plain variant: the BVH nodes and both kernels' triangles are uniform texel
+// buffers of RGBA32UI texels, read by texelFetch; the grid's data is a
+// storage buffer. On lavapipe a storage-buffer load
 // is a loop over the SIMD lanes with a branch per lane and per component
 // (llvmpipe's emit_load_mem), a texel fetch a gather whose cost hardly
 // depends on the components: 16-byte words are cheaper as texels (dragon,
@@ -22,14 +23,13 @@
 #ifdef CANOPY_BY_ADDRESS
 layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer Words { uvec4 w[]; };
 layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer Uints { uint u[]; };
-layout(buffer_reference, std430, buffer_reference_align = 16) readonly buffer ShadeTriangleArray { GpuShadeTriangle triangle[]; };
 #if defined(CANOPY_TRACE_BVH) || defined(CANOPY_TRACE_GRID)
 #define NODE_WORD(i) Words(range.nodes).w[i]
 #define GRID_WORD(i) Uints(range.nodes).u[i]
 #define TRIANGLE_WORD(i) Words(range.triangles).w[i]
 #endif
 #ifdef CANOPY_SHADE
-#define shade_tris ShadeTriangleArray(range.shade_triangles).triangle
+#define SHADE_TRIANGLE_WORD(i) Words(range.shade_triangles).w[i]
 #endif
 #else
 #if defined(CANOPY_TRACE_BVH) || defined(CANOPY_TRACE_GRID)
@@ -44,6 +44,7 @@ layout(set = 0, binding = kTraceBindingTriangles) uniform usamplerBuffer triangl
 #define TRIANGLE_WORD(i) texelFetch(triangle_texels, int(i))
 #endif
 #ifdef CANOPY_SHADE
-layout(std430, set = 0, binding = kShadeBindingTriangles) readonly buffer ShadeTriangles { GpuShadeTriangle shade_tris[]; };
+layout(set = 0, binding = kShadeBindingTriangles) uniform usamplerBuffer shade_triangle_texels;
+#define SHADE_TRIANGLE_WORD(i) texelFetch(shade_triangle_texels, int(i))
 #endif
 #endif

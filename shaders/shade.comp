@@ -34,8 +34,11 @@ layout(constant_id = kSpecOriginEpsilon) const float kOriginEpsilon = 1e-4;
 
 layout(std430, set = 0, binding = kShadeBindingRays) readonly buffer Rays { GpuRay rays[]; };
 layout(std430, set = 0, binding = kShadeBindingHits) readonly buffer Hits { GpuHit hits[]; };
-layout(std430, set = 0, binding = kShadeBindingMaterials) readonly buffer Materials { GpuMaterial materials[]; };
-layout(std430, set = 0, binding = kShadeBindingLights) readonly buffer Lights { GpuLight lights[]; };
+// Materials and lights as 16-byte words (texels, as the trace kernels' scene buffers).
+layout(set = 0, binding = kShadeBindingMaterials) uniform usamplerBuffer material_texels;
+layout(set = 0, binding = kShadeBindingLights) uniform usamplerBuffer light_texels;
+#define MATERIAL_WORD(i) texelFetch(material_texels, int(i))
+#define LIGHT_WORD(i) texelFetch(light_texels, int(i))
 layout(std430, set = 0, binding = kShadeBindingPaths) readonly buffer Paths { GpuPath paths[]; };
 layout(std430, set = 0, binding = kShadeBindingAccum) buffer Accum { vec4 accum[]; };
 layout(std430, set = 0, binding = kShadeBindingShadowRays) writeonly buffer ShadowRays { GpuRay shadow_rays[]; };
@@ -73,14 +76,18 @@ void main() {
     if (id == kNoHit) {
         color = weight * kBackground;
     } else {
-        uint m = shade_tris[id].material;
-        vec3 n = shade_tris[id].normal;
+        // GpuShadeTriangle's words: v0, material; v1; v2; normal.
+        uvec4 t0 = SHADE_TRIANGLE_WORD(4u * id);
+        vec3 v0 = uintBitsToFloat(t0.xyz), v1 = uintBitsToFloat(SHADE_TRIANGLE_WORD(4u * id + 1u).xyz),
+             v2 = uintBitsToFloat(SHADE_TRIANGLE_WORD(4u * id + 2u).xyz);
+        Material m = material(t0.w);
+        vec3 n = uintBitsToFloat(SHADE_TRIANGLE_WORD(4u * id + 3u).xyz);
         if (dot(n, d) > 0.0) n = -n;  // the side the ray arrives from
         vec3 v = -d;
-        bool mirror = materials[m].emissive.a > 0.5;
-        vec3 albedo = materials[m].albedo.rgb;  // (layout.h)
-        color = kLighting ? weight * materials[m].emissive.rgb : vec3(0.0);
-        vec3 p = hit_point(shade_tris[id].v0, shade_tris[id].v1, shade_tris[id].v2, hits[i].u, hits[i].v);
+        bool mirror = m.emissive.a > 0.5;
+        vec3 albedo = m.albedo.rgb;  // (layout.h)
+        color = kLighting ? weight * m.emissive.rgb : vec3(0.0);
+        vec3 p = hit_point(v0, v1, v2, hits[i].u, hits[i].v);
         vec3 origin = spawn_origin(p, n, range.origin_scale);
         if (kLighting && !kShadows) {
             color += weight * kAmbient * albedo;
@@ -115,11 +122,10 @@ void main() {
                 }
             }
         } else {
-            color = weight * headlit(materials[m].emissive.rgb, materials[m].albedo.rgb, shade_tris[id].v0,
-                                     shade_tris[id].v1, shade_tris[id].v2, d);
+            color = weight * headlit(m.emissive.rgb, m.albedo.rgb, v0, v1, v2, d);
         }
         if (kReflections && mirror && range.depth < kMaxDepth) {
-            vec3 w = weight * schlick(materials[m].f0.rgb, materials[m].f0.a, dot(n, v));
+            vec3 w = weight * schlick(m.f0.rgb, m.f0.a, dot(n, v));
             if (max3(w) >= kMinPathWeight) {
                 uint j = atomicAdd(counters.reflection, 1u);
                 vec3 r = reflect(d, n);

@@ -1,5 +1,5 @@
-// Device limits: buffers beyond maxStorageBufferRange (the scene's buffers go
-// by device address then), a 3-million-triangle scene rendered and traced on
+// Device limits: buffers beyond maxStorageBufferRange (read as texels, or by
+// device address beyond their limit), a 3-million-triangle scene rendered and traced on
 // the device like Embree, and scenes or buffers larger than the device allows
 // failing with a message that names the limit. Under the validation layer.
 #include <gtest/gtest.h>
@@ -151,11 +151,11 @@ TEST_F(Limits, SceneLargerThanTheDeviceFailsBeforeTheBuild) {
 }
 
 // 3 million triangles: the triangle buffer (144 MB) and the shading buffer
-// (192 MB) exceed lavapipe's 128 MiB storage-buffer range, so the shade
-// kernel reaches its buffer by address, while the trace kernels read theirs
-// as texel buffers (up to 2^27 16-byte texels on lavapipe: 2 GiB), past the
-// 128 MiB a storage descriptor would reach. The image must match Embree's,
-// and the GPU's hits Embree's ray by ray, for each structure.
+// (192 MB) exceed lavapipe's 128 MiB storage-buffer range; the trace and
+// shade kernels read them as texel buffers (up to 2^27 16-byte texels on
+// lavapipe: 2 GiB), past the 128 MiB a storage descriptor would reach, or by
+// address where a device's texel limit is lower. The image must match
+// Embree's, and the GPU's hits Embree's ray by ray, for each structure.
 TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     const Scene scene = terrain_scene(1225);
     ASSERT_GE(scene.soup.size(), 3000000u);
@@ -163,8 +163,9 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     const VkDeviceSize triangle_bytes = scene.soup.size() * sizeof(gl::GpuTriangle);
     const bool beyond = triangle_bytes > range;
     if (!beyond) std::printf("note: this device's maxStorageBufferRange holds the whole scene\n");
-    // Whether the trace kernels' triangles fit a texel buffer (they do on lavapipe).
+    // Whether the trace and shade kernels' triangles fit texel buffers (they do on lavapipe).
     const bool texels = ctx_->texels_hold(triangle_bytes);
+    const bool shade_texels = ctx_->texels_hold(scene.soup.size() * sizeof(gl::GpuShadeTriangle));
 
     RenderOptions o;
     o.width = 256;
@@ -175,9 +176,7 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     const Image embree = render(*ctx_, scene, o, &embree_st);
     std::string kernels;
     for (const std::string& k : ours_st.kernels) kernels += k + "; ";
-    if (beyond) {
-        EXPECT_NE(kernels.find("shade_by_address"), std::string::npos) << kernels;
-    }
+    EXPECT_EQ(kernels.find("shade_by_address") == std::string::npos, shade_texels) << kernels;
     EXPECT_EQ(kernels.find("trace_bvh_by_address") == std::string::npos, texels) << kernels;
     EXPECT_GT(ours_st.shadow_rays, o.width * o.height / 4u);
     const size_t differ = test::differing_pixels(ours, embree, 1);
@@ -189,7 +188,7 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     EmbreeTracer embree_tracer(scene.soup);
     const std::vector<Hit> reference = embree_tracer.trace(rays);
     // The comparison must reach the far end of the buffers: triangles whose
-    // shading record (in id order) lies beyond the descriptor range.
+    // shading record (in id order) lies beyond the storage-buffer range.
     size_t beyond_range = 0;
     for (const Hit& h : reference) beyond_range += is_hit(h) && h.triangle >= range / sizeof(gl::GpuShadeTriangle);
     std::printf("[ 3M terrain ] %zu of %zu camera rays hit a triangle whose shading record lies past %llu bytes\n",

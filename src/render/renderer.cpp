@@ -255,13 +255,14 @@ struct Renderer::Impl {
     Impl(gpu::Context& c, const Scene& s, const RenderOptions& o)
         : ctx(c), scene(checked(c, s, o)), options(o), fx(analyse_effects(s, o.effects)), tracer(c, s, o),
           inputs(shade_inputs(s)),
-          shade_by_address(c.by_address(inputs.triangles.size() * sizeof(gl::GpuShadeTriangle))),  // shaders/layout.h
+          // Texels where the device's limit holds them (shaders/layout.h).
+          shade_by_address(!c.texels_hold(inputs.triangles.size() * sizeof(gl::GpuShadeTriangle))),
           shade_tris(c, inputs.triangles.size() * sizeof(gl::GpuShadeTriangle), "the shading triangle buffer",
-                     shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Descriptor),
-          // Texels for the one-wave trace kernel, a storage buffer for the shade kernel.
+                     shade_by_address ? gpu::Buffer::Access::Address : gpu::Buffer::Access::Texels),
           materials(c, inputs.materials.size() * sizeof(gl::GpuMaterial), "the material buffer",
                     gpu::Buffer::Access::Texels),
-          lights(c, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer"),
+          lights(c, std::max<size_t>(inputs.lights.size(), 1) * sizeof(gl::GpuLight), "the light buffer",
+                 gpu::Buffer::Access::Texels),
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && tracer.gpu()),
@@ -298,9 +299,11 @@ struct Renderer::Impl {
     // The shade kernel, created (and bound to the buffers that exist) on first use.
     gpu::ComputePipeline& shade_pipeline() {
         if (!shade) {
+            const uint32_t texels = 1u << gl::kShadeBindingMaterials | 1u << gl::kShadeBindingLights |
+                                    (shade_by_address ? 0u : 1u << gl::kShadeBindingTriangles);
             shade = std::make_unique<gpu::ComputePipeline>(
                 ctx, shade_by_address ? shaders::shade_by_address() : shaders::shade(), gl::kShadeBindingCount,
-                sizeof(gl::RangeParams), shade_spec);
+                sizeof(gl::RangeParams), shade_spec, texels);
             kernels.insert(kernels.begin() + 1, shade_name);
             if (buffers) bind_shade(*buffers);
         }
