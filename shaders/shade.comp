@@ -55,6 +55,7 @@ layout(push_constant) uniform Push { RangeParams range; };
 
 #define kInfinity uintBitsToFloat(0x7F800000u)
 #include "ray_offset.glsl"
+#include "material.glsl"
 #include "shading.glsl"
 #include "headlight.glsl"
 #include "srgb.glsl"

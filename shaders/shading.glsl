@@ -1,18 +1,8 @@
 // Shading model of shade.comp: the glTF 2.0 metallic-roughness BRDF (the spec's
 // Appendix B: Lambert diffuse plus GGX specular with the height-correlated
 // Smith visibility and Schlick's Fresnel) lit by KHR_lights_punctual lights.
-// The includer declares MATERIAL_WORD(i) and LIGHT_WORD(i), GpuMaterial's and
-// GpuLight's 16-byte words (texels: see scene_buffers.glsl).
-
-// A material as its four words (GpuMaterial's fields, in order).
-struct Material {
-    vec4 diffuse, emissive, f0, albedo;
-};
-
-Material material(uint m) {
-    return Material(uintBitsToFloat(MATERIAL_WORD(4u * m)), uintBitsToFloat(MATERIAL_WORD(4u * m + 1u)),
-                    uintBitsToFloat(MATERIAL_WORD(4u * m + 2u)), uintBitsToFloat(MATERIAL_WORD(4u * m + 3u)));
-}
+// The includer includes material.glsl and declares LIGHT_WORD(i), GpuLight's
+// 16-byte words (texels: see scene_buffers.glsl).
 
 #define kPi 3.14159265358979
 

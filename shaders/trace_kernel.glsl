@@ -23,8 +23,9 @@ layout(set = 0, binding = kTraceBindingRays) uniform usamplerBuffer ray_texels;
 layout(std430, set = 0, binding = kTraceBindingHits) writeonly buffer Hits { uvec4 hit_words[]; };
 layout(std430, set = 0, binding = kTraceBindingStatus) buffer Status { uint incomplete; };
 layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uvec2 work[]; };
-// GpuMaterial as 4 words (diffuse, emissive, f0, albedo): texels, as the scene buffers.
+// Materials as texels, as the scene buffers (material.glsl).
 layout(set = 0, binding = kTraceBindingMaterials) uniform usamplerBuffer material_texels;
+#define MATERIAL_WORD(i) texelFetch(material_texels, int(i))
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
 layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
@@ -32,6 +33,7 @@ layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  
 
 #include "ray.glsl"
 #include "ray_order.glsl"
+#include "material.glsl"
 #include "headlight.glsl"
 #include "srgb.glsl"
 #include "intersect_triangle.glsl"
@@ -88,9 +90,12 @@ void main() {
     // An unfinished ray's counts are partial: the host replaces them.
     if (kCountWork) work[i] = counted;
     // An unfinished ray's pixel is left to the shade pass the host then runs.
-    if (kShadeHits && id != kIncomplete)
-        pixels[i] = srgb_pixel(id == kNoHit ? kBackground
-                                            : headlit_normal(uintBitsToFloat(texelFetch(material_texels, int(4u * hs.material + 1u)).xyz),
-                                                             uintBitsToFloat(texelFetch(material_texels, int(4u * hs.material + 3u)).xyz),
-                                                             hs.n, normalize(r.dir)));
+    if (kShadeHits && id != kIncomplete) {
+        vec3 color = kBackground;
+        if (id != kNoHit) {
+            Material m = material(hs.material);
+            color = headlit_normal(m.emissive.rgb, m.albedo.rgb, hs.n, normalize(r.dir));
+        }
+        pixels[i] = srgb_pixel(color);
+    }
 }

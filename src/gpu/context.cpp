@@ -207,9 +207,8 @@ Context::Context(const ContextOptions& options) {
     {
         VkFormatProperties f{};
         vkGetPhysicalDeviceFormatProperties(physical_, VK_FORMAT_R32G32B32A32_UINT, &f);
-        rgba32ui_texels_ = (f.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT) != 0;
         // Vulkan requires it of every device; the trace kernels read their rays so.
-        if (!rgba32ui_texels_)
+        if (!(f.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT))
             throw GpuError(std::string(properties_.deviceName) +
                            ": no uniform texel buffers of VK_FORMAT_R32G32B32A32_UINT (Vulkan requires them)");
     }

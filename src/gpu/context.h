@@ -95,12 +95,11 @@ public:
         return force_by_address_ || bytes > properties_.limits.maxStorageBufferRange;
     }
     // Whether a scene buffer of `bytes` can be read as a uniform texel buffer
-    // of 16-byte RGBA32UI texels (gpu::Buffer::Access::Texels): the format
-    // supports it (Vulkan requires it), the texels are at most
-    // maxTexelBufferElements, and ContextOptions::force_by_address is off.
+    // of 16-byte RGBA32UI texels (gpu::Buffer::Access::Texels; the context
+    // refuses a device without them, which Vulkan requires): the texels are at
+    // most maxTexelBufferElements, and ContextOptions::force_by_address is off.
     bool texels_hold(VkDeviceSize bytes) const {
-        return !force_by_address_ && rgba32ui_texels_ &&
-               (bytes + 15) / 16 <= VkDeviceSize(properties_.limits.maxTexelBufferElements);
+        return !force_by_address_ && (bytes + 15) / 16 <= VkDeviceSize(properties_.limits.maxTexelBufferElements);
     }
     // The most bytes a buffer of rays may hold: the trace kernels read it as
     // texels (RGBA32UI), the camera and shade kernels write it as a storage
@@ -154,7 +153,6 @@ private:
     VkFence fence_ = VK_NULL_HANDLE;
     bool validation_ = false;
     bool force_by_address_ = false;
-    bool rgba32ui_texels_ = false;  // RGBA32UI uniform texel buffers
     std::vector<std::string> messages_;
 };
 

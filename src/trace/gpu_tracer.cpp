@@ -90,8 +90,7 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
         // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
         // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
         // alternating runs, medians) since the scene is read as texels.
-        const bool packed = packed_stack_;
-        if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed ? 1u : 0u});
+        if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed_stack_ ? 1u : 0u});
         spec.push_back({gl::kSpecTriangleTest, uint32_t(accuracy_.triangle)});
         spec.push_back({gl::kSpecBoxTest, uint32_t(accuracy_.box)});
         // The watertight test needs `precise` arithmetic; Moller-Trumbore runs

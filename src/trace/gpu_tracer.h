@@ -121,10 +121,10 @@ private:
     Structure structure_;
     Accuracy accuracy_;
     std::unique_ptr<gpu::Buffer> nodes_, triangles_, status_;
-    std::unique_ptr<gpu::Buffer> no_texels_;  // bound to the materials binding where no kernel reads it
     // Bound where a kernel's specialisation never touches a binding (the plain
-    // kernels' work, the non-shading kernels' shading buffers).
-    std::unique_ptr<gpu::Buffer> no_work_;
+    // kernels' work, the non-shading kernels' shading buffers; no_texels_ for
+    // the materials, a texel binding).
+    std::unique_ptr<gpu::Buffer> no_work_, no_texels_;
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
     bool packed_stack_ = false;
