@@ -191,7 +191,9 @@ CANOPY_CONST(uint, kSpecCountWork, 11u);
 // shades its ray's hit (headlight.glsl, the function shade.comp uses there,
 // from the same vertices and material)
 // and writes the sRGB pixel to kTraceBindingImage, so no shade pass runs and
-// no kernel reads the rays and hits back. The hit is still written.
+// no kernel reads the rays and hits back. Nor are the hits written, but for
+// the kIncomplete mark of a ray the driver cut short (the host then traces
+// that tile again with the plain kernel and shades it with the shade pass).
 CANOPY_CONST(uint, kSpecShadeHits, 12u);
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
 CANOPY_CONST(uint, kTriangleWatertight, 1u);

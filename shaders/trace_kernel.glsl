@@ -2,7 +2,8 @@
 // trace_grid.comp) defines CANOPY_TRACE_BVH or CANOPY_TRACE_GRID. One ray in,
 // one hit record out: the closest hit, or with kAnyHit (a specialisation
 // constant: shadow rays) the first hit found; with kCountWork, also its
-// traversal work; with kShadeHits, the one-wave render's pixel too (layout.h).
+// traversal work; with kShadeHits, the one-wave render's pixel instead of the
+// hit (layout.h).
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
@@ -86,7 +87,12 @@ void main() {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     }
-    hit_words[i] = uvec4(floatBitsToUint(t), id, floatBitsToUint(u), floatBitsToUint(v));
+    // The one-wave render (kShadeHits) needs no hits, only the mark of an
+    // unfinished ray (the host then traces the tile again without shading):
+    // skipping the 16-byte store cut its cost over the primary rays alone by
+    // about a quarter (README).
+    if (!kShadeHits || id == kIncomplete)
+        hit_words[i] = uvec4(floatBitsToUint(t), id, floatBitsToUint(u), floatBitsToUint(v));
     // An unfinished ray's counts are partial: the host replaces them.
     if (kCountWork) work[i] = counted;
     // An unfinished ray's pixel is left to the shade pass the host then runs.

@@ -103,10 +103,11 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     // Traces rays [0, n) of `rays` into `hits`; returns the trace time in ms.
-    // With `shading` (our structures only), the kernel also shades the hits
-    // into shading->image; `shaded` says whether every pixel got written
-    // (not when some rays had to be finished on the CPU: their hits are
-    // right, and the caller shades them with the shade pass).
+    // With `shading` (our structures only), the kernel shades the hits into
+    // shading->image instead of writing them; `shaded` says whether every
+    // pixel got written (not when some rays had to be finished on the CPU:
+    // then every hit is written, and the caller shades them with the shade
+    // pass).
     // `image_width`: GpuTracer::record's (primary rays in pixel order).
     double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
                  const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0) {
@@ -117,12 +118,20 @@ public:
             hits.upload(embree_->trace(host_rays, query));
             return embree_->trace_ms();
         }
-        ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
-            time_.begin(cmd);
-            gpu_->record(cmd, rays, hits, n, query, nullptr, shading, image_width);
-            time_.end(cmd);
-            gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
-        });
+        const auto run = [&](const HitShading* with) {
+            ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
+                time_.begin(cmd);
+                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width);
+                time_.end(cmd);
+                gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
+            });
+            return gpu_timed() ? time_.ms() : 0.0;
+        };
+        double ms = run(shading);
+        // The shading kernel writes no hits but the unfinished rays' marks: for
+        // the shade pass the caller then runs, the plain kernel traces the
+        // tile again (its unfinished rays are finished below).
+        if (shading && gpu_->unfinished() > 0) ms += run(nullptr);
         if (gpu_->unfinished() > 0) {
             // The driver cut some rays short: finish them with the CPU reference.
             const std::vector<Ray> host_rays = rays.download<Ray>(n);
@@ -132,7 +141,7 @@ public:
         } else if (shaded) {
             *shaded = shading != nullptr;
         }
-        return gpu_timed() ? time_.ms() : 0.0;
+        return ms;
     }
 
 private:
@@ -265,7 +274,7 @@ struct Renderer::Impl {
                  gpu::Buffer::Access::Texels),
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
-          shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && tracer.gpu()),
+          shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 1, sizeof(gl::CameraParams)),
           origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
         shade_tris.upload(inputs.triangles);

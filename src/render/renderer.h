@@ -50,6 +50,7 @@ struct RenderOptions {
     // A one-wave render without lights (headlight), on our structures: the
     // trace kernel shades its hits itself (kSpecShadeHits) instead of a shade
     // pass reading rays and hits back. Same pixels either way (tests compare).
+    // Not with `capture`: that kernel writes no hits to keep.
     bool shade_in_trace = true;
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;

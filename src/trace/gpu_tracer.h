@@ -74,8 +74,9 @@ public:
     // x = interior nodes (grid: cells) visited, y = triangles tested; those of
     // unfinished rays are partial (finish_on_cpu replaces them).
     // With `shading` (closest hits, no `work`), records the shading kernel,
-    // which also writes each finished ray's pixel to shading->image; the
-    // pixels of unfinished rays are left to the caller.
+    // which writes each finished ray's pixel to shading->image instead of its
+    // hit: `hits` then gets only the kIncomplete records of unfinished rays,
+    // whose pixels (and whose tile's hits) are left to the caller.
     // `image_width` (non-zero): the rays are an image's primary rays in pixel
     // order, that many a row, and the kernel's lanes take them in bands of
     // rows (RangeParams::image_width in shaders/layout.h); the hits are the same.
