@@ -44,7 +44,8 @@ set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
 file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
 # Each entry is NAME[:SOURCE:DEFINE[,DEFINE...]]: kernel NAME compiled from
 # SOURCE.comp with -DDEFINE each (the by-address variants, shaders/layout.h
-# says why; the contracted ones, without `precise`, src/accel/accuracy.h).
+# says why; the contracted ones, without `precise`, src/accel/accuracy.h; the
+# speculative BVH walks, which need subgroup votes, shaders/traverse_bvh.glsl).
 set(KERNELS camera trace_bvh trace_grid shade resolve finish_image
     trace_bvh_by_address:trace_bvh:CANOPY_BY_ADDRESS
     trace_grid_by_address:trace_grid:CANOPY_BY_ADDRESS
@@ -52,7 +53,11 @@ set(KERNELS camera trace_bvh trace_grid shade resolve finish_image
     trace_bvh_contracted:trace_bvh:CANOPY_CONTRACTED
     trace_grid_contracted:trace_grid:CANOPY_CONTRACTED
     trace_bvh_contracted_by_address:trace_bvh:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED
-    trace_grid_contracted_by_address:trace_grid:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED)
+    trace_grid_contracted_by_address:trace_grid:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED
+    trace_bvh_speculative:trace_bvh:CANOPY_SPECULATIVE
+    trace_bvh_by_address_speculative:trace_bvh:CANOPY_BY_ADDRESS,CANOPY_SPECULATIVE
+    trace_bvh_contracted_speculative:trace_bvh:CANOPY_CONTRACTED,CANOPY_SPECULATIVE
+    trace_bvh_contracted_by_address_speculative:trace_bvh:CANOPY_BY_ADDRESS,CANOPY_CONTRACTED,CANOPY_SPECULATIVE)
 set(EMBEDDED_SOURCES)
 foreach(entry ${KERNELS})
   string(REPLACE ":" ";" parts "${entry}")

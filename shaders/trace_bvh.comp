@@ -1,5 +1,8 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#ifdef CANOPY_SPECULATIVE
+#extension GL_KHR_shader_subgroup_vote : require
+#endif
 #ifdef CANOPY_BY_ADDRESS
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_buffer_reference_uvec2 : require

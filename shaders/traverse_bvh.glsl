@@ -6,10 +6,28 @@
 // kCountWork counts as it does: `counted` = (interior nodes visited, triangles
 // tested); without, the counts are 0 and fold away.
 
-// Pops the nearest pending child that can still hold a closer hit into cur,
-// or ends the walk (returns true) when none is left. A macro, not a function:
-// GLSL passes arrays by copy.
-#define CANOPY_POP_OR_RETURN()                                              \
+// CANOPY_SPECULATIVE (the *_speculative kernels): speculative traversal
+// (Aila and Laine 2009). A lane that reaches a leaf postpones it and walks on
+// until every lane of its subgroup holds a leaf (subgroupAll, so the host
+// picks these kernels only where compute shaders have subgroup votes), and
+// only then do they test triangles. Each ray tests the leaves the plain walk
+// tests, in its order, plus at most some that the plain walk prunes against a
+// closer hit found meanwhile (none can hold a closer hit), so the hits are
+// the plain walk's. Those extra nodes make a ray's work depend on its
+// subgroup, so the counting kernel, whose counts are the CPU twin's, never
+// speculates.
+#ifdef CANOPY_SPECULATIVE
+const bool kSpeculative = !kCountWork;
+#else
+const bool kSpeculative = false;
+#define subgroupAll(x) false
+#endif
+
+// Pops the nearest pending child that can still hold a closer hit into cur
+// (with its entry distance, cur_t), or, when none is left, ends the walk:
+// returns true, or when speculating, clears `walking` (a postponed leaf may
+// still be pending). A macro, not a function: GLSL passes arrays by copy.
+#define CANOPY_POP()                                                        \
     {                                                                       \
         bool found = false;                                                 \
         while (sp > 0) {                                                    \
@@ -18,11 +36,17 @@
                 cur_index = kPackedStack ? stack_index[sp] >> kPackedCountBits : stack_index[sp]; \
                 cur_count = kPackedStack ? stack_index[sp] & ((1u << kPackedCountBits) - 1u)      \
                                          : stack_count[sp];                                        \
+                if (!kAnyHit) cur_t = stack_t[sp];                          \
                 found = true;                                               \
                 break;                                                      \
             }                                                               \
         }                                                                   \
-        if (!found) return true;                                            \
+        /* Not found with entries left: llvmpipe's loop limit cut the     \
+           loop short, and the walk is unfinished, not over. */           \
+        if (!found && sp == 0) {                                            \
+            if (!kSpeculative) return true;                                 \
+            walking = false;                                                \
+        }                                                                   \
     }
 
 // Returns false when the walk did not end by itself: llvmpipe ends every loop
@@ -39,12 +63,20 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     float stack_t[kStackSize];
     int sp = 0;
     uint cur_index = 0u, cur_count = 0u;  // the root is always an interior node
+    float cur_t = 0.0;
+    // Speculative: the postponed leaf (count 0: none), and whether cur is
+    // still a node or leaf to visit (the walk has not run out of them).
+    uint leaf_index = 0u, leaf_count = 0u;
+    bool walking = true;
     // While-while (Aila and Laine 2009): each lane descends through interior
     // nodes until it reaches a leaf, and only then tests triangles, so the
     // lanes of a SIMD packet (lavapipe runs 8 rays as one) tend to test their
     // leaves together. Each ray still visits its nodes in the same order.
+    // Speculative (kSpeculative), a lane that reaches its first leaf postpones
+    // it and keeps descending, where it would otherwise wait for the other
+    // lanes, until every lane holds a leaf or has reached a second one.
     for (;;) {
-        while (cur_count == 0u) {
+        while ((!kSpeculative || walking) && cur_count == 0u) {
             if (kCountWork) ++counted.x;
             // The node as four 16-byte words (GpuBvhNode's in order: left_lo,
             // left_index; left_hi, left_count; the same for the right child):
@@ -83,13 +115,28 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
                     if (!kAnyHit) stack_t[sp] = bt;
                     ++sp;
                 }
-                cur_index = ai; cur_count = ac;
-                continue;
+                cur_index = ai; cur_count = ac; cur_t = at;
+                if (!kSpeculative) continue;
             }
-            CANOPY_POP_OR_RETURN();
+            // Speculative: the first leaf reached is postponed, and the walk
+            // goes on from the stack (one pop for both cases: each is a loop).
+            bool postpone = kSpeculative && at < kMissT && ac != 0u && leaf_count == 0u;
+            if (postpone) {
+                leaf_index = ai; leaf_count = ac;
+                cur_count = 0u;  // not a leaf any more, should the stack be empty
+            }
+            if (at >= kMissT || postpone) CANOPY_POP();
+            if (kSpeculative && subgroupAll(leaf_count != 0u)) break;
         }
-        for (uint i = cur_index; i < cur_index + cur_count; ++i) {
+        // The leaves: the postponed one, then cur where it is a leaf (one loop
+        // over both, so the lanes' triangle counts add up before they diverge).
+        bool cur_leaf = (!kSpeculative || walking) && cur_count != 0u;
+        uint first = kSpeculative ? leaf_count : 0u;
+        uint total = first + (cur_leaf ? cur_count : 0u);
+        uint k = 0u;
+        for (; k < total; ++k) {
             if (kCountWork) ++counted.y;
+            uint i = kSpeculative && k < first ? leaf_index + k : cur_index + (k - first);
             float t, u, v;
             uint id;
             HitShading hs;
@@ -99,7 +146,14 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
                 if (kAnyHit) return true;
             }
         }
-        CANOPY_POP_OR_RETURN();
+        // Leaves cut short by llvmpipe's loop limit: the walk is unfinished,
+        // even where nothing is left on the stack.
+        if (k < total) return false;
+        leaf_count = 0u;
+        // Next: after a leaf, the stack's top; a node popped before the hits
+        // just found, popped again if they prune it.
+        if (cur_leaf || (kSpeculative && !kAnyHit && walking && cur_t > padded(best))) CANOPY_POP();
+        if (kSpeculative && !walking) return true;
     }
     return false;
 }

@@ -109,7 +109,8 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
         uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
         uint begin = GRID_WORD(c), end = GRID_WORD(c + 1u);
         if (kCountWork) ++counted.x;
-        for (uint k = begin; k < end; ++k) {
+        uint k = begin;
+        for (; k < end; ++k) {
             uint id = GRID_WORD(ref_base + k);
             if (!any(equal(mail_a, uvec4(id))) && !any(equal(mail_b, uvec4(id)))) {
                 mail_b = uvec4(mail_a.w, mail_b.xyz);
@@ -125,6 +126,9 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                 }
             }
         }
+        // A cell cut short by llvmpipe's loop limit: the walk is unfinished,
+        // whatever the tests below would say.
+        if (k < end) return false;
         // Forwards: no later cell can hold a closer hit. Backwards: this cell
         // holds the segment's start.
         if (kAnyHit ? -t_exit <= t_enter : best <= t_exit) {

@@ -273,6 +273,62 @@ TEST_P(GpuTracerTest, SharedModelsMatchEmbree) {
     EXPECT_EQ(checked, 4u);
 }
 
+// The speculative walk (the BVH kernels' default where the device votes in
+// compute shaders) against the plain one (the CPU twin's): every field of
+// every closest hit and the very triangle of every any-hit the same, on
+// coherent, incoherent and segment rays, and the dragon's when the shared
+// scenes are present. The CPU comparisons of the other tests hold for either.
+TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
+    gpu::Context ctx(gpu::ContextOptions{-1, true});
+    ASSERT_TRUE(ctx.compute_votes()) << "lavapipe and every GPU we know of vote in compute shaders";
+    std::vector<std::pair<std::string, Scene>> scenes;
+    {
+        Scene terrain;
+        add_terrain(terrain.soup, 160, 0);
+        terrain.camera = terrain_camera();
+        scenes.emplace_back("terrain", std::move(terrain));
+    }
+    const std::filesystem::path dragon = test::shared_scenes() / "stanford_dragon_res2.glb";
+    if (std::filesystem::exists(dragon)) scenes.emplace_back("dragon", load_gltf(dragon));
+    else std::printf("[ speculative ] %s is absent: the generated terrain only\n", dragon.string().c_str());
+    for (const auto& [name, scene] : scenes) {
+        const std::vector<Ray> primary = camera_rays(ctx, render_camera(scene), 320, 240);
+        const std::vector<Ray> mixed = test::mixed_rays(scene.soup, 40000, 81);
+        const std::vector<Ray> segments = random_segments(scene.soup, 40000, 82);
+        for (Accel a : {Accel::Sah, Accel::Lbvh}) {
+            const std::string what = name + " " + accel_name(a);
+            GpuTracer gpu(ctx, scene.soup, a);
+            ASSERT_TRUE(gpu.speculative()) << what;
+            EXPECT_NE(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
+            std::vector<std::vector<Hit>> spec;
+            for (const auto* rays : {&primary, &mixed}) spec.push_back(gpu.trace(*rays));
+            spec.push_back(gpu.trace(segments, Query::Any));
+            gpu.set_speculative(false);
+            EXPECT_FALSE(gpu.speculative());
+            EXPECT_EQ(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
+            std::vector<std::vector<Hit>> plain;
+            for (const auto* rays : {&primary, &mixed}) plain.push_back(gpu.trace(*rays));
+            plain.push_back(gpu.trace(segments, Query::Any));
+            size_t hits = 0, occluded = 0;
+            for (int set = 0; set < 3; ++set) {
+                size_t differ = 0;
+                for (size_t i = 0; i < spec[set].size(); ++i) {
+                    const Hit &s = spec[set][i], &p = plain[set][i];
+                    differ += set < 2 ? std::memcmp(&s, &p, sizeof(Hit)) != 0
+                                      : is_hit(s) != is_hit(p) || s.triangle != p.triangle;
+                    (set < 2 ? hits : occluded) += is_hit(s);
+                }
+                EXPECT_EQ(differ, 0u) << what << ", ray set " << set;
+            }
+            std::printf("[ speculative %s ] %zu closest hits and %zu occluded segments, all the plain walk's\n",
+                        what.c_str(), hits, occluded);
+            EXPECT_GT(hits, (primary.size() + mixed.size()) / 4) << what;
+            EXPECT_GT(occluded, segments.size() / 10) << what;
+        }
+    }
+    EXPECT_EQ(ctx.validation_messages(), 0u) << (ctx.messages().empty() ? "" : ctx.messages()[0]);
+}
+
 }  // namespace
 }  // namespace canopy
 
@@ -383,6 +439,37 @@ TEST_P(GpuTracerTest, UnfinishedRaysAreFinishedByTheCpuReference) {
     for (size_t i = 0; i < hits.size(); ++i) {
         const Hit& expected = i % 7 == 0 ? reference[i] : full[i];
         ASSERT_EQ(std::memcmp(&hits[i], &expected, sizeof(Hit)), 0) << "ray " << i;
+    }
+}
+
+// Rays beyond llvmpipe's loop limit (test::add_loop_limit_obstacles) end
+// unfinished, never with a partial answer, however the limit cuts them (in a
+// leaf or cell whose walk has nothing left after it, too), and the CPU
+// finishes them: every hit is the CPU twin's, closest and any.
+TEST_P(GpuTracerTest, RaysBeyondTheLoopLimitAreNeverAnsweredEarly) {
+    TriangleSoup soup;
+    add_quad(soup, glm::vec3(-3, 0, -3), glm::vec3(-3, 0, 3), glm::vec3(3, 0, 3), glm::vec3(3, 0, -3), 0);
+    test::add_loop_limit_obstacles(soup, 0);
+    std::vector<Ray> rays;
+    for (int y = 0; y < 40; ++y)
+        for (int x = 0; x < 80; ++x) {
+            const glm::vec3 o(-0.7f + 2.9f * float(x) / 80.0f, 0.2f + 1.4f * float(y) / 40.0f, 4.0f);
+            rays.push_back(make_ray(o, glm::vec3(0.01f, -0.2f, -1.0f), 0.0f, 1e30f));
+        }
+    GpuTracer gpu(*ctx_, soup, GetParam());
+    CpuTracer cpu(gpu.structure());
+    for (Query q : {Query::Closest, Query::Any}) {
+        const size_t before = gpu.finished_on_cpu();
+        const std::vector<Hit> g = gpu.trace(rays, q), c = cpu.trace(rays, q);
+        size_t differ = 0;
+        for (size_t i = 0; i < rays.size(); ++i)
+            differ += q == Query::Closest ? std::memcmp(&g[i], &c[i], sizeof(Hit)) != 0
+                                          : is_hit(g[i]) != is_hit(c[i]) || g[i].triangle != c[i].triangle;
+        const size_t finished = gpu.finished_on_cpu() - before;
+        std::printf("[ %s ] %s: %zu of %zu rays finished on the CPU, %zu differ from the CPU twin\n",
+                    accel_name(GetParam()), q == Query::Any ? "any hit" : "closest hit", finished, rays.size(), differ);
+        EXPECT_EQ(differ, 0u);
+        if (q == Query::Closest) EXPECT_GT(finished, 0u) << "the obstacles should exceed the loop limit";
     }
 }
 

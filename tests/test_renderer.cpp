@@ -352,16 +352,17 @@ TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
 // 1a''. The one-wave render's fallback: rays that lavapipe cuts short (its
 // loops end after 65,535 iterations per SIMD packet) are finished on the CPU,
 // and then their tile is shaded by the shade pass, created for it on the way.
-// A stack of 20,000 coincident quads makes the rays that meet it test every
-// copy; the image must still be the wavefront render's, pixel for pixel.
+// test::add_loop_limit_obstacles exceeds that limit for every structure (a
+// stack of coincident quads alone stopped sufficing for the speculative BVH
+// walk, whose packets loop fewer times); the image must still be the
+// wavefront render's, pixel for pixel.
 TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     Scene scene;
-    scene.name = "coincident quads";
+    scene.name = "coincident quads and slivers";
     scene.materials = {rough({0.7f, 0.6f, 0.5f}), rough({0.2f, 0.4f, 0.8f})};
     using glm::vec3;
     add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
-    for (int k = 0; k < 20000; ++k)
-        add_quad(scene.soup, vec3(-0.5f, 0.5f, 0), vec3(0.5f, 0.5f, 0), vec3(0.5f, 1.5f, 0), vec3(-0.5f, 1.5f, 0), 1);
+    test::add_loop_limit_obstacles(scene.soup, 1);
     Camera cam;
     cam.eye = vec3(0.0f, 1.0f, 4.0f);
     cam.forward = vec3(0.0f, -0.1f, -1.0f);

@@ -218,10 +218,14 @@ Context::Context(const ContextOptions& options) {
         VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
         VkPhysicalDeviceMaintenance4Properties m4{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_4_PROPERTIES};
         const bool has_m4 = properties_.apiVersion >= VK_API_VERSION_1_3;
-        if (has_m4) m3.pNext = &m4;
+        VkPhysicalDeviceSubgroupProperties sg{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
+        m3.pNext = &sg;
+        if (has_m4) sg.pNext = &m4;
         VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
         p2.pNext = &m3;
         vkGetPhysicalDeviceProperties2(physical_, &p2);
+        compute_votes_ = (sg.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) &&
+                         (sg.supportedOperations & VK_SUBGROUP_FEATURE_VOTE_BIT);
         max_allocation_ = m3.maxMemoryAllocationSize;
         // Without maintenance4 no limit is reported; a buffer is then bounded
         // by the allocation that backs it.

@@ -89,6 +89,9 @@ public:
     size_t validation_messages() const { return messages_.size(); }
     const std::vector<std::string>& messages() const { return messages_; }
     bool has_timestamps() const { return timestamp_bits_ > 0; }
+    // Whether compute shaders have subgroup votes (subgroupAll: the BVH
+    // kernels' speculative traversal, shaders/layout.h kSpecSpeculative).
+    bool compute_votes() const { return compute_votes_; }
     // Whether a scene buffer of `bytes` goes by device address: it exceeds
     // maxStorageBufferRange, or ContextOptions::force_by_address.
     bool by_address(VkDeviceSize bytes) const {
@@ -153,6 +156,7 @@ private:
     VkFence fence_ = VK_NULL_HANDLE;
     bool validation_ = false;
     bool force_by_address_ = false;
+    bool compute_votes_ = false;
     std::vector<std::string> messages_;
 };
 

@@ -25,5 +25,10 @@ std::span<const uint32_t> trace_bvh_contracted();
 std::span<const uint32_t> trace_grid_contracted();
 std::span<const uint32_t> trace_bvh_contracted_by_address();
 std::span<const uint32_t> trace_grid_contracted_by_address();
+// The BVH kernels' speculative walk (subgroup votes; shaders/traverse_bvh.glsl).
+std::span<const uint32_t> trace_bvh_speculative();
+std::span<const uint32_t> trace_bvh_by_address_speculative();
+std::span<const uint32_t> trace_bvh_contracted_speculative();
+std::span<const uint32_t> trace_bvh_contracted_by_address_speculative();
 
 }  // namespace canopy::shaders

@@ -74,9 +74,16 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     }
 }
 
+void GpuTracer::set_speculative(bool on) {
+    if (on == speculate_) return;
+    speculate_ = on;
+    for (auto& by_query : pipelines_)
+        for (auto& p : by_query) p.reset();
+}
+
 std::string GpuTracer::kernel_name() const {
     return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (accuracy_.watertight() ? "" : "_contracted") +
-           (by_address_ ? "_by_address" : "");
+           (by_address_ ? "_by_address" : "") + (speculative() ? "_speculative" : "");
 }
 
 gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
@@ -96,13 +103,22 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
         // The watertight test needs `precise` arithmetic; Moller-Trumbore runs
         // as a compiler likes it (contracted).
         using Kernel = std::span<const uint32_t> (*)();
-        static constexpr Kernel kKernels[2][2][2] = {  // [bvh][contracted][by address]
-            {{shaders::trace_grid, shaders::trace_grid_by_address},
-             {shaders::trace_grid_contracted, shaders::trace_grid_contracted_by_address}},
+        static constexpr Kernel kGrid[2][2] = {  // [contracted][by address]
+            {shaders::trace_grid, shaders::trace_grid_by_address},
+            {shaders::trace_grid_contracted, shaders::trace_grid_contracted_by_address}};
+        static constexpr Kernel kBvh[2][2][2] = {  // [speculative][contracted][by address]
             {{shaders::trace_bvh, shaders::trace_bvh_by_address},
-             {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}}};
-        const std::span<const uint32_t> spirv =
-            kKernels[structure_.bvh() ? 1 : 0][accuracy_.watertight() ? 0 : 1][by_address_ ? 1 : 0]();
+             {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}},
+            {{shaders::trace_bvh_speculative, shaders::trace_bvh_by_address_speculative},
+             {shaders::trace_bvh_contracted_speculative, shaders::trace_bvh_contracted_by_address_speculative}}};
+        const int contracted = accuracy_.watertight() ? 0 : 1, address = by_address_ ? 1 : 0;
+        // Speculative where the device votes in compute shaders, except the
+        // counting kernel: measured on lavapipe (dragon, SAH, best of 5
+        // alternating runs) reflection rays +25%, shadow +12%, primary and
+        // random rays equal (README's tuning table).
+        const bool speculate = speculative() && !counting;
+        const std::span<const uint32_t> spirv = structure_.bvh() ? kBvh[speculate ? 1 : 0][contracted][address]()
+                                                                 : kGrid[contracted][address]();
         // Rays and materials always (tiled to fit, tiny); the scene's buffers
         // unless by address.
         const uint32_t scene_texels = (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;

@@ -102,13 +102,22 @@ public:
     // data), so the kernel reaches them by device address (shaders/layout.h),
     // and its name:
     // trace_bvh or trace_grid, then "_contracted" for the Moller-Trumbore
-    // test (the variant without `precise`), then "_by_address".
+    // test (the variant without `precise`), then "_by_address", then
+    // "_speculative" (speculative()).
     bool by_address() const { return by_address_; }
     // Whether the BVH kernel's closest-hit stack entries are packed into one
     // uint (every index below 2^26 and every leaf below 64 triangles;
     // shaders/layout.h). The any-hit kernel never packs: it is faster unpacked.
     bool packed_stack() const { return packed_stack_; }
     std::string kernel_name() const;
+    // Whether the BVH kernels (not the counting ones) traverse speculatively
+    // (the *_speculative SPIR-V, shaders/traverse_bvh.glsl): by default
+    // wherever the device has subgroup votes in compute shaders.
+    // set_speculative(false) makes them walk as the CPU twin does (A/B
+    // measurements and tests); the pipelines are created again on their next
+    // use. The hits are the same either way.
+    bool speculative() const { return speculate_ && structure_.bvh() && ctx_.compute_votes(); }
+    void set_speculative(bool on);
     // Whether the pipeline for `query` has been created (by a trace of that kind),
     // the plain one or (`counting`) the one that counts work.
     bool has_pipeline(Query query, bool counting = false) const {
@@ -129,6 +138,7 @@ private:
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
     bool packed_stack_ = false;
+    bool speculate_ = true;
     gpu::ComputePipeline& pipeline(Query query, Variant variant);
     std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2];  // by Variant, Query
 };
