@@ -7,6 +7,7 @@
 layout(local_size_x = kGroupSize) in;
 
 layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { GpuRay rays[]; };
+layout(std430, set = 0, binding = kCameraBindingStatus) buffer Status { uint still; };
 layout(push_constant) uniform Push { CameraParams cam; };
 
 void main() {
@@ -18,6 +19,10 @@ void main() {
     float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
     rays[i].origin = cam.eye;
     rays[i].tmin = 0.0;
-    rays[i].dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
+    vec3 dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
+    rays[i].dir = dir;
+    // A ray that does not move along an axis (an axis-aligned view's centre
+    // row or column): the trace kernels need their code for it (layout.h).
+    if (any(lessThan(abs(dir), vec3(kStillDir)))) atomicOr(still, 1u);
     rays[i].tmax = uintBitsToFloat(0x7F800000u);  // +inf
 }

@@ -142,9 +142,10 @@ CANOPY_GPU_STRUCT(GpuShadowRange) {
 
 // Counters the shade kernel bumps atomically to compact the next rays.
 CANOPY_GPU_STRUCT(GpuWaveCounters) {
-    uint shadow;      // shadow rays written (this shade dispatch)
-    uint reflection;  // reflection rays written (this wave)
-    uint pad0; uint pad1;
+    uint shadow;            // shadow rays written (this shade dispatch)
+    uint shadow_still;      // non-zero: one of them does not move along an axis (kSpecStillRays)
+    uint reflection;        // reflection rays written (this wave)
+    uint reflection_still;  // the same for those
 };
 
 // Shading (shaders/shade.comp; documented in the README's "Shading" section).
@@ -195,6 +196,15 @@ CANOPY_CONST(uint, kSpecCountWork, 11u);
 // the kIncomplete mark of a ray the driver cut short (the host then traces
 // that tile again with the plain kernel and shades it with the shade pass).
 CANOPY_CONST(uint, kSpecShadeHits, 12u);
+// bool, trace kernels: some ray of the dispatch does not move along an axis
+// (|dir| < kStillDir there), which the robust box test must treat as a slab
+// containment test (intersect_box.glsl). Off, that code is not compiled in:
+// the BVH kernels ran 10-15% faster without it (README's tuning table). Every
+// producer of rays says whether it made such a ray: the camera and shade
+// kernels flag them (kCameraBindingStatus, GpuWaveCounters), the host scans
+// the rays it uploads; only then is the variant with that code used.
+CANOPY_CONST(uint, kSpecStillRays, 13u);
+CANOPY_CONST(float, kStillDir, 1e-20f);
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
 CANOPY_CONST(uint, kTriangleWatertight, 1u);
 CANOPY_CONST(uint, kBoxPlain, 0u);
@@ -279,6 +289,7 @@ CANOPY_CONST(float, kMissT, 3.0e38f);
 
 // Descriptor bindings, one list per kernel.
 CANOPY_CONST(uint, kCameraBindingRays, 0u);
+CANOPY_CONST(uint, kCameraBindingStatus, 1u);  // uint: non-zero once a ray does not move along an axis
 
 // (The by-address variants leave the scene buffers' bindings unused.)
 CANOPY_CONST(uint, kTraceBindingRays, 0u);
@@ -355,7 +366,8 @@ static_assert(sizeof(GpuLight) == 64 && offsetof(GpuLight, type) == 12 && offset
 static_assert(sizeof(GpuPath) == 16 && offsetof(GpuPath, pixel) == 12);
 static_assert(sizeof(GpuShadowRange) == 16 && offsetof(GpuShadowRange, first) == 4 &&
               offsetof(GpuShadowRange, count) == 8);
-static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, reflection) == 4);
+static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, shadow_still) == 4 &&
+              offsetof(GpuWaveCounters, reflection) == 8 && offsetof(GpuWaveCounters, reflection_still) == 12);
 static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) == 64 &&
               offsetof(CameraParams, count) == 68 && offsetof(CameraParams, tan_half_fov) == 12 &&
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&

@@ -1,6 +1,6 @@
 // Per-ray values the box and triangle tests reuse (mirrors RayPrep in
-// src/accel/intersect.h). The includer declares kBoxTest (a specialisation
-// constant, layout.h's kBox*).
+// src/accel/intersect.h). The includer declares kBoxTest and kStillRays
+// (specialisation constants, layout.h's kBox* and kSpecStillRays).
 
 // `precise` (SPIR-V NoContraction) on the arithmetic whose rounding the robust
 // tests depend on; the contracted kernel variants (CANOPY_CONTRACTED, the
@@ -49,7 +49,9 @@ RayPrep prepare_ray(vec3 org, vec3 dir, float tmin, float tmax) {
     // Robust: along an axis the ray does not move, 1/dir would give 0 * inf =
     // NaN for an origin on a slab plane; such axes are marked and the slab test
     // treats them as an inclusive containment test (the inverse stays finite).
-    r.still = robust ? lessThan(abs(dir), vec3(1e-20)) : bvec3(false);
+    // Without such rays in the dispatch (kStillRays false), none is marked and
+    // the box test's code for them folds away.
+    r.still = robust && kStillRays ? lessThan(abs(dir), vec3(kStillDir)) : bvec3(false);
     r.any_still = any(r.still);
     r.inv_dir = 1.0 / mix(dir, vec3(1.0), r.still);
     r.org_inv = org * r.inv_dir;

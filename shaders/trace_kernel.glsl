@@ -11,6 +11,7 @@ layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWate
 layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
 layout(constant_id = kSpecCountWork) const bool kCountWork = false;
 layout(constant_id = kSpecShadeHits) const bool kShadeHits = false;
+layout(constant_id = kSpecStillRays) const bool kStillRays = true;
 #ifdef CANOPY_TRACE_BVH
 layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 #endif

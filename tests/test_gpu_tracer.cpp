@@ -469,8 +469,53 @@ TEST_P(GpuTracerTest, RaysBeyondTheLoopLimitAreNeverAnsweredEarly) {
         std::printf("[ %s ] %s: %zu of %zu rays finished on the CPU, %zu differ from the CPU twin\n",
                     accel_name(GetParam()), q == Query::Any ? "any hit" : "closest hit", finished, rays.size(), differ);
         EXPECT_EQ(differ, 0u);
-        if (q == Query::Closest) EXPECT_GT(finished, 0u) << "the obstacles should exceed the loop limit";
+        if (q == Query::Closest) {
+            EXPECT_GT(finished, 0u) << "the obstacles should exceed the loop limit";
+        }
     }
+}
+
+// The BVH kernels without the robust box test's code for rays that do not
+// move along an axis (kSpecStillRays) trace every ray set that has none; one
+// such ray among them brings the kernels with that code. Hits are the CPU
+// twin's either way; the grid has one kernel for both.
+TEST_P(GpuTracerTest, KernelsForRaysThatDoNotMoveAlongAnAxisOnlyWhereThereAreSome) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.1f, 91, 0);
+    std::vector<Ray> rays = test::mixed_rays(soup, 20000, 92);
+    for (const Ray& r : rays)
+        ASSERT_FALSE(std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir ||
+                     std::fabs(r.dir.z) < gl::kStillDir);
+    GpuTracer gpu(*ctx_, soup, GetParam());
+    CpuTracer cpu(gpu.structure());
+    const auto expect_cpu_hits = [&](Query q, const char* what) {
+        const std::vector<Hit> g = gpu.trace(rays, q), c = cpu.trace(rays, q);
+        size_t differ = 0;
+        for (size_t i = 0; i < rays.size(); ++i)
+            differ += q == Query::Closest ? std::memcmp(&g[i], &c[i], sizeof(Hit)) != 0
+                                          : is_hit(g[i]) != is_hit(c[i]) || g[i].triangle != c[i].triangle;
+        EXPECT_EQ(differ, 0u) << what;
+    };
+    const auto built = [&] {
+        std::string all;
+        for (const std::string& p : gpu.pipelines()) all += p + "; ";
+        return all;
+    };
+    expect_cpu_hits(Query::Closest, "no ray still");
+    expect_cpu_hits(Query::Any, "no ray still, any hit");
+    const bool bvh = GetParam() != Accel::Grid;
+    EXPECT_EQ(built(), bvh ? "closest-hit; any-hit; " : "closest-hit still-rays; any-hit still-rays; ");
+    // Axis-parallel rays through the soup, some from inside, some along slab planes.
+    for (size_t i = 0; i < rays.size(); i += 5) {
+        const int axis = int(i / 5) % 3;
+        glm::vec3 d(0.0f);
+        d[axis] = (i / 15) % 2 ? 1.0f : -1.0f;
+        rays[i].dir = to_gl(d);
+    }
+    expect_cpu_hits(Query::Closest, "every fifth ray still");
+    expect_cpu_hits(Query::Any, "every fifth ray still, any hit");
+    EXPECT_EQ(built(), bvh ? "closest-hit; closest-hit still-rays; any-hit; any-hit still-rays; "
+                           : "closest-hit still-rays; any-hit still-rays; ");
 }
 
 // Degenerate rays terminate and miss on every tracer: NaN in the origin or the

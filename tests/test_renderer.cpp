@@ -20,6 +20,7 @@
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"
+#include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
 
@@ -385,6 +386,67 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
         size_t differ = 0;
         for (size_t i = 0; i < fused.pixels.size(); ++i) differ += fused.pixels[i] != separate.pixels[i];
         EXPECT_EQ(differ, 0u);
+    }
+}
+
+// Rays that do not move along an axis: the BVH kernels carry the robust box
+// test's code for them (kSpecStillRays) only where a wave holds one, as its
+// producer says: the camera kernel of an axis-aligned view (its centre row
+// and column), the shade kernel for the shadow rays of a sun shining straight
+// down and the mirror rays off a level floor. Tilted, no wave holds one and
+// no kernel has that code. Every captured hit stays the CPU twin's.
+TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
+    using glm::vec3;
+    for (bool level : {true, false}) {
+        Scene scene;
+        scene.name = level ? "level mirror under a sun" : "tilted mirror under a sun";
+        scene.materials = {mirror_material(), rough({0.7f, 0.6f, 0.5f})};
+        add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
+        add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.7f, 0.0f, 0.3f)), vec3(0.8f)), 1);
+        Light sun;
+        sun.type = Light::Type::Directional;
+        sun.direction = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.2f));
+        sun.intensity = 3.0f;
+        scene.lights.push_back(sun);
+        Camera cam;
+        cam.eye = vec3(0.0f, 4.0f, 0.0f);
+        cam.forward = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.05f));
+        cam.up = vec3(0.0f, 0.0f, -1.0f);
+        cam.yfov = 1.0f;
+        scene.camera = cam;
+        for (Accel accel : {Accel::Sah, Accel::Lbvh}) {
+            SCOPED_TRACE(scene.name + " " + accel_name(accel));
+            // 33 x 25: a pixel column and row through the image's centre.
+            const RenderStats st = render_stats(scene, accel, 33, 25, {}, true);
+            std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel_name(accel), all_kernels(st).c_str());
+            EXPECT_EQ(has_kernel(st, "closest-hit still-rays"), level) << all_kernels(st);
+            EXPECT_EQ(has_kernel(st, "any-hit still-rays"), level) << all_kernels(st);
+            EXPECT_TRUE(has_kernel(st, "any-hit")) << all_kernels(st);
+            // Level, every wave holds such rays (the mirror rays too, flagged
+            // by the shade kernel): no kernel without their code is built.
+            size_t without = 0;
+            for (const std::string& k : st.kernels)
+                without += k.size() > 4 && k.find("-hit") != std::string::npos && k.find("still-rays") == std::string::npos;
+            EXPECT_EQ(without, level ? 0u : 2u) << all_kernels(st);
+            const Structure structure = build_structure(scene.soup, accel);
+            CpuTracer cpu(structure);  // (it keeps a reference)
+            size_t still = 0, differ = 0, kinds = 0;
+            for (const CapturedWave& w : st.captured) {
+                const bool any = w.kind == CapturedWave::Kind::Shadow;
+                const std::vector<Hit> c = cpu.trace(w.rays, any ? Query::Any : Query::Closest);
+                for (size_t i = 0; i < w.rays.size(); ++i) {
+                    const Ray& r = w.rays[i];
+                    still += std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir ||
+                             std::fabs(r.dir.z) < gl::kStillDir;
+                    differ += any ? is_hit(c[i]) != is_hit(w.hits[i]) || c[i].triangle != w.hits[i].triangle
+                                  : std::memcmp(&c[i], &w.hits[i], sizeof(Hit)) != 0;
+                }
+                ++kinds;
+            }
+            EXPECT_EQ(differ, 0u);
+            EXPECT_EQ(still > 0, level) << still << " rays that do not move along an axis";
+            EXPECT_GE(kinds, 3u) << "primary, shadow and reflection waves";
+        }
     }
 }
 

@@ -46,7 +46,7 @@ struct RayPrep {
         // the slab test treats them as an inclusive containment test instead
         // (the inverse stays finite). Plain: 1/dir as it comes.
         for (int a = 0; a < 3; ++a) {
-            still[a] = robust_box && std::fabs(dir[a]) < 1e-20f;
+            still[a] = robust_box && std::fabs(dir[a]) < gl::kStillDir;
             any_still = any_still || still[a];
             inv_dir[a] = 1.0f / (still[a] ? 1.0f : dir[a]);
         }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <memory>
 #include <numeric>
 
@@ -94,9 +95,8 @@ public:
     std::vector<std::string> kernels() const {
         std::vector<std::string> k;
         const std::string name = gpu_ ? gpu_->kernel_name() : "";
-        if (gpu_ && gpu_->has_pipeline(Query::Closest)) k.push_back(name + " closest-hit");
-        if (gpu_ && gpu_->has_shading_pipeline()) k.push_back(name + " closest-hit shade_hits");
-        if (gpu_ && gpu_->has_pipeline(Query::Any)) k.push_back(name + " any-hit");
+        if (gpu_)
+            for (const std::string& p : gpu_->pipelines()) k.push_back(name + " " + p);
         return k;
     }
     bool gpu_timed() const { return gpu_ && ctx_.has_timestamps(); }
@@ -109,8 +109,10 @@ public:
     // then every hit is written, and the caller shades them with the shade
     // pass).
     // `image_width`: GpuTracer::record's (primary rays in pixel order).
+    // `still_rays`: GpuTracer::record's (whether some ray does not move along an axis).
     double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
-                 const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0) {
+                 const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0,
+                 bool still_rays = true) {
         if (shaded) *shaded = false;
         if (n == 0) return 0.0;
         if (embree_) {
@@ -121,7 +123,7 @@ public:
         const auto run = [&](const HitShading* with) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time_.begin(cmd);
-                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width);
+                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width, still_rays);
                 time_.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
             });
@@ -192,7 +194,9 @@ std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& k
     const size_t n = size_t(width) * size_t(height);
     const size_t tile = std::min(n, tile_pixels(ctx));
     gpu::Buffer rays(ctx, tile * sizeof(gl::GpuRay), "the ray buffer");
+    gpu::Buffer status(ctx, 16, "the camera kernel's status");  // its flag is not needed here
     kernel.bind(gl::kCameraBindingRays, rays);
+    kernel.bind(gl::kCameraBindingStatus, status);
     gl::CameraParams cam = camera_params(camera, width, height);
     std::vector<Ray> out(n);
     for (size_t first = 0; first < n; first += tile) {
@@ -210,7 +214,7 @@ std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& k
 }  // namespace
 
 std::vector<Ray> camera_rays(gpu::Context& ctx, const Camera& camera, int width, int height) {
-    gpu::ComputePipeline kernel(ctx, shaders::camera(), 1, sizeof(gl::CameraParams));
+    gpu::ComputePipeline kernel(ctx, shaders::camera(), 2, sizeof(gl::CameraParams));
     return download_camera_rays(ctx, kernel, camera, width, height);
 }
 
@@ -229,6 +233,7 @@ struct Renderer::Impl {
     bool write_pixels;
     bool shade_hits;  // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
     gpu::ComputePipeline camera;
+    gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
     std::vector<gpu::SpecConstant> shade_spec;
     std::string shade_name;  // the shade kernel and its specialisation, as the kernel list shows it
@@ -275,7 +280,8 @@ struct Renderer::Impl {
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
-          camera(c, shaders::camera(), 1, sizeof(gl::CameraParams)),
+          camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
+          camera_status(c, 16, "the camera kernel's status"),
           origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
         shade_tris.upload(inputs.triangles);
         materials.upload(inputs.materials);
@@ -411,7 +417,17 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = count;
         camera.bind(gl::kCameraBindingRays, waves[0].rays);
-        st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { camera.dispatch(cmd, &cam, groups(count)); });
+        camera.bind(gl::kCameraBindingStatus, camera_status);
+        st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
+            vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
+            gpu::stage_barrier(cmd);
+            camera.dispatch(cmd, &cam, groups(count));
+        });
+        // Whether the wave's rays include one that does not move along an
+        // axis: only then do the trace kernels need their code for it
+        // (kSpecStillRays in shaders/layout.h); the shade kernel says the same
+        // of the rays it writes.
+        bool wave_still = camera_status.download<uint32_t>(1)[0] != 0;
         if (options.capture) triangle_at.assign(count, gl::kNoHit);
 
         uint32_t wave_rays = count;
@@ -424,7 +440,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             // Primary rays: in pixel order, traced in bands of rows.
             const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
             const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest,
-                                                 shade_hits ? &shading : nullptr, &shaded, image_width);
+                                                 shade_hits ? &shading : nullptr, &shaded, image_width, wave_still);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;
@@ -465,16 +481,19 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 params.origin_scale = origin_scale;
                 if (shade_by_address) params.shade_triangles = gl::address(shade_tris.address());
                 st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
-                    // Both counters at a wave's first dispatch, the shadow count at each.
-                    vkCmdFillBuffer(cmd, counters.handle(), 0, first_chunk ? sizeof(gl::GpuWaveCounters) : 4, 0);
+                    // All counters at a wave's first dispatch, the shadow ones at each.
+                    vkCmdFillBuffer(cmd, counters.handle(), 0,
+                                    first_chunk ? sizeof(gl::GpuWaveCounters) : offsetof(gl::GpuWaveCounters, reflection), 0);
                     gpu::stage_barrier(cmd);
                     shade.dispatch(cmd, &params, groups(params.count));
                 });
                 first_chunk = false;
                 if (!fx.shadows) continue;
-                const uint32_t shadows = counters.download<gl::GpuWaveCounters>(1)[0].shadow;
+                const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
+                const uint32_t shadows = made.shadow;
                 if (shadows == 0) continue;
-                const double shadow_ms = tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any);
+                const double shadow_ms =
+                    tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, nullptr, nullptr, 0, made.shadow_still != 0);
                 st.shadow_ms += shadow_ms;
                 st.shadow_rays += shadows;
                 st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
@@ -494,7 +513,13 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                     resolve->dispatch(cmd, &params, groups(params.count));
                 });
             }
-            wave_rays = fx.reflections ? counters.download<gl::GpuWaveCounters>(1)[0].reflection : 0u;
+            if (fx.reflections) {
+                const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
+                wave_rays = made.reflection;
+                wave_still = made.reflection_still != 0;
+            } else {
+                wave_rays = 0;
+            }
             if (options.progress)
                 options.progress((double(tile_index) + double(depth + 1) / double(fx.max_depth + 1)) / double(tiles));
         }

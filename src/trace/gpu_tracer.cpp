@@ -1,6 +1,7 @@
 #include "trace/gpu_tracer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "gpu/embedded_shaders.h"
@@ -78,7 +79,8 @@ void GpuTracer::set_speculative(bool on) {
     if (on == speculate_) return;
     speculate_ = on;
     for (auto& by_query : pipelines_)
-        for (auto& p : by_query) p.reset();
+        for (auto& by_still : by_query)
+            for (auto& p : by_still) p.reset();
 }
 
 std::string GpuTracer::kernel_name() const {
@@ -86,13 +88,27 @@ std::string GpuTracer::kernel_name() const {
            (by_address_ ? "_by_address" : "") + (speculative() ? "_speculative" : "");
 }
 
-gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
-    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[int(variant)][query == Query::Any ? 1 : 0];
+std::vector<std::string> GpuTracer::pipelines() const {
+    static const char* const kVariants[3] = {"", " counting", " shade_hits"};
+    std::vector<std::string> names;
+    for (int v = 0; v < 3; ++v)
+        for (int q = 0; q < 2; ++q)
+            for (int still = 0; still < 2; ++still)
+                if (pipelines_[v][q][still])
+                    names.push_back(std::string(q ? "any-hit" : "closest-hit") + kVariants[v] + (still ? " still-rays" : ""));
+    return names;
+}
+
+gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool still_rays) {
+    // The grid's walk has no code for such rays to leave out: one variant.
+    if (!structure_.bvh()) still_rays = true;
+    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[int(variant)][query == Query::Any ? 1 : 0][still_rays ? 1 : 0];
     if (!p) {
         const bool counting = variant == Variant::Counting, shading = variant == Variant::Shading;
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
+        spec.push_back({gl::kSpecStillRays, still_rays ? 1u : 0u});
         // Packed wherever it fits: measured on lavapipe (dragon, fastest of 8
         // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
         // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
@@ -138,11 +154,12 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant) {
 }
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
-                       Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width) {
+                       Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width,
+                       bool still_rays) {
     if (shading && (work || query != Query::Closest))
         throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
     gpu::ComputePipeline& kernel =
-        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain);
+        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain, still_rays);
     kernel.bind(gl::kTraceBindingRays, rays);
     if (work) kernel.bind(gl::kTraceBindingWork, *work);
     if (shading) {
@@ -200,6 +217,11 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
     const size_t limit = ctx_.max_ray_buffer_bytes() / sizeof(Ray);
     const size_t chunk = std::min<size_t>({rays.size(), limit, size_t(1) << 22});
     gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer", gpu::Buffer::Access::Texels);
+    // Whether any ray does not move along an axis: the kernels without the
+    // code for such rays trace the others (kSpecStillRays, shaders/layout.h).
+    const bool still_rays = std::any_of(rays.begin(), rays.end(), [](const Ray& r) {
+        return std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir || std::fabs(r.dir.z) < gl::kStillDir;
+    });
     gpu::Buffer hit_buf(ctx_, chunk * sizeof(Hit), "the hit buffer");
     std::unique_ptr<gpu::Buffer> work_buf;
     std::vector<gl::uvec2> work;
@@ -214,7 +236,8 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
         for (double& m : ms) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time.begin(cmd);
-                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get(), nullptr, image_width);
+                record(cmd, ray_buf, hit_buf, static_cast<uint32_t>(n), query, work_buf.get(), nullptr, image_width,
+                       still_rays);
                 time.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the host reads them
             });

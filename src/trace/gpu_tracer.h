@@ -80,9 +80,12 @@ public:
     // `image_width` (non-zero): the rays are an image's primary rays in pixel
     // order, that many a row, and the kernel's lanes take them in bands of
     // rows (RangeParams::image_width in shaders/layout.h); the hits are the same.
+    // `still_rays` false: the caller knows that no ray there has |dir| below
+    // gl::kStillDir on an axis, and the BVH kernels leave out the robust box
+    // test's code for such rays (kSpecStillRays in shaders/layout.h).
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                 Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr,
-                uint32_t image_width = 0);
+                uint32_t image_width = 0, bool still_rays = true);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
@@ -119,12 +122,17 @@ public:
     bool speculative() const { return speculate_ && structure_.bvh() && ctx_.compute_votes(); }
     void set_speculative(bool on);
     // Whether the pipeline for `query` has been created (by a trace of that kind),
-    // the plain one or (`counting`) the one that counts work.
+    // the plain one or (`counting`) the one that counts work, with or without
+    // the code for rays that do not move along an axis.
     bool has_pipeline(Query query, bool counting = false) const {
-        return pipelines_[int(counting ? Variant::Counting : Variant::Plain)][query == Query::Any ? 1 : 0] != nullptr;
+        const auto& p = pipelines_[int(counting ? Variant::Counting : Variant::Plain)][query == Query::Any ? 1 : 0];
+        return p[0] != nullptr || p[1] != nullptr;
     }
-    // Whether the shading pipeline (record() with `shading`) has been created.
-    bool has_shading_pipeline() const { return pipelines_[int(Variant::Shading)][0] != nullptr; }
+    // The pipelines created so far, in words: "closest-hit", "any-hit",
+    // "closest-hit shade_hits" (record() with `shading`), "... counting", each
+    // followed by " still-rays" where it has the code for rays that do not
+    // move along an axis (always for the grid, whose walk has no such code).
+    std::vector<std::string> pipelines() const;
 
 private:
     gpu::Context& ctx_;
@@ -139,8 +147,8 @@ private:
     bool by_address_ = false;
     bool packed_stack_ = false;
     bool speculate_ = true;
-    gpu::ComputePipeline& pipeline(Query query, Variant variant);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2];  // by Variant, Query
+    gpu::ComputePipeline& pipeline(Query query, Variant variant, bool still_rays);
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2][2];  // by Variant, Query, still rays
 };
 
 }  // namespace canopy

@@ -23,6 +23,8 @@
 
 layout(constant_id = kSpecTriangleTest) const uint kTriangleTest = kTriangleWatertight;
 layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
+// The box test with its code for rays that do not move along an axis (layout.h).
+layout(constant_id = kSpecStillRays) const bool kStillRays = true;
 layout(constant_id = kSpecOriginMethod) const uint kOriginMethod = kOriginByOffset;
 layout(constant_id = kSpecOriginEpsilon) const float kOriginEpsilon = 1e-4;
 
