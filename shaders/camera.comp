@@ -23,6 +23,6 @@ void main() {
     rays[i].dir = dir;
     // A ray that does not move along an axis (an axis-aligned view's centre
     // row or column): the trace kernels need their code for it (layout.h).
-    if (any(lessThan(abs(dir), vec3(kStillDir)))) atomicOr(still, 1u);
+    if (still_axis(dir)) atomicOr(still, 1u);
     rays[i].tmax = uintBitsToFloat(0x7F800000u);  // +inf
 }

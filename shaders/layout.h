@@ -205,6 +205,16 @@ CANOPY_CONST(uint, kSpecShadeHits, 12u);
 // the rays it uploads; only then is the variant with that code used.
 CANOPY_CONST(uint, kSpecStillRays, 13u);
 CANOPY_CONST(float, kStillDir, 1e-20f);
+#ifdef __cplusplus
+// The axes along which a ray with direction d does not move, and whether it
+// has one (src/accel/ray.h: the same for a host Ray).
+inline bool still_axis(const vec3& d) {
+    return (d.x < 0 ? -d.x : d.x) < kStillDir || (d.y < 0 ? -d.y : d.y) < kStillDir || (d.z < 0 ? -d.z : d.z) < kStillDir;
+}
+#else
+bvec3 still_axes(vec3 d) { return lessThan(abs(d), vec3(kStillDir)); }
+bool still_axis(vec3 d) { return any(still_axes(d)); }
+#endif
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
 CANOPY_CONST(uint, kTriangleWatertight, 1u);
 CANOPY_CONST(uint, kBoxPlain, 0u);

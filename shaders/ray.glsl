@@ -51,7 +51,7 @@ RayPrep prepare_ray(vec3 org, vec3 dir, float tmin, float tmax) {
     // treats them as an inclusive containment test (the inverse stays finite).
     // Without such rays in the dispatch (kStillRays false), none is marked and
     // the box test's code for them folds away.
-    r.still = robust && kStillRays ? lessThan(abs(dir), vec3(kStillDir)) : bvec3(false);
+    r.still = robust && kStillRays ? still_axes(dir) : bvec3(false);
     r.any_still = any(r.still);
     r.inv_dir = 1.0 / mix(dir, vec3(1.0), r.still);
     r.org_inv = org * r.inv_dir;

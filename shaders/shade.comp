@@ -119,7 +119,7 @@ void main() {
                         shadow_light[j] = vec4(c, 0.0);
                         // Rays that do not move along an axis need the trace
                         // kernels' code for them (layout.h, kSpecStillRays).
-                        if (any(lessThan(abs(dir), vec3(kStillDir)))) atomicOr(counters.shadow_still, 1u);
+                        if (still_axis(dir)) atomicOr(counters.shadow_still, 1u);
                         ++j;
                     }
                     shadow_count = wanted;
@@ -137,7 +137,7 @@ void main() {
                 next_rays[j].tmin = spawn_tmin(r);
                 next_rays[j].dir = r;
                 next_rays[j].tmax = kInfinity;
-                if (any(lessThan(abs(r), vec3(kStillDir)))) atomicOr(counters.reflection_still, 1u);
+                if (still_axis(r)) atomicOr(counters.reflection_still, 1u);
                 next_paths[j].weight = w;
                 next_paths[j].pixel = pixel;
             }

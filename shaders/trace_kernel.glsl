@@ -91,7 +91,7 @@ void main() {
     // The one-wave render (kShadeHits) needs no hits, only the mark of an
     // unfinished ray (the host then traces the tile again without shading):
     // skipping the 16-byte store cut its cost over the primary rays alone by
-    // about a quarter (README).
+    // about a third (README).
     if (!kShadeHits || id == kIncomplete)
         hit_words[i] = uvec4(floatBitsToUint(t), id, floatBitsToUint(u), floatBitsToUint(v));
     // An unfinished ray's counts are partial: the host replaces them.

@@ -483,9 +483,7 @@ TEST_P(GpuTracerTest, KernelsForRaysThatDoNotMoveAlongAnAxisOnlyWhereThereAreSom
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.1f, 91, 0);
     std::vector<Ray> rays = test::mixed_rays(soup, 20000, 92);
-    for (const Ray& r : rays)
-        ASSERT_FALSE(std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir ||
-                     std::fabs(r.dir.z) < gl::kStillDir);
+    for (const Ray& r : rays) ASSERT_FALSE(gl::still_axis(r.dir));
     GpuTracer gpu(*ctx_, soup, GetParam());
     CpuTracer cpu(gpu.structure());
     const auto expect_cpu_hits = [&](Query q, const char* what) {

@@ -436,8 +436,7 @@ TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
                 const std::vector<Hit> c = cpu.trace(w.rays, any ? Query::Any : Query::Closest);
                 for (size_t i = 0; i < w.rays.size(); ++i) {
                     const Ray& r = w.rays[i];
-                    still += std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir ||
-                             std::fabs(r.dir.z) < gl::kStillDir;
+                    still += gl::still_axis(r.dir);
                     differ += any ? is_hit(c[i]) != is_hit(w.hits[i]) || c[i].triangle != w.hits[i].triangle
                                   : std::memcmp(&c[i], &w.hits[i], sizeof(Hit)) != 0;
                 }

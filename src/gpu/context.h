@@ -90,7 +90,7 @@ public:
     const std::vector<std::string>& messages() const { return messages_; }
     bool has_timestamps() const { return timestamp_bits_ > 0; }
     // Whether compute shaders have subgroup votes (subgroupAll: the BVH
-    // kernels' speculative traversal, shaders/layout.h kSpecSpeculative).
+    // kernels' speculative traversal, shaders/traverse_bvh.glsl).
     bool compute_votes() const { return compute_votes_; }
     // Whether a scene buffer of `bytes` goes by device address: it exceeds
     // maxStorageBufferRange, or ContextOptions::force_by_address.

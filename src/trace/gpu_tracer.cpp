@@ -219,9 +219,7 @@ std::vector<double> GpuTracer::time_trace(std::span<const Ray> rays, Query query
     gpu::Buffer ray_buf(ctx_, chunk * sizeof(Ray), "the ray buffer", gpu::Buffer::Access::Texels);
     // Whether any ray does not move along an axis: the kernels without the
     // code for such rays trace the others (kSpecStillRays, shaders/layout.h).
-    const bool still_rays = std::any_of(rays.begin(), rays.end(), [](const Ray& r) {
-        return std::fabs(r.dir.x) < gl::kStillDir || std::fabs(r.dir.y) < gl::kStillDir || std::fabs(r.dir.z) < gl::kStillDir;
-    });
+    const bool still_rays = std::any_of(rays.begin(), rays.end(), [](const Ray& r) { return gl::still_axis(r.dir); });
     gpu::Buffer hit_buf(ctx_, chunk * sizeof(Hit), "the hit buffer");
     std::unique_ptr<gpu::Buffer> work_buf;
     std::vector<gl::uvec2> work;
