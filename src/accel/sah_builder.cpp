@@ -22,6 +22,7 @@
 #include <atomic>
 #include <bit>
 #include <memory>
+#include <stdexcept>
 #include <type_traits>
 
 #include <immintrin.h>
@@ -64,14 +65,21 @@ struct Box {
 };
 
 // A primitive reference in 32 aligned bytes: the box, with the triangle id in
-// the bits of lane 3 of lo (ids < 2^28 are never NaN patterns, and lane 3
-// never takes part in a decision).
+// the bits of lane 3 of lo. Lane 3 never takes part in a decision, but it does
+// go through every add, subtract, multiply, min and max of the boxes, so its
+// bits must be an ordinary float: the id alone would be a denormal (below
+// 2^23), which costs a microcode assist in each of those operations (the
+// binning ran at twice its time, measured). With bit 30 set, an id < 2^28
+// reads as a positive normal float (exponent 128-159), never NaN or infinity.
 struct alignas(32) PrimRef {
+    static constexpr uint32_t kIdTag = 1u << 30, kIdMask = (1u << 28) - 1;
     __m128 lo, hi;
     PrimRef() = default;
     PrimRef(const Aabb& b, uint32_t id)
-        : lo(_mm_setr_ps(b.lo.x, b.lo.y, b.lo.z, std::bit_cast<float>(id))), hi(_mm_setr_ps(b.hi.x, b.hi.y, b.hi.z, 0.0f)) {}
-    uint32_t id() const { return static_cast<uint32_t>(_mm_cvtsi128_si32(_mm_shuffle_epi32(_mm_castps_si128(lo), 3))); }
+        : lo(_mm_setr_ps(b.lo.x, b.lo.y, b.lo.z, std::bit_cast<float>(id | kIdTag))), hi(_mm_setr_ps(b.hi.x, b.hi.y, b.hi.z, 0.0f)) {}
+    uint32_t id() const {
+        return static_cast<uint32_t>(_mm_cvtsi128_si32(_mm_shuffle_epi32(_mm_castps_si128(lo), 3))) & kIdMask;
+    }
     __m128 center2() const { return _mm_add_ps(lo, hi); }  // twice the centroid: no halving
 };
 
@@ -158,6 +166,7 @@ public:
         config_.bins = std::clamp(config_.bins, 2, kMaxBins);
         config_.max_leaf_size = std::max(config_.max_leaf_size, 1);
         const size_t n = soup.size();
+        if (n > size_t{PrimRef::kIdMask} + 1) throw std::length_error("SAH builder: more than 2^28 triangles");
         // Uninitialised: every reference is written by run(), and of the 2n - 1
         // node slots a tree may need only those handed out are ever written.
         refs_ = allocate_uninitialised<PrimRef>(std::max<size_t>(n, 1));
