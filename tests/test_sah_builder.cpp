@@ -91,6 +91,67 @@ TEST(SahBuilder, DepthStaysWithinTheStackForDegenerateInput) {
     EXPECT_LE(flat.depth, int(gl::kStackSize));
 }
 
+// Triangles under a subtree, counted by walking it.
+uint32_t subtree_count(const Bvh& bvh, uint32_t node) {
+    const BvhNode& n = bvh.nodes[node];
+    return n.is_leaf() ? n.count : subtree_count(bvh, n.first) + subtree_count(bvh, n.first + 1);
+}
+
+TEST(SahBuilder, SmallNodesTakeTheBestSplitOfEveryAxisOrder) {
+    // A node of at most 16 triangles is split by a full sweep: its children's
+    // cost must be the least over every boundary of the triangles ordered by
+    // centroid on each axis, found here by sorting and trying them all.
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<float> pos(-5.0f, 5.0f), size(0.01f, 2.0f);
+    int trees = 0;
+    for (int n = 2; n <= 16; ++n)
+        for (int rep = 0; rep < 20; ++rep) {
+            TriangleSoup soup;
+            for (int i = 0; i < n; ++i) {
+                const glm::vec3 a(pos(rng), pos(rng), pos(rng));
+                soup.add(a, a + glm::vec3(size(rng), 0, 0), a + glm::vec3(0, size(rng), size(rng)), 0);
+            }
+            SahBuilder::Config config;
+            config.max_leaf_size = 1;  // the root must split
+            const Bvh bvh = SahBuilder::build(soup, config);
+            test::check_well_formed(bvh, soup, 1);
+            const BvhNode& root = bvh.nodes[0];
+            ASSERT_FALSE(root.is_leaf());
+            const double got = double(bvh.nodes[root.first].box.area()) * subtree_count(bvh, root.first) +
+                               double(bvh.nodes[root.first + 1].box.area()) * subtree_count(bvh, root.first + 1);
+            double best = 1e300;
+            for (int axis = 0; axis < 3; ++axis) {
+                std::vector<Aabb> boxes;
+                for (const Triangle& t : soup.triangles) boxes.push_back(t.bounds());
+                std::sort(boxes.begin(), boxes.end(), [axis](const Aabb& a, const Aabb& b) {
+                    return a.lo[axis] + a.hi[axis] < b.lo[axis] + b.hi[axis];
+                });
+                for (int k = 1; k < n; ++k) {
+                    Aabb l, r;
+                    for (int i = 0; i < k; ++i) l.grow(boxes[i]);
+                    for (int i = k; i < n; ++i) r.grow(boxes[i]);
+                    best = std::min(best, double(l.area()) * k + double(r.area()) * (n - k));
+                }
+            }
+            EXPECT_NEAR(got, best, 1e-5 * best) << n << " triangles, draw " << rep;
+            ++trees;
+        }
+    EXPECT_EQ(trees, 15 * 20);
+}
+
+TEST(SahBuilder, SmallNodeOfIdenticalTrianglesSplits) {
+    // Copies share one centroid: the sweep must still cut them (there is no
+    // better split, but a node over the leaf size may not stay a leaf).
+    for (int n : {2, 9, 16}) {
+        TriangleSoup soup;
+        for (int i = 0; i < n; ++i) soup.add(glm::vec3(-1, -2, -3), glm::vec3(1, -2, -3), glm::vec3(-1, 2, -3), 0);
+        SahBuilder::Config config;
+        config.max_leaf_size = 1;
+        const Bvh bvh = SahBuilder::build(soup, config);
+        test::check_well_formed(bvh, soup, 1);
+    }
+}
+
 TEST(SahBuilder, SingleTriangleIsARootLeaf) {
     TriangleSoup soup;
     soup.add(glm::vec3(0, 0, 0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
