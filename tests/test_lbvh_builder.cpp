@@ -171,6 +171,52 @@ TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
     }
 }
 
+TEST(LbvhBuilder, CodesSharingTheirHighBitsSortByTheirLowBits) {
+    // The sort orders the high bits of the codes (10 per axis) over the whole
+    // array and then each run of codes sharing them where it lies: short runs
+    // by insertion, long ones by a radix sort of their own, runs straddling
+    // the parallel ranges. Clusters far smaller than 1/1024 of the centroid
+    // box give such runs (5 to 200 triangles, in random order; some exact
+    // copies), and 40,000 triangles give the top sort several chunks.
+    TriangleSoup soup;
+    std::mt19937_64 rng(91);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    std::uniform_int_distribution<int> size(5, 200);
+    struct Tri {
+        glm::vec3 a, b, c;
+    };
+    std::vector<Tri> tris;
+    while (tris.size() < 40000) {
+        const glm::vec3 centre(unit(rng), unit(rng), unit(rng));
+        const int count = size(rng);
+        for (int i = 0; i < count; ++i) {
+            auto near = [&] { return centre + 1e-5f * glm::vec3(unit(rng), unit(rng), unit(rng)); };
+            const Tri t{near(), near(), near()};
+            tris.push_back(t);
+            if (i % 9 == 0) tris.push_back(t);
+        }
+    }
+    std::shuffle(tris.begin(), tris.end(), rng);
+    for (const Tri& t : tris) soup.add(t.a, t.b, t.c, 0);
+    soup.add(glm::vec3(-1.0f), glm::vec3(-1.0f), glm::vec3(-1.0f), 0);  // the centroid box: [-1, 2]^3
+    soup.add(glm::vec3(2.0f), glm::vec3(2.0f), glm::vec3(2.0f), 0);
+
+    const std::vector<uint64_t> codes = reference_morton(soup);
+    std::vector<uint32_t> expected(soup.size());
+    std::iota(expected.begin(), expected.end(), 0u);
+    std::stable_sort(expected.begin(), expected.end(), [&](uint32_t a, uint32_t b) { return codes[a] < codes[b]; });
+    size_t shared = 0;
+    for (size_t i = 1; i < expected.size(); ++i) shared += codes[expected[i]] >> 33 == codes[expected[i - 1]] >> 33;
+    EXPECT_GT(shared, soup.size() / 2) << "the clusters must share their high bits";
+
+    LbvhBuilder::Config config;
+    config.collapse_leaves = false;
+    const Bvh bvh = LbvhBuilder::build(soup, config);
+    check_well_formed(bvh, soup, config);
+    EXPECT_EQ(std::vector<uint32_t>(bvh.prim_indices.begin(), bvh.prim_indices.end()), expected);
+    EXPECT_EQ(in_order(bvh), expected);
+}
+
 TEST(LbvhBuilder, RadixTreeSplitsAtTheHighestDifferingBit) {
     // Point-like triangles on the x axis at cells 0, 1, 2^20, 2^20 + 1 and 2^21 - 1
     // (the last one fixes the grid: cell size 1; x is the top bit of each

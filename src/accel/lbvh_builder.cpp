@@ -6,12 +6,16 @@
 //    q = min(2^21 - 1, floor((c - lo) * (2^21 / extent))) in float; an axis of
 //    zero (or non-finite) centroid extent quantises to 0 instead of dividing.
 //    The three 21-bit cells interleave (x highest) into a 63-bit Morton code.
-// 2. An LSD radix sort of (code, id) pairs, 11-bit digits (6 passes over 63
-//    bits); a pass whose digit is the same for every key is skipped. Each pass
-//    is stable, and ids start in order, so equal codes end up ordered by id.
-//    Above kParallelSort keys, the histograms and scatters run per chunk in
-//    parallel (chunk-major offsets keep the scatter stable). Keys and ids are
-//    separate arrays; the sorted ids are Bvh::prim_indices.
+// 2. A sort of (code, id) pairs: an LSD radix sort, 11-bit digits, over the
+//    top 30 bits only (3 passes instead of 6; a pass whose digit is the same
+//    for every key is skipped), then each run of codes sharing those bits
+//    sorted by the rest where it lies, in parallel (runs are short: few
+//    triangles share a 1/1024 cell of the centroid box; insertion, or the same
+//    radix sort for a long run such as a tiny dense mesh in a huge box gives).
+//    Every step is stable and ids start in order, so equal codes end up
+//    ordered by id. Above kParallelSort keys, the histograms and scatters run
+//    per chunk in parallel (chunk-major offsets keep the scatter stable). Keys
+//    and ids are separate arrays; the sorted ids are Bvh::prim_indices.
 // 3. The binary radix tree over the sorted keys, every internal node i in
 //    [0, n-2] independently (tbb::parallel_for): direction from delta(i, i+1)
 //    vs delta(i, i-1), range end by exponential then binary search, split by
@@ -49,8 +53,8 @@
 // kept in the sort's buffer, sorted ids sorted straight into prim_indices; and
 // the large scratch arrays ask for transparent huge pages (Linux, madvise
 // mode), one fault per 2 MiB; the sort's scratch ids become the leaves'
-// parent array. The bottom-up pass
-// prefetches the triangles of the leaves a few ahead, as it reads them at random.
+// parent array. The bottom-up pass and the emission prefetch the triangles of
+// the leaves a few ahead, as they read them at random.
 #include "accel/lbvh_builder.h"
 
 #include "accel/large_alloc.h"
@@ -122,10 +126,11 @@ uint64_t spread_bits(uint64_t x) {
     return x;
 }
 
-// Stable LSD radix sort of n (63-bit key, id) pairs held in keys[0], ids[0];
+// Stable LSD radix sort of n (63-bit key, id) pairs held in keys[0], ids[0]
+// by the key's digits [first_digit, kDigits) (bits 11 * first_digit up);
 // keys[1], ids[1] are scratch of the same size. Returns which of the two
 // buffers holds the result.
-int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
+int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n, int first_digit) {
     const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
     const size_t chunks = n < kParallelSort ? 1 : std::min<size_t>(size_t(2) * threads, n / 8192);
     auto chunk_begin = [&](size_t c) { return n * c / chunks; };
@@ -143,13 +148,13 @@ int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
         uint32_t* h = hist.data() + c * kDigits * kBuckets;
         const uint64_t* k = keys[0];
         for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i)
-            for (int d = 0; d < kDigits; ++d) ++h[d * kBuckets + ((k[i] >> (d * kDigitBits)) & (kBuckets - 1))];
+            for (int d = first_digit; d < kDigits; ++d) ++h[d * kBuckets + ((k[i] >> (d * kDigitBits)) & (kBuckets - 1))];
     });
 
     int src = 0;
     bool first_pass = true;
     std::vector<uint32_t> offsets(chunks * kBuckets);
-    for (int d = 0; d < kDigits; ++d) {
+    for (int d = first_digit; d < kDigits; ++d) {
         // A digit equal for all keys orders nothing: skip its pass.
         bool all_same = false;
         for (int b = 0; b < kBuckets; ++b) {
@@ -190,6 +195,71 @@ int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
             }
         });
         src = 1 - src;
+    }
+    return src;
+}
+
+// Sorts n (63-bit key, id) pairs held in keys[0], ids[0] by key, equal keys
+// by id (ids[0] holds 0 .. n-1 in order); keys[1], ids[1] are scratch. The
+// sorted ids end in ids[0]; returns which buffer holds the sorted keys.
+// Radix passes over the high digits only (kHighDigits of them: the bits above
+// kLowBits, 10 per axis of the Morton code), which order all but the keys
+// that share those bits; such runs are short, as few triangles share a cell
+// of 1/1024 of the centroid box in every axis, and each is then sorted by
+// its low bits where it lies (insertion, or the same radix sort where long,
+// as in a tiny dense mesh in a huge box), in cache, in parallel. Half the
+// passes over the whole array of a full radix sort.
+constexpr int kHighDigits = 3;
+constexpr int kLowBits = (kDigits - kHighDigits) * kDigitBits;  // 33
+constexpr size_t kInsertionRun = 32;  // longer runs of equal high bits take the radix sort
+
+int sort_keys(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
+    const int src = radix_sort(keys, ids, n, kDigits - kHighDigits);
+    uint64_t* const k = keys[src];
+    uint32_t* const v = ids[src];
+    auto high = [&](size_t i) { return k[i] >> kLowBits; };
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
+        // The runs that start in r (one may reach beyond it).
+        size_t i = r.begin();
+        while (i > 0 && i < r.end() && high(i) == high(i - 1)) ++i;
+        while (i < r.end()) {
+            size_t e = i + 1;
+            bool sorted = true;
+            while (e < n && high(e) == high(i)) {
+                sorted = sorted && k[e] >= k[e - 1];
+                ++e;
+            }
+            const size_t len = e - i;
+            if (sorted) {
+                // Nothing to do: equal keys are already in id order.
+            } else if (len <= kInsertionRun) {
+                // Stable: an element moves only past greater keys.
+                for (size_t a = i + 1; a < e; ++a) {
+                    const uint64_t key = k[a];
+                    const uint32_t id = v[a];
+                    size_t b = a;
+                    for (; b > i && k[b - 1] > key; --b) {
+                        k[b] = k[b - 1];
+                        v[b] = v[b - 1];
+                    }
+                    k[b] = key;
+                    v[b] = id;
+                }
+            } else {
+                uint64_t* run_keys[2] = {k + i, keys[1 - src] + i};
+                uint32_t* run_ids[2] = {v + i, ids[1 - src] + i};
+                if (radix_sort(run_keys, run_ids, len, 0) == 1) {
+                    std::memcpy(run_keys[0], run_keys[1], len * sizeof(uint64_t));
+                    std::memcpy(run_ids[0], run_ids[1], len * sizeof(uint32_t));
+                }
+            }
+            i = e;
+        }
+    });
+    if (src == 1) {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<size_t>& r) {
+            std::memcpy(ids[0] + r.begin(), ids[1] + r.begin(), r.size() * sizeof(uint32_t));
+        });
     }
     return src;
 }
@@ -242,6 +312,11 @@ public:
 
 private:
     Box leaf_box(uint32_t sorted) const { return bounds(soup_.triangles[order_[sorted]]); }
+    void prefetch_triangle(uint32_t sorted) const {
+        const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[sorted]]);
+        __builtin_prefetch(t);
+        __builtin_prefetch(t + sizeof(Triangle) - 1);
+    }
 
     // Steps 1 and 2: Morton codes, sorted into codes_; `order` receives the
     // sorted ids.
@@ -291,12 +366,7 @@ private:
                 ids[0][i] = static_cast<uint32_t>(i);
             }
         });
-        const int result = radix_sort(keys, ids, n);
-        if (result == 1) {
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<size_t>& r) {
-                std::memcpy(ids[0] + r.begin(), ids[1] + r.begin(), r.size() * sizeof(uint32_t));
-            });
-        }
+        const int result = sort_keys(keys, ids, n);
         codes_ = keys[result];
         key_buf_[1 - result].reset();
     }
@@ -366,11 +436,7 @@ private:
             for (size_t leaf = r.begin(); leaf != r.end(); ++leaf) {
                 // The leaves' triangles are read in random order: fetch a few
                 // leaves ahead so the misses overlap.
-                if (leaf + kPrefetch < r.end()) {
-                    const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[leaf + kPrefetch]]);
-                    __builtin_prefetch(t);
-                    __builtin_prefetch(t + sizeof(Triangle) - 1);
-                }
+                if (leaf + kPrefetch < r.end()) prefetch_triangle(uint32_t(leaf + kPrefetch));
                 for (uint32_t p = leaf_parent_[leaf]; p != kNone; p = nodes_[p].parent) {
                     Node& node = nodes_[p];
                     if (std::atomic_ref<uint32_t>(node.visits).fetch_add(1, std::memory_order_acq_rel) == 0)
@@ -474,7 +540,10 @@ private:
     // The subtree as the radix tree and the collapse decisions have it.
     void emit_as_built(uint32_t ref, uint32_t at, uint32_t next) {
         if (ref & kLeafBit) {
+            // Depth first, the leaves come in sorted order, their triangles
+            // at random: fetch the one a few leaves ahead.
             const uint32_t i = ref & ~kLeafBit;
+            if (i + kPrefetch < n_) prefetch_triangle(i + kPrefetch);
             out_[at] = BvhNode{to_aabb(leaf_box(i)), i, 1};
             return;
         }
