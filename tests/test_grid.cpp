@@ -328,6 +328,16 @@ TEST(GridBuilder, FlattenedLayout) {
         EXPECT_EQ(flat.triangles[i].v2.y, soup.triangles[i].v[2].y);
     }
     EXPECT_EQ(flat.bytes(), sizeof(h) + flat.data.size() * 4 + flat.triangles.size() * sizeof(gl::GpuTriangle));
+
+    // Taking the grid's storage (build_structure's way) gives the same layout.
+    Grid taken = grid;
+    const FlatGrid moved = flatten_grid(std::move(taken), soup);
+    EXPECT_EQ(moved.data, flat.data);
+    EXPECT_EQ(std::memcmp(&moved.header, &flat.header, sizeof(h)), 0);
+    ASSERT_EQ(moved.triangles.size(), flat.triangles.size());
+    EXPECT_EQ(std::memcmp(moved.triangles.data(), flat.triangles.data(), flat.triangles.size() * sizeof(gl::GpuTriangle)), 0);
+    const FlatGrid built = flatten_grid(GridBuilder::build(soup), soup);
+    EXPECT_EQ(built.data, flat.data);
 }
 
 // --- Traversal. ---

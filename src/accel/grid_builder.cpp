@@ -417,7 +417,10 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
         for (const Pair& p : spill[ci]) bucketed[o[p.cell >> low_bits]++] = p;
     });
     resize_huge(grid.refs, total);
-    resize_huge(grid.cell_start, cells + 1);
+    // Room for the refs after the offsets: flatten_grid(Grid&&) appends them
+    // and takes this storage as the GPU layout.
+    reserve_huge(grid.cell_start, cells + 1 + total);
+    grid.cell_start.resize(cells + 1);
     grid.cell_start[cells] = uint32_t(total);
     const uint32_t low_mask = (1u << low_bits) - 1u;
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, high_buckets, 1), [&](const tbb::blocked_range<uint32_t>& r) {
@@ -442,7 +445,10 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     return grid;
 }
 
-FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
+namespace {
+
+// The header and the triangles; the caller fills flat.data.
+FlatGrid flat_header_and_triangles(const Grid& grid, const TriangleSoup& soup) {
     FlatGrid flat;
     gl::GpuGridHeader& h = flat.header;
     const CellPlanes planes(grid.bounds, grid.res);
@@ -454,11 +460,6 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
     h.res_y = uint32_t(grid.res.y);
     h.res_z = uint32_t(grid.res.z);
     h.cell_count = uint32_t(grid.cell_count());
-    // Appended rather than resized and copied over: one pass over the memory
-    // instead of zeroing it first.
-    reserve_huge(flat.data, grid.cell_start.size() + grid.refs.size());
-    flat.data.insert(flat.data.end(), grid.cell_start.begin(), grid.cell_start.end());
-    flat.data.insert(flat.data.end(), grid.refs.begin(), grid.refs.end());
     resize_huge(flat.triangles, soup.size());
     tbb::parallel_for(size_t(0), soup.size(), [&](size_t i) {
         const Triangle& t = soup.triangles[i];
@@ -470,6 +471,28 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
         g.material = soup.material_of(i);
         g.pad2 = 0;
     });
+    return flat;
+}
+
+}  // namespace
+
+FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
+    FlatGrid flat = flat_header_and_triangles(grid, soup);
+    // Appended rather than resized and copied over: one pass over the memory
+    // instead of zeroing it first.
+    reserve_huge(flat.data, grid.cell_start.size() + grid.refs.size());
+    flat.data.insert(flat.data.end(), grid.cell_start.begin(), grid.cell_start.end());
+    flat.data.insert(flat.data.end(), grid.refs.begin(), grid.refs.end());
+    return flat;
+}
+
+FlatGrid flatten_grid(Grid&& grid, const TriangleSoup& soup) {
+    FlatGrid flat = flat_header_and_triangles(grid, soup);
+    // Within the capacity the builder reserved, so no reallocation (and
+    // were there one, the result would still be right).
+    grid.cell_start.insert(grid.cell_start.end(), grid.refs.begin(), grid.refs.end());
+    flat.data = std::move(grid.cell_start);
+    grid = Grid{};
     return flat;
 }
 

@@ -57,6 +57,10 @@ struct FlatGrid {
 };
 
 FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup);
+// The same, taking the grid's storage instead of copying it: GridBuilder
+// reserves cell_start for the refs too, so they are appended in place and
+// the offsets, the larger part, are not copied at all.
+FlatGrid flatten_grid(Grid&& grid, const TriangleSoup& soup);
 
 // 3D-DDA closest (or any) hit over the flattened grid: the algorithm of
 // shaders/traverse_grid.glsl, operation by operation.

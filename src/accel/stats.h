@@ -28,6 +28,6 @@ struct StructureStats {
 double sah_cost(const Bvh& bvh, double traversal_cost = 1.0, double triangle_cost = 1.0);
 
 StructureStats bvh_stats(const std::string& name, const Bvh& bvh, const FlatBvh& flat, double build_ms);
-StructureStats grid_stats(const std::string& name, const Grid& grid, const FlatGrid& flat, double build_ms);
+StructureStats grid_stats(const std::string& name, const FlatGrid& flat, double build_ms);
 
 }  // namespace canopy

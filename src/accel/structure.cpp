@@ -98,11 +98,10 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
             break;
         }
         case Accel::Grid: {
-            const Grid grid = GridBuilder::build(soup, options.grid);
-            FlatGrid flat = flatten_grid(grid, soup);
+            FlatGrid flat = flatten_grid(GridBuilder::build(soup, options.grid), soup);
             restore_ids(flat.triangles);
             const double ms = ms_between(start, std::chrono::steady_clock::now());
-            s.stats = grid_stats("grid", grid, flat, ms);
+            s.stats = grid_stats("grid", flat, ms);
             s.flat = std::move(flat);
             break;
         }
