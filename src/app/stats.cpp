@@ -2,7 +2,9 @@
 // build and hold, and how good it is, beside Embree's builds in the same run.
 #include <cstdio>
 #include <fstream>
+#include <functional>
 #include <sstream>
+#include <vector>
 
 #include "app/commands.h"
 #include "util/output_file.h"
@@ -28,14 +30,19 @@ std::string to_json(const std::string& scene, size_t triangles, const std::vecto
     return o.str();
 }
 
-// The best of `repeat` builds: the machine is shared, the minimum is the
+// The best of `repeat` builds of each row, the rows built in turn (one build
+// of each, then the next round): the machine is shared and its speed drifts
+// over seconds, so each row's fastest build comes from the same stretch of
+// time as the others', and their ratios are of one run; the minimum is the
 // figure least disturbed by others.
-template <class F>
-StructureStats best_of(int repeat, F build) {
-    StructureStats best = build();
+std::vector<StructureStats> best_of_interleaved(int repeat, const std::vector<std::function<StructureStats()>>& builds) {
+    std::vector<StructureStats> best;
+    for (const auto& build : builds) best.push_back(build());
     for (int i = 1; i < repeat; ++i) {
-        StructureStats s = build();
-        if (s.build_ms < best.build_ms) best = s;
+        for (size_t k = 0; k < builds.size(); ++k) {
+            StructureStats s = builds[k]();
+            if (s.build_ms < best[k].build_ms) best[k] = std::move(s);
+        }
     }
     return best;
 }
@@ -73,15 +80,13 @@ void add_stats_command(CLI::App& app) {
             const Accel a = args->structure.accel_enum();
             ours = a == Accel::Embree ? std::vector<Accel>{} : std::vector<Accel>{a};
         }
-        std::vector<StructureStats> rows;
-        for (Accel a : ours)
-            rows.push_back(best_of(args->repeat, [&] { return build_structure(soup, a, options).stats; }));
+        std::vector<std::function<StructureStats()>> builds;
+        for (Accel a : ours) builds.push_back([&, a] { return build_structure(soup, a, options).stats; });
         for (auto [q, name] : {std::pair{RTC_BUILD_QUALITY_LOW, "embree-low"}, std::pair{RTC_BUILD_QUALITY_MEDIUM, "embree-medium"},
                                std::pair{RTC_BUILD_QUALITY_HIGH, "embree-high"}})
-            rows.push_back(best_of(args->repeat, [&] { return embree_scene_stats(soup, q, name); }));
-        rows.push_back(best_of(args->repeat, [&] {
-            return embree_bvh2_stats(soup, RTC_BUILD_QUALITY_MEDIUM, options.sah.max_leaf_size);
-        }));
+            builds.push_back([&, q, name] { return embree_scene_stats(soup, q, name); });
+        builds.push_back([&] { return embree_bvh2_stats(soup, RTC_BUILD_QUALITY_MEDIUM, options.sah.max_leaf_size); });
+        const std::vector<StructureStats> rows = best_of_interleaved(args->repeat, builds);
         const StructureStats* medium = nullptr;
         const StructureStats* bvh2 = nullptr;
         for (const StructureStats& s : rows) {
