@@ -24,8 +24,9 @@
 // buckets of 2^low_bits consecutive cells (offsets from the histograms' prefix
 // sums), then each bucket is counted and scattered by the low bits in cache,
 // writing its cells' cell_start and their refs, ascending by triangle id.
-// Fresh memory is costly (a page fault per 4 KiB): the scratch arrays come from
-// accel/large_alloc.h, and the std::vector outputs ask for huge pages too.
+// Fresh memory is costly (a page fault per 4 KiB): the scratch arrays and the
+// outputs come from accel/large_alloc.h (huge pages, and no zeroing pass
+// before the parallel writes).
 // Most triangles need no full test: one whose box spans a single cell in two
 // axes overlaps every cell of its range, a cell holding a vertex overlaps, and
 // where one axis spans a single cell the test is 2D (3 edge axes).
@@ -39,10 +40,6 @@
 #include <cstdlib>
 #include <memory>
 #include <stdexcept>
-
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -169,27 +166,6 @@ struct SatAxes {
         return false;
     }
 };
-
-// Reserves a std::vector's storage (fresh), asking for transparent
-// huge pages on the 2 MiB-aligned part of it: the output layouts are plain
-// std::vectors, and their 4 KiB page faults cost more than filling them.
-template <class T>
-void reserve_huge(std::vector<T>& v, size_t n) {
-    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
-    // 2 MiB of slack, so that the end of the used part lies on a huge page.
-    v.reserve(n * sizeof(T) >= kHuge ? n + kHuge / sizeof(T) : n);
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-    const uintptr_t begin = (reinterpret_cast<uintptr_t>(v.data()) + kHuge - 1) & ~(kHuge - 1);
-    const uintptr_t end = (reinterpret_cast<uintptr_t>(v.data() + v.capacity())) & ~(kHuge - 1);
-    if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
-#endif
-}
-
-template <class T>
-void resize_huge(std::vector<T>& v, size_t n) {
-    reserve_huge(v, n);
-    v.resize(n);
-}
 
 // Rounds half up, like pbrt's Round2Int.
 int round_to_int(double x) { return int(std::floor(x + 0.5)); }
@@ -416,10 +392,11 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
         for (size_t k = 0; k < pool_used[ci]; ++k) bucketed[o[in[k].cell >> low_bits]++] = in[k];
         for (const Pair& p : spill[ci]) bucketed[o[p.cell >> low_bits]++] = p;
     });
-    resize_huge(grid.refs, total);
-    // Room for the refs after the offsets: flatten_grid(Grid&&) appends them
-    // and takes this storage as the GPU layout.
-    reserve_huge(grid.cell_start, cells + 1 + total);
+    // Every element written below (LargeVector: not zeroed first). Room for
+    // the refs after the offsets: flatten_grid(Grid&&) appends them and takes
+    // this storage as the GPU layout.
+    grid.refs.resize(total);
+    grid.cell_start.reserve(cells + 1 + total);
     grid.cell_start.resize(cells + 1);
     grid.cell_start[cells] = uint32_t(total);
     const uint32_t low_mask = (1u << low_bits) - 1u;
@@ -460,7 +437,7 @@ FlatGrid flat_header_and_triangles(const Grid& grid, const TriangleSoup& soup) {
     h.res_y = uint32_t(grid.res.y);
     h.res_z = uint32_t(grid.res.z);
     h.cell_count = uint32_t(grid.cell_count());
-    resize_huge(flat.triangles, soup.size());
+    flat.triangles.resize(soup.size());  // every element written below
     tbb::parallel_for(size_t(0), soup.size(), [&](size_t i) {
         const Triangle& t = soup.triangles[i];
         gl::GpuTriangle& g = flat.triangles[i];
@@ -480,7 +457,7 @@ FlatGrid flatten_grid(const Grid& grid, const TriangleSoup& soup) {
     FlatGrid flat = flat_header_and_triangles(grid, soup);
     // Appended rather than resized and copied over: one pass over the memory
     // instead of zeroing it first.
-    reserve_huge(flat.data, grid.cell_start.size() + grid.refs.size());
+    flat.data.reserve(grid.cell_start.size() + grid.refs.size());
     flat.data.insert(flat.data.end(), grid.cell_start.begin(), grid.cell_start.end());
     flat.data.insert(flat.data.end(), grid.refs.begin(), grid.refs.end());
     return flat;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include "accel/accuracy.h"
+#include "accel/large_alloc.h"
 
 #include <cstdint>
 #include <vector>
@@ -20,8 +21,9 @@ namespace canopy {
 struct Grid {
     Aabb bounds;                       // the scene's box (cells tile it exactly)
     glm::ivec3 res{1, 1, 1};           // cells per axis
-    std::vector<uint32_t> cell_start;  // cell_count() + 1 offsets into refs; x fastest
-    std::vector<uint32_t> refs;        // triangle ids, grouped by cell, ascending within a cell
+    // Storage from accel/large_alloc.h (huge pages, resize() does not zero).
+    LargeVector<uint32_t> cell_start;  // cell_count() + 1 offsets into refs; x fastest
+    LargeVector<uint32_t> refs;        // triangle ids, grouped by cell, ascending within a cell
 
     size_t cell_count() const { return size_t(res.x) * res.y * res.z; }
     size_t cell_index(int x, int y, int z) const { return size_t(x) + size_t(res.x) * (size_t(y) + size_t(res.y) * z); }
@@ -49,8 +51,8 @@ bool triangle_overlaps_box(const Triangle& t, const Aabb& box);
 // The grid as the trace kernel reads it (layout.h: GpuGridHeader).
 struct FlatGrid {
     gl::GpuGridHeader header{};
-    std::vector<uint32_t> data;              // cell_count + 1 offsets, then refs
-    std::vector<gl::GpuTriangle> triangles;  // id order
+    LargeVector<uint32_t> data;              // cell_count + 1 offsets, then refs
+    LargeVector<gl::GpuTriangle> triangles;  // id order
     size_t bytes() const {
         return sizeof(header) + data.size() * sizeof(uint32_t) + triangles.size() * sizeof(gl::GpuTriangle);
     }
