@@ -457,6 +457,82 @@ TEST(LbvhCpuTraversal, MatchesBruteForceOnGridPlanes) {
     EXPECT_GE(a.hits, closed) << a.summary();
 }
 
+// --- The SAH-built top (Config::sah_top_cluster). ---
+
+TEST(LbvhSahTop, WellFormedAndExactOnEveryKindOfSoup) {
+    // The top rebuilt by SAH over the Morton subtrees: every triangle in one
+    // leaf, boxes exact (check_well_formed), the closest hit of the brute
+    // force on random, clustered, duplicate and coplanar soups; an SAH cost
+    // never above the plain Morton tree's, and below it on the random soup.
+    struct Case {
+        const char* name;
+        TriangleSoup soup;
+        bool lower_cost;
+    };
+    std::vector<Case> cases;
+    {
+        Case c{"random", {}, true};
+        add_random_soup(c.soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 4000, 0.1f, 81, 0);
+        cases.push_back(std::move(c));
+    }
+    {
+        Case c{"clusters in a big box", {}, false};
+        add_random_soup(c.soup, Aabb{glm::vec3(-0.01f), glm::vec3(0.01f)}, 1500, 0.002f, 82, 0);
+        add_random_soup(c.soup, Aabb{glm::vec3(-10), glm::vec3(10)}, 1500, 0.5f, 83, 0);
+        cases.push_back(std::move(c));
+    }
+    {
+        Case c{"duplicates", {}, false};
+        add_random_soup(c.soup, Aabb{glm::vec3(0), glm::vec3(1)}, 800, 0.05f, 84, 0);
+        for (int i = 0; i < 2000; ++i) c.soup.add(glm::vec3(2, 2, 0), glm::vec3(3, 2, 0), glm::vec3(2, 3, 0), 0);
+        cases.push_back(std::move(c));
+    }
+    {
+        Case c{"coplanar", {}, false};
+        std::mt19937_64 rng(85);
+        std::uniform_real_distribution<float> u(0.0f, 1.0f);
+        for (int i = 0; i < 2000; ++i) {
+            const glm::vec3 a(u(rng), 0.5f, u(rng));
+            c.soup.add(a, a + glm::vec3(0.02f * u(rng), 0, 0), a + glm::vec3(0, 0, 0.02f * u(rng)), 0);
+        }
+        cases.push_back(std::move(c));
+    }
+    for (int cluster : {4, 64}) {
+        for (const Case& c : cases) {
+            SCOPED_TRACE(std::string(c.name) + ", clusters of " + std::to_string(cluster));
+            LbvhBuilder::Config config;
+            config.sah_top_cluster = cluster;
+            const Bvh top = LbvhBuilder::build(c.soup, config);
+            check_well_formed(top, c.soup, config);
+            // Never higher (the top is kept only where it is lower); lower
+            // on the random soup, whose Morton top splits at arbitrary planes.
+            const double plain = sah_cost(LbvhBuilder::build(c.soup));
+            EXPECT_LE(sah_cost(top), plain);
+            if (c.lower_cost) {
+                EXPECT_LT(sah_cost(top), plain);
+            }
+            std::vector<Ray> rays = test::mixed_rays(c.soup, 20000, 86);
+            const std::vector<Ray> inside = test::rays_from_inside(c.soup.bounds(), 20000, 87);
+            rays.insert(rays.end(), inside.begin(), inside.end());
+            Agreement a = check_against_brute_force(c.soup, rays, config);
+            EXPECT_GT(a.hits, 4000u) << a.summary();
+        }
+    }
+}
+
+TEST(LbvhSahTop, DeepMortonTreesStayWithinTheStack) {
+    // 63 + log2(1000) Morton levels: with the SAH top or without it (where
+    // the top would leave a cluster too deep), within the traversal stack.
+    const TriangleSoup soup = one_bit_per_level(1000);
+    for (int cluster : {4, 64, 4096}) {
+        LbvhBuilder::Config config;
+        config.sah_top_cluster = cluster;
+        const Bvh bvh = LbvhBuilder::build(soup, config);
+        EXPECT_LE(check_well_formed(bvh, soup, config).depth, int(gl::kStackSize)) << cluster;
+        EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize)) << cluster;
+    }
+}
+
 TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
     const std::filesystem::path file = test::shared_scenes() / "stanford_bunny.glb";
     if (!std::filesystem::exists(file)) GTEST_SKIP() << "shared scenes not found: " << file << " is absent";
@@ -471,6 +547,15 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
     std::cout << soup.size() << " triangles: SAH cost LBVH " << lbvh_cost << ", SahBuilder " << sah_cost_
               << ", depth " << s.depth << "\n";
     EXPECT_LT(lbvh_cost, 1.6 * sah_cost_);  // a Morton tree is worse than binned SAH, but not by much
+    // The SAH-built top brings it closer.
+    LbvhBuilder::Config top_config;
+    top_config.sah_top_cluster = 32;
+    const Bvh top = LbvhBuilder::build(soup, top_config);
+    check_well_formed(top, soup, top_config);
+    const double top_cost = sah_cost(top);
+    std::cout << "with the SAH top over clusters of 32: " << top_cost << "\n";
+    EXPECT_LT(top_cost, lbvh_cost);
+    EXPECT_GE(top_cost, 0.9 * sah_cost_);
 
     const FlatBvh flat_l = flatten_child_bounds(lbvh, soup), flat_s = flatten_child_bounds(sah, soup);
     const std::vector<Ray> rays = test::mixed_rays(soup, 100000, 71);
@@ -478,6 +563,11 @@ TEST(LbvhBuilder, SharedModelMatchesTheSahBvh) {
         rays, [&](const Ray& r) { return trace_cpu(flat_s, r); },
         [&](const Ray& r) { return trace_cpu(flat_l, r); });
     EXPECT_GT(a.hits, 40000u) << a.summary();
+    const FlatBvh flat_t = flatten_child_bounds(top, soup);
+    Agreement at = test::expect_traversals_agree(
+        rays, [&](const Ray& r) { return trace_cpu(flat_s, r); },
+        [&](const Ray& r) { return trace_cpu(flat_t, r); });
+    EXPECT_GT(at.hits, 40000u) << at.summary();
 }
 
 }  // namespace

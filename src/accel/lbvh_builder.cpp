@@ -45,6 +45,11 @@
 // balanced part is thus a Morton-order split, spatially coherent; only the
 // subtrees that were too deep change, and trees that fit are emitted as built.
 //
+// Optional (Config::sah_top_cluster, off by default): the levels above the
+// Morton subtrees of at most that many triangles rebuilt by a triangle-weighted
+// binned SAH over the subtrees' boxes, HLBVH-style (emit_with_sah_top), kept
+// where that lowers the SAH cost.
+//
 // Speed. Fresh pages are costly (a page fault per 4 KiB, every build), so the
 // builder touches little memory: no per-triangle bounds array (a triangle's
 // box is recomputed from the soup where needed: cheaper, measured, than the
@@ -65,9 +70,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <type_traits>
+#include <vector>
 
 
 #include <tbb/blocked_range.h>
@@ -304,6 +311,7 @@ public:
         order_ = bvh.prim_indices.data();
         radix_tree();
         bottom_up();
+        if (config_.sah_top_cluster > 0 && emit_with_sah_top(bvh)) return bvh;
         bvh.nodes = LargeArray<BvhNode>(node_count(0, 1));  // emit() writes every one
         out_ = bvh.nodes.data();
         emit(0, 0, 1, 1);
@@ -537,31 +545,243 @@ private:
         emit(r, next + 1, right_next, depth + 1);
     }
 
-    // The subtree as the radix tree and the collapse decisions have it.
-    void emit_as_built(uint32_t ref, uint32_t at, uint32_t next) {
+    // The subtree as the radix tree and the collapse decisions have it; its
+    // triangles sit `shift` places after their sorted positions in
+    // Bvh::prim_indices (unsigned wrap-around: shift may move them forward).
+    void emit_as_built(uint32_t ref, uint32_t at, uint32_t next, uint32_t shift = 0) {
         if (ref & kLeafBit) {
             // Depth first, the leaves come in sorted order, their triangles
             // at random: fetch the one a few leaves ahead.
             const uint32_t i = ref & ~kLeafBit;
             if (i + kPrefetch < n_) prefetch_triangle(i + kPrefetch);
-            out_[at] = BvhNode{to_aabb(leaf_box(i)), i, 1};
+            out_[at] = BvhNode{to_aabb(leaf_box(i)), i + shift, 1};
             return;
         }
         const Node& node = nodes_[ref];
         if (node.collapsed) {
-            out_[at] = BvhNode{to_aabb(node.box), node.first, node.count()};
+            out_[at] = BvhNode{to_aabb(node.box), node.first + shift, node.count()};
             return;
         }
         out_[at] = BvhNode{to_aabb(node.box), next, 0};
         const uint32_t l = node.child[0], r = node.child[1];
         const uint32_t right_next = next + 1 + ((l & kLeafBit) ? 1u : nodes_[l].nodes);
         if (node.count() > kParallelEmit) {
-            tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2); },
-                                 [&] { emit_as_built(r, next + 1, right_next); });
+            tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2, shift); },
+                                 [&] { emit_as_built(r, next + 1, right_next, shift); });
         } else {
-            emit_as_built(l, next, next + 2);
-            emit_as_built(r, next + 1, right_next);
+            emit_as_built(l, next, next + 2, shift);
+            emit_as_built(r, next + 1, right_next, shift);
         }
+    }
+
+    // Config::sah_top_cluster: the maximal subtrees of at most that many
+    // triangles (or collapsed into a leaf) are the clusters, in sorted order.
+    // Above them a binary tree is built top down by binned SAH (Wald 2007's
+    // binning, 16 bins on each axis of the centroids' box), each cluster
+    // weighing its triangles: cost = area(left) * tris(left) + area(right) *
+    // tris(right). It replaces the Morton tree's top only where its interior
+    // area is smaller (the clusters below are the same, so this is the SAH
+    // cost's difference); then the output is that tree with each of its
+    // leaves replaced by its cluster's subtree as built, the clusters keeping
+    // their triangles contiguous, in the new leaf order. Returns false,
+    // having written nothing, where the Morton top stays or the result would
+    // be deeper than max_depth (the plain emission then handles the depth).
+    struct TopNode {
+        Box box;
+        uint32_t first;  // interior: left child (right is first + 1); leaf: the cluster
+        uint32_t tris;
+        bool leaf;
+    };
+
+    bool emit_with_sah_top(Bvh& bvh) {
+        const uint32_t limit = static_cast<uint32_t>(config_.sah_top_cluster);
+        std::vector<uint32_t> clusters;
+        double morton_top_area = 0.0;
+        std::vector<uint32_t> stack{0};
+        while (!stack.empty()) {
+            const uint32_t ref = stack.back();
+            stack.pop_back();
+            if ((ref & kLeafBit) || nodes_[ref].collapsed || nodes_[ref].count() <= limit) {
+                clusters.push_back(ref);
+            } else {
+                morton_top_area += nodes_[ref].box.area();
+                stack.push_back(nodes_[ref].child[1]);
+                stack.push_back(nodes_[ref].child[0]);
+            }
+        }
+        if (clusters.size() < 3) return false;  // the same tree either way
+        auto first_of = [&](uint32_t ref) { return (ref & kLeafBit) ? ref & ~kLeafBit : nodes_[ref].first; };
+        auto emitted_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1u : nodes_[ref].nodes; };
+        auto height_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1 : int(nodes_[ref].height); };
+        const size_t count = clusters.size();
+        std::vector<Box> box(count);
+        std::vector<glm::vec3> centre(count);
+        for (size_t c = 0; c < count; ++c) {
+            const uint32_t ref = clusters[c];
+            box[c] = (ref & kLeafBit) ? leaf_box(ref & ~kLeafBit) : nodes_[ref].box;
+            centre[c] = 0.5f * (box[c].lo + box[c].hi);
+        }
+
+        // The top tree: 2 * count - 1 nodes, children pairs contiguous after
+        // their parent, depth first (a subtree over k clusters takes 2k - 1
+        // places), so large subtrees are built in parallel; a split that
+        // would reach below max_depth ends the attempt.
+        std::vector<TopNode> top(2 * count - 1);
+        std::vector<uint32_t> items(count);
+        for (uint32_t c = 0; c < count; ++c) items[c] = c;
+        constexpr int kBins = 16;
+        // Partitions items [begin, end) (centres' box cb, `tris` triangles) at
+        // the best bin boundary; returns the first of the right part.
+        auto split = [&](uint32_t begin, uint32_t end, const Box& cb, uint32_t tris) -> uint32_t {
+            // The best of 3 x 15 bin boundaries.
+            float best = INFINITY;
+            int best_axis = -1, best_bin = 0;
+            for (int a = 0; a < 3; ++a) {
+                const float extent = cb.hi[a] - cb.lo[a];
+                if (!(extent > 0.0f)) continue;
+                const float scale = kBins / extent;
+                Box bin_box[kBins];
+                uint32_t bin_tris[kBins] = {};
+                bool used[kBins] = {};
+                for (uint32_t k = begin; k < end; ++k) {
+                    const uint32_t c = items[k];
+                    const int bin = std::min(kBins - 1, static_cast<int>((centre[c][a] - cb.lo[a]) * scale));
+                    bin_box[bin] = used[bin] ? join(bin_box[bin], box[c]) : box[c];
+                    used[bin] = true;
+                    bin_tris[bin] += triangles(clusters[c]);
+                }
+                float right_cost[kBins] = {};
+                Box acc{};
+                bool any = false;
+                uint32_t acc_tris = 0;
+                for (int k = kBins - 1; k > 0; --k) {
+                    if (used[k]) {
+                        acc = any ? join(acc, bin_box[k]) : bin_box[k];
+                        any = true;
+                    }
+                    acc_tris += bin_tris[k];
+                    right_cost[k] = any ? acc.area() * static_cast<float>(acc_tris) : 0.0f;
+                }
+                any = false;
+                acc_tris = 0;
+                for (int k = 0; k + 1 < kBins; ++k) {
+                    if (used[k]) {
+                        acc = any ? join(acc, bin_box[k]) : bin_box[k];
+                        any = true;
+                    }
+                    acc_tris += bin_tris[k];
+                    if (!any || acc_tris == tris) continue;  // one side empty
+                    const float cost = acc.area() * static_cast<float>(acc_tris) + right_cost[k + 1];
+                    if (cost < best) {
+                        best = cost;
+                        best_axis = a;
+                        best_bin = k;
+                    }
+                }
+            }
+            uint32_t mid;
+            if (best_axis < 0) {
+                mid = begin + (end - begin) / 2;  // all centres equal: halves
+            } else {
+                const int a = best_axis;
+                const float lo = cb.lo[a], scale = kBins / (cb.hi[a] - cb.lo[a]);
+                mid = static_cast<uint32_t>(
+                    std::partition(items.begin() + begin, items.begin() + end,
+                                   [&](uint32_t c) {
+                                       return std::min(kBins - 1, static_cast<int>((centre[c][a] - lo) * scale)) <= best_bin;
+                                   }) -
+                    items.begin());
+                if (mid == begin || mid == end) mid = begin + (end - begin) / 2;
+            }
+            return mid;
+        };
+        struct Result {
+            double area;
+            int deepest;
+        };
+        std::function<Result(uint32_t, uint32_t, uint32_t, uint32_t, int)> build_top =
+            [&](uint32_t at, uint32_t next, uint32_t begin, uint32_t end, int depth) -> Result {
+            Box b = box[items[begin]], cb{centre[items[begin]], centre[items[begin]]};
+            uint32_t tris = 0;
+            for (uint32_t k = begin; k < end; ++k) {
+                b = join(b, box[items[k]]);
+                cb.lo = glm::min(cb.lo, centre[items[k]]);
+                cb.hi = glm::max(cb.hi, centre[items[k]]);
+                tris += triangles(clusters[items[k]]);
+            }
+            if (end - begin == 1) {
+                top[at] = TopNode{b, items[begin], tris, true};
+                return {0.0, depth + height_of(clusters[items[begin]]) - 1};
+            }
+            if (depth >= max_depth_) return {0.0, max_depth_ + 1};
+            top[at] = TopNode{b, next, tris, false};
+            const uint32_t mid = split(begin, end, cb, tris);
+            const uint32_t left = mid - begin;
+            Result l{}, r{};
+            auto do_left = [&] { l = build_top(next, next + 2, begin, mid, depth + 1); };
+            auto do_right = [&] { r = build_top(next + 1, next + 2 * left, mid, end, depth + 1); };
+            if (end - begin > 256) {
+                tbb::parallel_invoke(do_left, do_right);
+            } else {
+                do_left();
+                do_right();
+            }
+            return {double(b.area()) + l.area + r.area, std::max(l.deepest, r.deepest)};
+        };
+        const Result built = build_top(0, 1, 0, static_cast<uint32_t>(count), 1);
+        const double top_area = built.area;
+        const int deepest = built.deepest;
+        if (!(top_area < morton_top_area) || deepest > max_depth_) return false;
+
+        // Emitted sizes (children follow their parent: a backward pass) and
+        // the clusters' new places (leaves in depth-first order).
+        const size_t m = top.size();
+        std::vector<uint32_t> emitted(m);
+        for (size_t i = m; i-- > 0;)
+            emitted[i] = top[i].leaf ? emitted_of(clusters[top[i].first]) : 1 + emitted[top[i].first] + emitted[top[i].first + 1];
+        std::vector<uint32_t> start(count);
+        uint32_t at = 0;
+        for (std::vector<uint32_t> walk{0}; !walk.empty();) {
+            const TopNode& node = top[walk.back()];
+            walk.pop_back();
+            if (node.leaf) {
+                start[node.first] = at;
+                at += node.tris;
+            } else {
+                walk.push_back(node.first + 1);
+                walk.push_back(node.first);
+            }
+        }
+        // The sorted ids, moved to the clusters' new places.
+        LargeVector<uint32_t> order(bvh.prim_indices.begin(), bvh.prim_indices.end());
+        tbb::parallel_for(size_t(0), count, [&](size_t c) {
+            const uint32_t first = first_of(clusters[c]), n = triangles(clusters[c]);
+            std::copy(order.begin() + first, order.begin() + first + n, bvh.prim_indices.begin() + start[c]);
+        });
+        order_ = order.data();  // leaf_box and emit_as_built read sorted positions
+
+        bvh.nodes = LargeArray<BvhNode>(emitted[0]);
+        out_ = bvh.nodes.data();
+        std::function<void(uint32_t, uint32_t, uint32_t)> emit_top = [&](uint32_t i, uint32_t at, uint32_t next) {
+            const TopNode& node = top[i];
+            if (node.leaf) {
+                const uint32_t ref = clusters[node.first];
+                emit_as_built(ref, at, next, start[node.first] - first_of(ref));
+                return;
+            }
+            out_[at] = BvhNode{to_aabb(node.box), next, 0};
+            const uint32_t l = node.first, r = node.first + 1;
+            const uint32_t right_next = next + 1 + emitted[l];
+            if (node.tris > kParallelEmit) {
+                tbb::parallel_invoke([&] { emit_top(l, next, next + 2); }, [&] { emit_top(r, next + 1, right_next); });
+            } else {
+                emit_top(l, next, next + 2);
+                emit_top(r, next + 1, right_next);
+            }
+        };
+        emit_top(0, 0, 1);
+        order_ = bvh.prim_indices.data();
+        return true;
     }
 
     // A balanced tree over sorted triangles [first, first + count): median

@@ -20,6 +20,13 @@ public:
         // as balanced trees over their (contiguous, Morton-ordered) triangle range.
         // Raised internally to what a balanced tree over all triangles needs.
         int max_depth = 64;           // gl::kStackSize
+        // Above the Morton tree's subtrees of at most this many triangles (its
+        // clusters), the top levels rebuilt by binned SAH over the clusters'
+        // boxes, each weighing its triangles, as HLBVH does (Pantaleoni and
+        // Luebke 2010; Garanzha et al. 2011): the Morton splits are poorest at
+        // the top. Kept where it lowers the SAH cost. 0: off, the tree as
+        // Karras's method builds it.
+        int sah_top_cluster = 0;
     };
 
     static Bvh build(const TriangleSoup& soup, const Config& config);

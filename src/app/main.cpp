@@ -39,6 +39,11 @@ void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
     cmd.add_option("--leaf-size", leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
         ->check(CLI::Range(1, 32))
         ->capture_default_str();
+    cmd.add_option("--lbvh-sah-top", lbvh_sah_top,
+                   "LBVH: rebuild the levels above the Morton subtrees of at most N triangles by binned SAH over "
+                   "their boxes (HLBVH-style; 0: off)")
+        ->check(CLI::Range(0, 1 << 20))
+        ->capture_default_str();
 }
 
 BuildOptions StructureOptions::build() const {
@@ -46,6 +51,7 @@ BuildOptions StructureOptions::build() const {
     b.grid.density = grid_density;
     b.sah.max_leaf_size = leaf_size;
     b.lbvh.max_leaf_size = leaf_size;
+    b.lbvh.sah_top_cluster = lbvh_sah_top;
     return b;
 }
 
