@@ -614,12 +614,18 @@ private:
         auto emitted_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1u : nodes_[ref].nodes; };
         auto height_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1 : int(nodes_[ref].height); };
         const size_t count = clusters.size();
+        // Each cluster's box, centre and triangles in compact arrays: the
+        // SAH passes below read them many times, the 64-byte nodes once.
         std::vector<Box> box(count);
         std::vector<glm::vec3> centre(count);
+        std::vector<uint32_t> weight(count);
+        std::vector<int> height(count);
         for (size_t c = 0; c < count; ++c) {
             const uint32_t ref = clusters[c];
             box[c] = (ref & kLeafBit) ? leaf_box(ref & ~kLeafBit) : nodes_[ref].box;
             centre[c] = 0.5f * (box[c].lo + box[c].hi);
+            weight[c] = triangles(ref);
+            height[c] = height_of(ref);
         }
 
         // The top tree: 2 * count - 1 nodes, children pairs contiguous after
@@ -648,7 +654,7 @@ private:
                     const int bin = std::min(kBins - 1, static_cast<int>((centre[c][a] - cb.lo[a]) * scale));
                     bin_box[bin] = used[bin] ? join(bin_box[bin], box[c]) : box[c];
                     used[bin] = true;
-                    bin_tris[bin] += triangles(clusters[c]);
+                    bin_tris[bin] += weight[c];
                 }
                 float right_cost[kBins] = {};
                 Box acc{};
@@ -707,11 +713,11 @@ private:
                 b = join(b, box[items[k]]);
                 cb.lo = glm::min(cb.lo, centre[items[k]]);
                 cb.hi = glm::max(cb.hi, centre[items[k]]);
-                tris += triangles(clusters[items[k]]);
+                tris += weight[items[k]];
             }
             if (end - begin == 1) {
                 top[at] = TopNode{b, items[begin], tris, true};
-                return {0.0, depth + height_of(clusters[items[begin]]) - 1};
+                return {0.0, depth + height[items[begin]] - 1};
             }
             if (depth >= max_depth_) return {0.0, max_depth_ + 1};
             top[at] = TopNode{b, next, tris, false};
