@@ -636,48 +636,72 @@ private:
         std::vector<uint32_t> items(count);
         for (uint32_t c = 0; c < count; ++c) items[c] = c;
         constexpr int kBins = 16;
-        // Partitions items [begin, end) (centres' box cb, `tris` triangles) at
-        // the best bin boundary; returns the first of the right part.
-        auto split = [&](uint32_t begin, uint32_t end, const Box& cb, uint32_t tris) -> uint32_t {
-            // The best of 3 x 15 bin boundaries.
+        // A part of the items: their boxes' union, their centres' box, their triangles.
+        struct Part {
+            Box box, centres;
+            uint32_t tris;
+        };
+        auto part_of = [&](uint32_t begin, uint32_t end) {
+            Part p{box[items[begin]], {centre[items[begin]], centre[items[begin]]}, 0};
+            for (uint32_t k = begin; k < end; ++k) {
+                const uint32_t c = items[k];
+                p.box = join(p.box, box[c]);
+                p.centres = join(p.centres, Box{centre[c], centre[c]});
+                p.tris += weight[c];
+            }
+            return p;
+        };
+        // Partitions items [begin, end) (described by `whole`) at the best of
+        // the 3 x 15 bin boundaries, in one pass over the items for all three
+        // axes; returns the first of the right part, and both parts'
+        // descriptions, taken from the bins.
+        auto split = [&](uint32_t begin, uint32_t end, const Part& whole, Part& left, Part& right) -> uint32_t {
+            const Box& cb = whole.centres;
+            Part bins[3][kBins];
+            bool used[3][kBins] = {};
+            float scale[3];
+            for (int a = 0; a < 3; ++a) {
+                const float extent = cb.hi[a] - cb.lo[a];
+                scale[a] = extent > 0.0f ? kBins / extent : 0.0f;
+            }
+            for (uint32_t k = begin; k < end; ++k) {
+                const uint32_t c = items[k];
+                const Box centre_box{centre[c], centre[c]};
+                for (int a = 0; a < 3; ++a) {
+                    const int bin = std::min(kBins - 1, static_cast<int>((centre[c][a] - cb.lo[a]) * scale[a]));
+                    Part& b = bins[a][bin];
+                    if (used[a][bin]) {
+                        b.box = join(b.box, box[c]);
+                        b.centres = join(b.centres, centre_box);
+                        b.tris += weight[c];
+                    } else {
+                        b = Part{box[c], centre_box, weight[c]};
+                        used[a][bin] = true;
+                    }
+                }
+            }
             float best = INFINITY;
             int best_axis = -1, best_bin = 0;
             for (int a = 0; a < 3; ++a) {
-                const float extent = cb.hi[a] - cb.lo[a];
-                if (!(extent > 0.0f)) continue;
-                const float scale = kBins / extent;
-                Box bin_box[kBins];
-                uint32_t bin_tris[kBins] = {};
-                bool used[kBins] = {};
-                for (uint32_t k = begin; k < end; ++k) {
-                    const uint32_t c = items[k];
-                    const int bin = std::min(kBins - 1, static_cast<int>((centre[c][a] - cb.lo[a]) * scale));
-                    bin_box[bin] = used[bin] ? join(bin_box[bin], box[c]) : box[c];
-                    used[bin] = true;
-                    bin_tris[bin] += weight[c];
-                }
+                if (!(scale[a] > 0.0f)) continue;
                 float right_cost[kBins] = {};
-                Box acc{};
+                Part acc{};
                 bool any = false;
-                uint32_t acc_tris = 0;
                 for (int k = kBins - 1; k > 0; --k) {
-                    if (used[k]) {
-                        acc = any ? join(acc, bin_box[k]) : bin_box[k];
+                    if (used[a][k]) {
+                        acc = any ? Part{join(acc.box, bins[a][k].box), {}, acc.tris + bins[a][k].tris} : bins[a][k];
                         any = true;
                     }
-                    acc_tris += bin_tris[k];
-                    right_cost[k] = any ? acc.area() * static_cast<float>(acc_tris) : 0.0f;
+                    right_cost[k] = any ? acc.box.area() * static_cast<float>(acc.tris) : 0.0f;
                 }
                 any = false;
-                acc_tris = 0;
                 for (int k = 0; k + 1 < kBins; ++k) {
-                    if (used[k]) {
-                        acc = any ? join(acc, bin_box[k]) : bin_box[k];
+                    if (used[a][k]) {
+                        acc = any ? Part{join(acc.box, bins[a][k].box), {}, acc.tris + bins[a][k].tris} : bins[a][k];
                         any = true;
                     }
-                    acc_tris += bin_tris[k];
-                    if (!any || acc_tris == tris) continue;  // one side empty
-                    const float cost = acc.area() * static_cast<float>(acc_tris) + right_cost[k + 1];
+                    if (!any || acc.tris == whole.tris) continue;  // one side empty
+                    const float cost = acc.box.area() * static_cast<float>(acc.tris) + right_cost[k + 1];
                     if (cost < best) {
                         best = cost;
                         best_axis = a;
@@ -685,56 +709,58 @@ private:
                     }
                 }
             }
-            uint32_t mid;
             if (best_axis < 0) {
-                mid = begin + (end - begin) / 2;  // all centres equal: halves
-            } else {
-                const int a = best_axis;
-                const float lo = cb.lo[a], scale = kBins / (cb.hi[a] - cb.lo[a]);
-                mid = static_cast<uint32_t>(
-                    std::partition(items.begin() + begin, items.begin() + end,
-                                   [&](uint32_t c) {
-                                       return std::min(kBins - 1, static_cast<int>((centre[c][a] - lo) * scale)) <= best_bin;
-                                   }) -
-                    items.begin());
-                if (mid == begin || mid == end) mid = begin + (end - begin) / 2;
+                // All centres equal: halves.
+                const uint32_t mid = begin + (end - begin) / 2;
+                left = part_of(begin, mid);
+                right = part_of(mid, end);
+                return mid;
             }
-            return mid;
+            const int a = best_axis;
+            bool have[2] = {false, false};
+            for (int k = 0; k < kBins; ++k) {
+                if (!used[a][k]) continue;
+                const int side = k <= best_bin ? 0 : 1;
+                Part& p = side == 0 ? left : right;
+                const Part& b = bins[a][k];
+                p = have[side] ? Part{join(p.box, b.box), join(p.centres, b.centres), p.tris + b.tris} : b;
+                have[side] = true;
+            }
+            const float lo = cb.lo[a], sa = scale[a];
+            return static_cast<uint32_t>(
+                std::partition(items.begin() + begin, items.begin() + end,
+                               [&](uint32_t c) {
+                                   return std::min(kBins - 1, static_cast<int>((centre[c][a] - lo) * sa)) <= best_bin;
+                               }) -
+                items.begin());
         };
         struct Result {
             double area;
             int deepest;
         };
-        std::function<Result(uint32_t, uint32_t, uint32_t, uint32_t, int)> build_top =
-            [&](uint32_t at, uint32_t next, uint32_t begin, uint32_t end, int depth) -> Result {
-            Box b = box[items[begin]], cb{centre[items[begin]], centre[items[begin]]};
-            uint32_t tris = 0;
-            for (uint32_t k = begin; k < end; ++k) {
-                b = join(b, box[items[k]]);
-                cb.lo = glm::min(cb.lo, centre[items[k]]);
-                cb.hi = glm::max(cb.hi, centre[items[k]]);
-                tris += weight[items[k]];
-            }
+        std::function<Result(uint32_t, uint32_t, uint32_t, uint32_t, int, const Part&)> build_top =
+            [&](uint32_t at, uint32_t next, uint32_t begin, uint32_t end, int depth, const Part& whole) -> Result {
             if (end - begin == 1) {
-                top[at] = TopNode{b, items[begin], tris, true};
+                top[at] = TopNode{whole.box, items[begin], whole.tris, true};
                 return {0.0, depth + height[items[begin]] - 1};
             }
             if (depth >= max_depth_) return {0.0, max_depth_ + 1};
-            top[at] = TopNode{b, next, tris, false};
-            const uint32_t mid = split(begin, end, cb, tris);
-            const uint32_t left = mid - begin;
+            top[at] = TopNode{whole.box, next, whole.tris, false};
+            Part left, right;
+            const uint32_t mid = split(begin, end, whole, left, right);
+            const uint32_t n_left = mid - begin;
             Result l{}, r{};
-            auto do_left = [&] { l = build_top(next, next + 2, begin, mid, depth + 1); };
-            auto do_right = [&] { r = build_top(next + 1, next + 2 * left, mid, end, depth + 1); };
+            auto do_left = [&] { l = build_top(next, next + 2, begin, mid, depth + 1, left); };
+            auto do_right = [&] { r = build_top(next + 1, next + 2 * n_left, mid, end, depth + 1, right); };
             if (end - begin > 256) {
                 tbb::parallel_invoke(do_left, do_right);
             } else {
                 do_left();
                 do_right();
             }
-            return {double(b.area()) + l.area + r.area, std::max(l.deepest, r.deepest)};
+            return {double(whole.box.area()) + l.area + r.area, std::max(l.deepest, r.deepest)};
         };
-        const Result built = build_top(0, 1, 0, static_cast<uint32_t>(count), 1);
+        const Result built = build_top(0, 1, 0, static_cast<uint32_t>(count), 1, part_of(0, static_cast<uint32_t>(count)));
         const double top_area = built.area;
         const int deepest = built.deepest;
         if (!(top_area < morton_top_area) || deepest > max_depth_) return false;
