@@ -787,8 +787,8 @@ private:
         // The sorted ids, moved to the clusters' new places.
         LargeVector<uint32_t> order(bvh.prim_indices.begin(), bvh.prim_indices.end());
         tbb::parallel_for(size_t(0), count, [&](size_t c) {
-            const uint32_t first = first_of(clusters[c]), n = triangles(clusters[c]);
-            std::copy(order.begin() + first, order.begin() + first + n, bvh.prim_indices.begin() + start[c]);
+            const uint32_t first = first_of(clusters[c]);
+            std::copy(order.begin() + first, order.begin() + first + weight[c], bvh.prim_indices.begin() + start[c]);
         });
         order_ = order.data();  // leaf_box and emit_as_built read sorted positions
 
