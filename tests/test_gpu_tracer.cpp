@@ -434,6 +434,9 @@ TEST(GpuTracerLbvhSahTop, MatchesItsCpuReferenceAndEmbree) {
     options.lbvh.sah_top_cluster = 32;
     for (const auto& [name, soup, rays] : cases) {
         GpuTracer gpu(ctx, soup, Accel::Lbvh, options);
+        // The top was rebuilt (it is kept only where it lowers the SAH cost).
+        ASSERT_TRUE(gpu.structure().stats.sah_cost.has_value());
+        EXPECT_LT(*gpu.structure().stats.sah_cost, *build_structure(soup, Accel::Lbvh).stats.sah_cost) << name;
         const std::vector<Hit> g = gpu.trace(rays), c = CpuTracer(gpu.structure()).trace(rays);
         const std::vector<Hit> e = EmbreeTracer(soup).trace(rays);
         const test::Agreement vs_cpu = test::compare_hits(rays, c, g, 0.0);
