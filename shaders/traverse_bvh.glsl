@@ -135,6 +135,17 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         uint total = first + (cur_leaf ? cur_count : 0u);
         uint k = 0u;
         for (; k < total; ++k) {
+            // Speculative: after the postponed leaf's hits, cur is tested only
+            // where the plain walk would still enter it (its entry within the
+            // padded best, as a pop asks). Its triangles can hold a hit nearer
+            // than that best, and than its own box's entry: the triangle test's
+            // t rounds relative to the vertices' magnitude, the box's relative
+            // to t (coplanar overlapping triangles, a ray near their plane).
+            // The plain walk never finds such a hit, so neither may this one.
+            if (kSpeculative && !kAnyHit && k == first && cur_t > padded(best)) {
+                total = first;
+                break;
+            }
             if (kCountWork) ++counted.y;
             uint i = kSpeculative && k < first ? leaf_index + k : cur_index + (k - first);
             float t, u, v;

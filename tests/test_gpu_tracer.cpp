@@ -15,6 +15,7 @@
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
+#include "trace/ray_order.h"
 
 namespace canopy {
 namespace {
@@ -273,11 +274,61 @@ TEST_P(GpuTracerTest, SharedModelsMatchEmbree) {
     EXPECT_EQ(checked, 4u);
 }
 
+// Coplanar rectangles overlapping in the plane y = 0, 560 units across (the
+// shared Cornell box's floor and its blocks' bottom faces are such), above
+// them small triangles at random; and rays from just above the plane in
+// random directions. A ray meets several of the rectangles at one point,
+// where their triangle tests' t differ by more than the box test's padding
+// (t rounds relative to the vertices' magnitude, the box's entry relative to
+// t), so a walk's order decides which of them it reports.
+TriangleSoup coplanar_layers(uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    TriangleSoup soup;
+    for (int k = 0; k < 40; ++k) {
+        float x0 = 560.0f * u(rng), x1 = 560.0f * u(rng), z0 = 560.0f * u(rng), z1 = 560.0f * u(rng);
+        if (x0 > x1) std::swap(x0, x1);
+        if (z0 > z1) std::swap(z0, z1);
+        soup.add({x0, 0.0f, z0}, {x1, 0.0f, z0}, {x1, 0.0f, z1}, 0);
+        soup.add({x0, 0.0f, z0}, {x1, 0.0f, z1}, {x0, 0.0f, z1}, 0);
+    }
+    for (int k = 0; k < 300; ++k) {
+        const glm::vec3 c(560.0f * u(rng), 1.0f + 100.0f * u(rng), 560.0f * u(rng));
+        soup.add(c, c + glm::vec3(8.0f * u(rng), 8.0f * u(rng), 0.0f), c + glm::vec3(0.0f, 8.0f * u(rng), 8.0f * u(rng)), 0);
+    }
+    return soup;
+}
+
+std::vector<Ray> rays_near_the_plane(size_t count, uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<Ray> rays;
+    for (size_t i = 0; i < count; ++i)
+        rays.push_back(make_ray(glm::vec3(560.0f * u(rng), 0.01f + 20.0f * u(rng) * u(rng), 560.0f * u(rng)),
+                                test::random_unit(rng)));
+    return rays;
+}
+
+// Segments from above the layers (the small triangles' height) to below the plane.
+std::vector<Ray> segments_through_the_plane(size_t count, uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<Ray> rays;
+    for (size_t i = 0; i < count; ++i) {
+        const glm::vec3 a(560.0f * u(rng), 110.0f * u(rng), 560.0f * u(rng)), b(560.0f * u(rng), -1.0f, 560.0f * u(rng));
+        rays.push_back(make_ray(a, b - a, 0.0f, 1.0f));
+    }
+    return rays;
+}
+
 // The speculative walk (the BVH kernels' default where the device votes in
 // compute shaders) against the plain one (the CPU twin's): every field of
 // every closest hit and the very triangle of every any-hit the same, on
-// coherent, incoherent and segment rays, and the dragon's when the shared
-// scenes are present. The CPU comparisons of the other tests hold for either.
+// coherent, incoherent and segment rays, on coplanar overlapping triangles
+// (where a walk's order decides between near-equal hits; the speculative
+// walk once tested a leaf the plain walk prunes, and reported a hit nearer
+// by rounding on 1% of these rays), and the dragon's when the shared scenes
+// are present. The CPU comparisons of the other tests hold for either.
 TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
     gpu::Context ctx(gpu::ContextOptions{-1, true});
     ASSERT_TRUE(ctx.compute_votes()) << "lavapipe and every GPU we know of vote in compute shaders";
@@ -288,41 +339,60 @@ TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
         terrain.camera = terrain_camera();
         scenes.emplace_back("terrain", std::move(terrain));
     }
+    {
+        Scene layers;
+        layers.soup = coplanar_layers(5);
+        scenes.emplace_back("coplanar layers", std::move(layers));
+    }
     const std::filesystem::path dragon = test::shared_scenes() / "stanford_dragon_res2.glb";
     if (std::filesystem::exists(dragon)) scenes.emplace_back("dragon", load_gltf(dragon));
-    else std::printf("[ speculative ] %s is absent: the generated terrain only\n", dragon.string().c_str());
+    else std::printf("[ speculative ] %s is absent: the generated scenes only\n", dragon.string().c_str());
     for (const auto& [name, scene] : scenes) {
         const std::vector<Ray> primary = camera_rays(ctx, render_camera(scene), 320, 240);
         const std::vector<Ray> mixed = test::mixed_rays(scene.soup, 40000, 81);
-        const std::vector<Ray> segments = random_segments(scene.soup, 40000, 82);
+        const bool layers = name == "coplanar layers";
+        const std::vector<Ray> segments = layers ? segments_through_the_plane(40000, 82) : random_segments(scene.soup, 40000, 82);
+        std::vector<const std::vector<Ray>*> closest{&primary, &mixed};
+        // The layers' own rays, in their order and sorted (the bench's
+        // Morton order groups rays that meet the plane alike).
+        std::vector<Ray> near_plane, near_plane_sorted;
+        if (layers) {
+            near_plane = rays_near_the_plane(100000, 83);
+            for (uint32_t i : morton_order(near_plane)) near_plane_sorted.push_back(near_plane[i]);
+            closest.push_back(&near_plane);
+            closest.push_back(&near_plane_sorted);
+        }
+        const size_t sets = closest.size() + 1;
         for (Accel a : {Accel::Sah, Accel::Lbvh}) {
             const std::string what = name + " " + accel_name(a);
             GpuTracer gpu(ctx, scene.soup, a);
             ASSERT_TRUE(gpu.speculative()) << what;
             EXPECT_NE(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
             std::vector<std::vector<Hit>> spec;
-            for (const auto* rays : {&primary, &mixed}) spec.push_back(gpu.trace(*rays));
+            for (const auto* rays : closest) spec.push_back(gpu.trace(*rays));
             spec.push_back(gpu.trace(segments, Query::Any));
             gpu.set_speculative(false);
             EXPECT_FALSE(gpu.speculative());
             EXPECT_EQ(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
             std::vector<std::vector<Hit>> plain;
-            for (const auto* rays : {&primary, &mixed}) plain.push_back(gpu.trace(*rays));
+            for (const auto* rays : closest) plain.push_back(gpu.trace(*rays));
             plain.push_back(gpu.trace(segments, Query::Any));
-            size_t hits = 0, occluded = 0;
-            for (int set = 0; set < 3; ++set) {
+            size_t hits = 0, occluded = 0, closest_rays = 0;
+            for (size_t set = 0; set < sets; ++set) {
+                const bool any = set + 1 == sets;
                 size_t differ = 0;
                 for (size_t i = 0; i < spec[set].size(); ++i) {
                     const Hit &s = spec[set][i], &p = plain[set][i];
-                    differ += set < 2 ? std::memcmp(&s, &p, sizeof(Hit)) != 0
-                                      : is_hit(s) != is_hit(p) || s.triangle != p.triangle;
-                    (set < 2 ? hits : occluded) += is_hit(s);
+                    differ += !any ? std::memcmp(&s, &p, sizeof(Hit)) != 0
+                                   : is_hit(s) != is_hit(p) || s.triangle != p.triangle;
+                    (!any ? hits : occluded) += is_hit(s);
                 }
+                if (!any) closest_rays += spec[set].size();
                 EXPECT_EQ(differ, 0u) << what << ", ray set " << set;
             }
             std::printf("[ speculative %s ] %zu closest hits and %zu occluded segments, all the plain walk's\n",
                         what.c_str(), hits, occluded);
-            EXPECT_GT(hits, (primary.size() + mixed.size()) / 4) << what;
+            EXPECT_GT(hits, closest_rays / 4) << what;
             EXPECT_GT(occluded, segments.size() / 10) << what;
         }
     }
