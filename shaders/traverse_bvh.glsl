@@ -6,44 +6,44 @@
 // kCountWork counts as it does: `counted` = (interior nodes visited, triangles
 // tested); without, the counts are 0 and fold away.
 
-// CANOPY_SPECULATIVE (the *_speculative kernels): speculative traversal
-// (Aila and Laine 2009). A lane that reaches a leaf postpones it and walks on
-// until every lane of its subgroup holds a leaf (subgroupAll, so the host
-// picks these kernels only where compute shaders have subgroup votes), and
-// only then do they test triangles. Each ray tests the leaves the plain walk
-// tests, in its order, plus at most some that the plain walk prunes against a
-// closer hit found meanwhile (none can hold a closer hit), so the hits are
-// the plain walk's. Those extra nodes make a ray's work depend on its
-// subgroup, so the counting kernel, whose counts are the CPU twin's, never
-// speculates.
+// The stack keeps no entry distances: a popped child is visited whatever
+// hits were found since its push, and its children's box tests against the
+// best hit prune what it holds (a popped leaf is tested). Pruning at the pop
+// needed a second per-lane array, and on lavapipe every indexed access of a
+// private array is a loop over the SIMD lanes: without it, closest-hit rays
+// trace 15-20% faster (README), for a few more nodes visited.
+//
+// CANOPY_SPECULATIVE (the *_speculative kernels), any-hit walks only:
+// speculative traversal (Aila and Laine 2009). A lane that reaches a leaf
+// postpones it and walks on until every lane of its subgroup holds a leaf
+// (subgroupAll, so the host picks these kernels only where compute shaders
+// have subgroup votes), and only then do they test triangles. An any-hit walk
+// ends at its first hit and never narrows its interval, so it goes the same
+// way whether a leaf is tested when reached or later: each ray tests the
+// plain walk's leaves in its order and finds the plain walk's hit, only
+// visiting the nodes between a leaf that hits and the next one besides. A
+// closest-hit walk narrows its interval at each hit, and what it pushed while
+// a leaf waited, the plain walk would not have pushed: it does not speculate.
+// The extra nodes make a ray's work depend on its subgroup, so the counting
+// kernel, whose counts are the CPU twin's, never speculates.
 #ifdef CANOPY_SPECULATIVE
-const bool kSpeculative = !kCountWork;
+const bool kSpeculative = kAnyHit && !kCountWork;
 #else
 const bool kSpeculative = false;
 #define subgroupAll(x) false
 #endif
 
-// Pops the nearest pending child that can still hold a closer hit into cur
-// (with its entry distance, cur_t), or, when none is left, ends the walk:
+// Pops the top pending child into cur, or, when none is left, ends the walk:
 // returns true, or when speculating, clears `walking` (a postponed leaf may
 // still be pending). A macro, not a function: GLSL passes arrays by copy.
 #define CANOPY_POP()                                                        \
     {                                                                       \
-        bool found = false;                                                 \
-        while (sp > 0) {                                                    \
+        if (sp > 0) {                                                       \
             --sp;                                                           \
-            if (kAnyHit || stack_t[sp] <= padded(best)) {                   \
-                cur_index = kPackedStack ? stack_index[sp] >> kPackedCountBits : stack_index[sp]; \
-                cur_count = kPackedStack ? stack_index[sp] & ((1u << kPackedCountBits) - 1u)      \
-                                         : stack_count[sp];                                        \
-                if (!kAnyHit) cur_t = stack_t[sp];                          \
-                found = true;                                               \
-                break;                                                      \
-            }                                                               \
-        }                                                                   \
-        /* Not found with entries left: llvmpipe's loop limit cut the     \
-           loop short, and the walk is unfinished, not over. */           \
-        if (!found && sp == 0) {                                            \
+            cur_index = kPackedStack ? stack_index[sp] >> kPackedCountBits : stack_index[sp]; \
+            cur_count = kPackedStack ? stack_index[sp] & ((1u << kPackedCountBits) - 1u)      \
+                                     : stack_count[sp];                                        \
+        } else {                                                            \
             if (!kSpeculative) return true;                                 \
             walking = false;                                                \
         }                                                                   \
@@ -60,10 +60,8 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     float best = r.tmax;
     uint stack_index[kStackSize];
     uint stack_count[kStackSize];
-    float stack_t[kStackSize];
     int sp = 0;
     uint cur_index = 0u, cur_count = 0u;  // the root is always an interior node
-    float cur_t = 0.0;
     // Speculative: the postponed leaf (count 0: none), and whether cur is
     // still a node or leaf to visit (the walk has not run out of them).
     uint leaf_index = 0u, leaf_count = 0u;
@@ -72,9 +70,9 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
     // nodes until it reaches a leaf, and only then tests triangles, so the
     // lanes of a SIMD packet (lavapipe runs 8 rays as one) tend to test their
     // leaves together. Each ray still visits its nodes in the same order.
-    // Speculative (kSpeculative), a lane that reaches its first leaf postpones
-    // it and keeps descending, where it would otherwise wait for the other
-    // lanes, until every lane holds a leaf or has reached a second one.
+    // Speculative (kSpeculative, any hit), a lane that reaches its first leaf
+    // postpones it and keeps descending, where it would otherwise wait for the
+    // other lanes, until every lane holds a leaf or has reached a second one.
     for (;;) {
         while ((!kSpeculative || walking) && cur_count == 0u) {
             if (kCountWork) ++counted.x;
@@ -110,12 +108,9 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
                     } else {
                         stack_index[sp] = bi; stack_count[sp] = bc;
                     }
-                    // Any-hit: best never shrinks before the walk ends, so a
-                    // pushed child is never pruned and its entry need not be kept.
-                    if (!kAnyHit) stack_t[sp] = bt;
                     ++sp;
                 }
-                cur_index = ai; cur_count = ac; cur_t = at;
+                cur_index = ai; cur_count = ac;
                 if (!kSpeculative) continue;
             }
             // Speculative: the first leaf reached is postponed, and the walk
@@ -135,17 +130,6 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         uint total = first + (cur_leaf ? cur_count : 0u);
         uint k = 0u;
         for (; k < total; ++k) {
-            // Speculative: after the postponed leaf's hits, cur is tested only
-            // where the plain walk would still enter it (its entry within the
-            // padded best, as a pop asks). Its triangles can hold a hit nearer
-            // than that best, and than its own box's entry: the triangle test's
-            // t rounds relative to the vertices' magnitude, the box's relative
-            // to t (coplanar overlapping triangles, a ray near their plane).
-            // The plain walk never finds such a hit, so neither may this one.
-            if (kSpeculative && !kAnyHit && k == first && cur_t > padded(best)) {
-                total = first;
-                break;
-            }
             if (kCountWork) ++counted.y;
             uint i = kSpeculative && k < first ? leaf_index + k : cur_index + (k - first);
             float t, u, v;
@@ -161,9 +145,8 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         // even where nothing is left on the stack.
         if (k < total) return false;
         leaf_count = 0u;
-        // Next: after a leaf, the stack's top; a node popped before the hits
-        // just found, popped again if they prune it.
-        if (cur_leaf || (kSpeculative && !kAnyHit && walking && cur_t > padded(best))) CANOPY_POP();
+        // Next: after a leaf, the stack's top.
+        if (cur_leaf) CANOPY_POP();
         if (kSpeculative && !walking) return true;
     }
     return false;

@@ -739,11 +739,11 @@ TEST_F(Cli, AccuracyKnobsOverrideThePreset) {
         const char *triangle, *box, *origin, *trace_kernel;
     };
     const Case cases[] = {
-        {{}, "watertight", "robust", "offset", "trace_bvh_speculative closest-hit"},
-        {{"--accuracy", "fast"}, "mt", "plain", "epsilon", "trace_bvh_contracted_speculative closest-hit"},
-        {{"--accuracy", "fast", "--triangle", "watertight"}, "watertight", "plain", "epsilon", "trace_bvh_speculative closest-hit"},
+        {{}, "watertight", "robust", "offset", "trace_bvh closest-hit"},
+        {{"--accuracy", "fast"}, "mt", "plain", "epsilon", "trace_bvh_contracted closest-hit"},
+        {{"--accuracy", "fast", "--triangle", "watertight"}, "watertight", "plain", "epsilon", "trace_bvh closest-hit"},
         {{"--accuracy", "robust", "--triangle", "mt", "--origin", "epsilon", "--epsilon", "0.01"}, "mt", "robust",
-         "epsilon", "trace_bvh_contracted_speculative closest-hit"},
+         "epsilon", "trace_bvh_contracted closest-hit"},
     };
     for (const Case& c : cases) {
         std::vector<std::string> args = {"render", "--width", "40", "--height", "30", "--json", "a.json", "--validate"};

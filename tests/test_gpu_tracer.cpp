@@ -321,14 +321,17 @@ std::vector<Ray> segments_through_the_plane(size_t count, uint64_t seed) {
     return rays;
 }
 
-// The speculative walk (the BVH kernels' default where the device votes in
-// compute shaders) against the plain one (the CPU twin's): every field of
-// every closest hit and the very triangle of every any-hit the same, on
-// coherent, incoherent and segment rays, on coplanar overlapping triangles
-// (where a walk's order decides between near-equal hits; the speculative
-// walk once tested a leaf the plain walk prunes, and reported a hit nearer
-// by rounding on 1% of these rays), and the dragon's when the shared scenes
-// are present. The CPU comparisons of the other tests hold for either.
+// The speculative walk (the BVH's any-hit kernels' default where the device
+// votes in compute shaders) against the plain one (the CPU twin's): the very
+// triangle of every any-hit the same, on segment rays; and the closest-hit
+// kernels, which never speculate, picked as such. Every field of every
+// closest hit is also the CPU twin's on coplanar overlapping triangles, where
+// the walk's order decides between hits that differ by rounding (the
+// speculative closest-hit walk once reported other hits than the plain one
+// on 1% of these rays; since the stack keeps no entry distances the CPU twin
+// tests every popped leaf, as the kernels do). The dragon's rays too when the
+// shared scenes are present. The CPU comparisons of the other tests hold for
+// either walk.
 TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
     gpu::Context ctx(gpu::ContextOptions{-1, true});
     ASSERT_TRUE(ctx.compute_votes()) << "lavapipe and every GPU we know of vote in compute shaders";
@@ -367,16 +370,31 @@ TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
             const std::string what = name + " " + accel_name(a);
             GpuTracer gpu(ctx, scene.soup, a);
             ASSERT_TRUE(gpu.speculative()) << what;
-            EXPECT_NE(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
             std::vector<std::vector<Hit>> spec;
             for (const auto* rays : closest) spec.push_back(gpu.trace(*rays));
             spec.push_back(gpu.trace(segments, Query::Any));
+            // Only the any-hit walk speculates (shaders/traverse_bvh.glsl).
+            const std::string base = gpu.kernel_name() + " ";
+            std::vector<std::string> kernels = gpu.pipelines(true);
+            EXPECT_EQ(kernels, (std::vector<std::string>{base + "closest-hit",
+                                                         gpu.kernel_name() + "_speculative any-hit"}))
+                << what;
             gpu.set_speculative(false);
             EXPECT_FALSE(gpu.speculative());
-            EXPECT_EQ(gpu.kernel_name().find("_speculative"), std::string::npos) << gpu.kernel_name();
             std::vector<std::vector<Hit>> plain;
             for (const auto* rays : closest) plain.push_back(gpu.trace(*rays));
             plain.push_back(gpu.trace(segments, Query::Any));
+            kernels = gpu.pipelines(true);
+            EXPECT_EQ(kernels, (std::vector<std::string>{base + "closest-hit", base + "any-hit"})) << what;
+            if (layers) {
+                CpuTracer cpu(gpu.structure());
+                for (size_t set = 2; set < closest.size(); ++set) {
+                    const std::vector<Hit> c = cpu.trace(*closest[set]);
+                    size_t differ = 0;
+                    for (size_t i = 0; i < c.size(); ++i) differ += std::memcmp(&c[i], &plain[set][i], sizeof(Hit)) != 0;
+                    EXPECT_EQ(differ, 0u) << what << ": the CPU twin, ray set " << set;
+                }
+            }
             size_t hits = 0, occluded = 0, closest_rays = 0;
             for (size_t set = 0; set < sets; ++set) {
                 const bool any = set + 1 == sets;

@@ -48,12 +48,11 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* 
                 continue;
             }
         }
-        // Pop the nearest pending child that can still hold a closer hit.
-        for (;;) {
-            if (sp == 0) return hit;
-            cur = stack[--sp];
-            if (cur.t <= padded(r, best)) break;
-        }
+        // The top pending child, whatever was hit since its push: a node's
+        // box tests against the best hit prune what it holds, a leaf is
+        // tested (as the kernels do: shaders/traverse_bvh.glsl).
+        if (sp == 0) return hit;
+        cur = stack[--sp];
     }
 }
 

@@ -92,13 +92,7 @@ public:
     double build_ms() const { return build_ms_; }
     GpuTracer* gpu() { return gpu_.get(); }
     // The trace pipelines created so far (none for Embree).
-    std::vector<std::string> kernels() const {
-        std::vector<std::string> k;
-        const std::string name = gpu_ ? gpu_->kernel_name() : "";
-        if (gpu_)
-            for (const std::string& p : gpu_->pipelines()) k.push_back(name + " " + p);
-        return k;
-    }
+    std::vector<std::string> kernels() const { return gpu_ ? gpu_->pipelines(true) : std::vector<std::string>{}; }
     bool gpu_timed() const { return gpu_ && ctx_.has_timestamps(); }
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 

@@ -85,17 +85,25 @@ void GpuTracer::set_speculative(bool on) {
 
 std::string GpuTracer::kernel_name() const {
     return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (accuracy_.watertight() ? "" : "_contracted") +
-           (by_address_ ? "_by_address" : "") + (speculative() ? "_speculative" : "");
+           (by_address_ ? "_by_address" : "");
 }
 
-std::vector<std::string> GpuTracer::pipelines() const {
+bool GpuTracer::speculates(Query query, Variant variant) const {
+    return speculative() && variant != Variant::Counting && query == Query::Any;
+}
+
+std::vector<std::string> GpuTracer::pipelines(bool with_kernel) const {
     static const char* const kVariants[3] = {"", " counting", " shade_hits"};
     std::vector<std::string> names;
     for (int v = 0; v < 3; ++v)
         for (int q = 0; q < 2; ++q)
             for (int still = 0; still < 2; ++still)
-                if (pipelines_[v][q][still])
-                    names.push_back(std::string(q ? "any-hit" : "closest-hit") + kVariants[v] + (still ? " still-rays" : ""));
+                if (pipelines_[v][q][still]) {
+                    const std::string kernel =
+                        kernel_name() + (speculates(q ? Query::Any : Query::Closest, Variant(v)) ? "_speculative " : " ");
+                    names.push_back((with_kernel ? kernel : "") + (q ? "any-hit" : "closest-hit") + kVariants[v] +
+                                    (still ? " still-rays" : ""));
+                }
     return names;
 }
 
@@ -128,11 +136,11 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
             {{shaders::trace_bvh_speculative, shaders::trace_bvh_by_address_speculative},
              {shaders::trace_bvh_contracted_speculative, shaders::trace_bvh_contracted_by_address_speculative}}};
         const int contracted = accuracy_.watertight() ? 0 : 1, address = by_address_ ? 1 : 0;
-        // Speculative where the device votes in compute shaders, except the
-        // counting kernel: measured on lavapipe (dragon, SAH, best of 5
-        // alternating runs) reflection rays +25%, shadow +12%, primary and
-        // random rays equal (README's tuning table).
-        const bool speculate = speculative() && !counting;
+        // Speculative any-hit walks where the device votes in compute shaders,
+        // except the counting kernel: measured on lavapipe (dragon, SAH, best
+        // of 5 alternating runs) shadow rays +12% (README's tuning table).
+        // Closest-hit walks do not speculate (shaders/traverse_bvh.glsl).
+        const bool speculate = speculates(query, variant);
         const std::span<const uint32_t> spirv = structure_.bvh() ? kBvh[speculate ? 1 : 0][contracted][address]()
                                                                  : kGrid[contracted][address]();
         // Rays and materials always (tiled to fit, tiny); the scene's buffers

@@ -106,16 +106,18 @@ public:
     // and its name:
     // trace_bvh or trace_grid, then "_contracted" for the Moller-Trumbore
     // test (the variant without `precise`), then "_by_address", then
-    // "_speculative" (speculative()).
+    // "_speculative" for the any-hit pipelines where speculative() (see
+    // pipelines()).
     bool by_address() const { return by_address_; }
     // Whether the BVH kernel's closest-hit stack entries are packed into one
     // uint (every index below 2^26 and every leaf below 64 triangles;
     // shaders/layout.h). The any-hit kernel never packs: it is faster unpacked.
     bool packed_stack() const { return packed_stack_; }
     std::string kernel_name() const;
-    // Whether the BVH kernels (not the counting ones) traverse speculatively
-    // (the *_speculative SPIR-V, shaders/traverse_bvh.glsl): by default
-    // wherever the device has subgroup votes in compute shaders.
+    // Whether the BVH's any-hit kernels (not the counting ones) traverse
+    // speculatively (the *_speculative SPIR-V, shaders/traverse_bvh.glsl;
+    // closest-hit walks never do): by default wherever the device has
+    // subgroup votes in compute shaders.
     // set_speculative(false) makes them walk as the CPU twin does (A/B
     // measurements and tests); the pipelines are created again on their next
     // use. The hits are the same either way.
@@ -131,10 +133,13 @@ public:
     // The pipelines created so far, in words: "closest-hit", "any-hit",
     // "closest-hit shade_hits" (record() with `shading`), "... counting", each
     // followed by " still-rays" where it has the code for rays that do not
-    // move along an axis (always for the grid, whose walk has no such code).
-    std::vector<std::string> pipelines() const;
+    // move along an axis (always for the grid, whose walk has no such code);
+    // `with_kernel`: each after its SPIR-V's name, e.g.
+    // "trace_bvh_speculative any-hit" (what a render lists as its kernels).
+    std::vector<std::string> pipelines(bool with_kernel = false) const;
 
 private:
+    bool speculates(Query query, Variant variant) const;
     gpu::Context& ctx_;
     Structure structure_;
     Accuracy accuracy_;
