@@ -59,11 +59,15 @@ layout(push_constant) uniform Push { RangeParams range; };
 #include "shading.glsl"
 #include "headlight.glsl"
 #include "srgb.glsl"
+#include "ray_order.glsl"
 
 void main() {
-    uint i = gl_GlobalInvocationID.x;
-    if (i >= range.count) return;
-    i += range.offset;
+    uint g = gl_GlobalInvocationID.x;
+    if (g >= range.count) return;
+    // Primary waves (range.image_width set): the rays of an image taken in
+    // bands of rows, as the trace kernel takes them, so that the shadow and
+    // reflection rays a SIMD packet writes come from a 2x4 block of pixels.
+    uint i = range.offset + coherent_ray(g, range.count, range.image_width);
     uint pixel = i;
     vec3 weight = vec3(1.0);
     if (range.depth > 0u) {

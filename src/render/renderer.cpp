@@ -470,6 +470,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             for (uint32_t offset = 0; offset < wave_rays; offset += uint32_t(shade_chunk)) {
                 gl::RangeParams params = range_params(offset, std::min<uint32_t>(uint32_t(shade_chunk), wave_rays - offset));
                 params.depth = depth;
+                params.image_width = image_width;  // primary rays: in the trace kernel's order (ray_order.glsl)
                 params.lights = static_cast<uint32_t>(fx.lights);
                 params.capacity = static_cast<uint32_t>(shadow_capacity);
                 params.origin_scale = origin_scale;
