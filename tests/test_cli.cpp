@@ -66,8 +66,8 @@ TEST_F(Cli, RenderHelpListsEveryOption) {
 TEST_F(Cli, TraceHelpListsEveryOption) {
     const Result r = run({"trace", "--help"});
     ASSERT_EQ(r.code, 0) << r;
-    for (const char* opt : {"--rays", "--out", "--accel", "--cpu", "--text", "--grid-density", "--leaf-size", "--device",
-                            "--validate"})
+    for (const char* opt : {"--rays", "--out", "--accel", "--cpu", "--text", "--grid-density", "--leaf-size",
+                            "--traversal-cost", "--device", "--validate"})
         EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
     for (const char* accel : {"sah", "lbvh", "grid", "embree"}) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
 }
@@ -689,6 +689,27 @@ TEST_F(Cli, StatsWithAccelShowsThatStructureOnly) {
     EXPECT_EQ(r.out.find("\nsah "), std::string::npos) << r;
     EXPECT_EQ(r.out.find("\nlbvh "), std::string::npos) << r;
     EXPECT_NE(r.out.find("\nembree-medium "), std::string::npos) << r;
+}
+
+// --traversal-cost reaches both BVH builders: dearer node visits, fewer leaves.
+TEST_F(Cli, TraversalCostMakesFewerLeaves) {
+    const auto leaves = [&](const char* cost, const char* accel) {
+        const std::string json = path(std::string("tc") + cost + accel + ".json");
+        const Result r = run({"stats", "builtin", "--accel", accel, "--repeat", "1", "--traversal-cost", cost, "--json", json});
+        EXPECT_EQ(r.code, 0) << r;
+        const std::string text = slurp(json);
+        const size_t at = text.find(std::string("{\"name\": \"") + accel + "\"");
+        const size_t field = text.find("\"leaves\": ", at);
+        EXPECT_NE(field, std::string::npos) << text;
+        return field == std::string::npos ? 0L : std::stol(text.substr(field + 10));
+    };
+    for (const char* accel : {"sah", "lbvh"}) {
+        const long cheap = leaves("1", accel), dear = leaves("4", accel);
+        EXPECT_GT(dear, 0) << accel;
+        EXPECT_LT(dear * 2, cheap) << accel << ": " << dear << " leaves at C_trav 4, " << cheap << " at 1";
+    }
+    const Result bad = run({"stats", "builtin", "--traversal-cost", "0"});
+    EXPECT_EQ(bad.code, 2) << bad;
 }
 
 TEST_F(Cli, StatsMissingSceneIsInputError) {

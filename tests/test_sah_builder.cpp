@@ -7,6 +7,7 @@
 
 #include "accel/cpu_traversal.h"
 #include "accel/sah_builder.h"
+#include "accel/stats.h"
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "scene/generators.h"
@@ -35,6 +36,28 @@ TEST(SahBuilder, WellFormedOnRandomSoup) {
         test::check_well_formed(bvh, soup, uint32_t(config.max_leaf_size));
         EXPECT_LE(flatten_child_bounds(bvh, soup).depth, int(gl::kStackSize));
     }
+}
+
+// The cost model's C_trav (--traversal-cost): dearer node visits make fewer,
+// larger leaves; each tree is well formed, costs least by its own model, and
+// traverses to the brute-force hits.
+TEST(SahBuilder, TraversalCostTradesNodesForTriangles) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 3, 0);
+    SahBuilder::Config cheap, dear;
+    dear.traversal_cost = 3.0f;
+    const Bvh a = SahBuilder::build(soup, cheap), b = SahBuilder::build(soup, dear);
+    test::check_well_formed(a, soup, uint32_t(cheap.max_leaf_size));
+    test::check_well_formed(b, soup, uint32_t(dear.max_leaf_size));
+    const auto leaves = [](const Bvh& bvh) {
+        return std::count_if(bvh.nodes.begin(), bvh.nodes.end(), [](const BvhNode& n) { return n.is_leaf(); });
+    };
+    EXPECT_LT(leaves(b) * 3, leaves(a) * 2) << leaves(b) << " leaves against " << leaves(a);
+    EXPECT_LT(sah_cost(a, 1.0, 1.0), sah_cost(b, 1.0, 1.0));
+    EXPECT_LT(sah_cost(b, 3.0, 1.0), sah_cost(a, 3.0, 1.0));
+    const FlatBvh flat = flatten_child_bounds(b, soup);
+    test::expect_matches_brute_force(soup, test::mixed_rays(soup, 20000, 4),
+                                     [&](const Ray& r) { return trace_cpu(flat, r); });
 }
 
 TEST(SahBuilder, SahPrefersSplitsThatSeparateClusters) {

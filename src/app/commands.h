@@ -26,6 +26,7 @@ struct StructureOptions {
     float grid_density = GridBuilder::Config{}.density;
     int leaf_size = SahBuilder::Config{}.max_leaf_size;
     int lbvh_sah_top = LbvhBuilder::Config{}.sah_top_cluster;
+    float traversal_cost = SahBuilder::Config{}.traversal_cost;
     // Without `with_accel` only the builders' knobs (the command has its own --accel list).
     void add_to(CLI::App& cmd, bool with_accel = true);
     Accel accel_enum() const { return parse_accel(accel); }

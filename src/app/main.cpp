@@ -39,6 +39,11 @@ void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
     cmd.add_option("--leaf-size", leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
         ->check(CLI::Range(1, 32))
         ->capture_default_str();
+    cmd.add_option("--traversal-cost", traversal_cost,
+                   "C_trav of the BVH builders' SAH, relative to one triangle test: their split and leaf-collapse "
+                   "decisions (sah, lbvh); the reported SAH cost still counts both as 1")
+        ->check(CLI::Range(0.1f, 10.0f))
+        ->capture_default_str();
     cmd.add_option("--lbvh-sah-top", lbvh_sah_top,
                    "LBVH: rebuild the levels above the Morton subtrees of at most N triangles by binned SAH over "
                    "their boxes (HLBVH-style; 0: off)")
@@ -52,6 +57,8 @@ BuildOptions StructureOptions::build() const {
     b.sah.max_leaf_size = leaf_size;
     b.lbvh.max_leaf_size = leaf_size;
     b.lbvh.sah_top_cluster = lbvh_sah_top;
+    b.sah.traversal_cost = traversal_cost;
+    b.lbvh.traversal_cost = traversal_cost;
     return b;
 }
 
