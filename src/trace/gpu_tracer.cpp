@@ -137,8 +137,9 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
              {shaders::trace_bvh_contracted_speculative, shaders::trace_bvh_contracted_by_address_speculative}}};
         const int contracted = accuracy_.watertight() ? 0 : 1, address = by_address_ ? 1 : 0;
         // Speculative any-hit walks where the device votes in compute shaders,
-        // except the counting kernel: measured on lavapipe (dragon, SAH, best
-        // of 5 alternating runs) shadow rays +12% (README's tuning table).
+        // except the counting kernel: measured on lavapipe (dragon, SAH)
+        // shadow rays +12% (best of 5 alternating runs), +7-8% since they come
+        // in 2x4 pixel blocks (README's tuning table).
         // Closest-hit walks do not speculate (shaders/traverse_bvh.glsl).
         const bool speculate = speculates(query, variant);
         const std::span<const uint32_t> spirv = structure_.bvh() ? kBvh[speculate ? 1 : 0][contracted][address]()

@@ -109,9 +109,8 @@ public:
     // "_speculative" for the any-hit pipelines where speculative() (see
     // pipelines()).
     bool by_address() const { return by_address_; }
-    // Whether the BVH kernel's closest-hit stack entries are packed into one
-    // uint (every index below 2^26 and every leaf below 64 triangles;
-    // shaders/layout.h). The any-hit kernel never packs: it is faster unpacked.
+    // Whether the BVH kernels' stack entries are packed into one uint (every
+    // index below 2^26 and every leaf below 64 triangles; shaders/layout.h).
     bool packed_stack() const { return packed_stack_; }
     std::string kernel_name() const;
     // Whether the BVH's any-hit kernels (not the counting ones) traverse
