@@ -128,7 +128,10 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
         EXPECT_GT(r.time.median_ms, 0.0);
         EXPECT_LE(r.time.min_ms, r.time.median_ms);
         EXPECT_LE(r.time.median_ms, r.time.max_ms);
-        const double ratio = mrays_per_s(r.rays, r.time.median_ms) / mrays_per_s(e->rays, e->robust1.median_ms);
+        // The ratio is over Embree's robust single rays timed in turn with the row.
+        EXPECT_GT(r.embree_time.median_ms, 0.0);
+        EXPECT_LE(r.embree_time.min_ms, r.embree_time.median_ms);
+        const double ratio = mrays_per_s(r.rays, r.time.median_ms) / mrays_per_s(r.rays, r.embree_time.median_ms);
         EXPECT_NEAR(r.ratio_vs_embree, ratio, 1e-9 * ratio);
         EXPECT_GT(r.nodes_per_ray, 0.0) << r.accel << " " << ray_kind_name(r.kind);
         EXPECT_EQ(r.sah_cost.has_value(), r.accel != "grid");
@@ -141,7 +144,7 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
     for (size_t at = json.find("\"accel\": "); at != std::string::npos; at = json.find("\"accel\": ", at + 1)) ++results;
     EXPECT_EQ(results, 8u);
     for (const char* key : {"\"device\": \"test device\"", "\"results\": [", "\"embree\": [", "\"mrays_s\": ",
-                            "\"mrays_s_min\": ", "\"mrays_s_max\": ", "\"ratio_vs_embree\": ", "\"nodes_per_ray\": ",
+                            "\"mrays_s_min\": ", "\"mrays_s_max\": ", "\"embree_mrays_s\": ", "\"ratio_vs_embree\": ", "\"nodes_per_ray\": ",
                             "\"tris_per_ray\": ", "\"rays\": \"primary\"", "\"rays\": \"shadow\"",
                             "\"rays\": \"reflection\"", "\"rays\": \"random\"", "\"mrays_s_packet8\": "})
         EXPECT_NE(json.find(key), std::string::npos) << key;

@@ -206,8 +206,8 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
 
     // Embree first: the reference hits and the reference speed.
     std::vector<std::vector<Hit>> reference(out.sets.size());
+    EmbreeTracer robust(scene.soup, RTC_BUILD_QUALITY_MEDIUM, true);
     {
-        EmbreeTracer robust(scene.soup, RTC_BUILD_QUALITY_MEDIUM, true);
         EmbreeTracer fast(scene.soup, RTC_BUILD_QUALITY_MEDIUM, false);
         for (size_t s = 0; s < out.sets.size(); ++s) {
             const RaySet& set = out.sets[s];
@@ -255,9 +255,18 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
             row.sah_cost = stats.sah_cost;
             std::vector<Hit> hits;
             const size_t before = gpu.finished_on_cpu();
-            row.time = summarize(gpu.time_trace(set.rays, set.query, repeats, hits, nullptr, set.image_width));
+            // The kernel and Embree in turn: on this shared machine the speed of
+            // both drifts by tens of percent within a minute, the kernel's more.
+            std::vector<double> ours, theirs;
+            for (int i = 0; i < repeats; ++i) {
+                robust.trace(set.rays, set.query);
+                theirs.push_back(robust.trace_ms());
+                ours.push_back(gpu.time_trace(set.rays, set.query, 1, hits, nullptr, set.image_width)[0]);
+            }
+            row.time = summarize(ours);
+            row.embree_time = summarize(theirs);
             row.finished_on_cpu = gpu.finished_on_cpu() - before;
-            const double embree = mrays_per_s(row.rays, out.embree[s].robust1.median_ms);
+            const double embree = mrays_per_s(row.rays, row.embree_time.median_ms);
             row.ratio_vs_embree = embree > 0 ? mrays_per_s(row.rays, row.time.median_ms) / embree : 0.0;
 
             const std::vector<Hit> cpu = CpuTracer(gpu.structure(), options.accuracy).trace(set.rays, set.query);
@@ -332,6 +341,7 @@ std::string bench_json(const std::string& device, const std::vector<SceneBench>&
               << ", \"mrays_s\": " << num(mrays_per_s(r.rays, r.time.median_ms))
               << ", \"mrays_s_min\": " << num(mrays_per_s(r.rays, r.time.max_ms))
               << ", \"mrays_s_max\": " << num(mrays_per_s(r.rays, r.time.min_ms))
+              << ", \"embree_mrays_s\": " << num(mrays_per_s(r.rays, r.embree_time.median_ms))
               << ", \"ratio_vs_embree\": " << num(r.ratio_vs_embree) << ", \"nodes_per_ray\": " << num(r.nodes_per_ray)
               << ", \"tris_per_ray\": " << num(r.tris_per_ray) << ", \"build_ms\": " << num(r.build_ms)
               << ", \"bytes\": " << r.bytes << ", \"sah_cost\": " << (r.sah_cost ? num(*r.sah_cost) : "null")
@@ -374,7 +384,8 @@ std::string bench_json(const std::string& device, const std::vector<SceneBench>&
 
 std::string bench_markdown(const std::string& device, const std::vector<SceneBench>& scenes) {
     std::ostringstream m;
-    m << "Device: " << device << ". Mrays/s, median of the repeats (GPU timestamps; Embree: wall clock, all cores).\n\n";
+    m << "Device: " << device << ". Mrays/s, median of the repeats (GPU timestamps; Embree: wall clock, all cores). "
+      << "'vs Embree': over Embree rtcIntersect1/rtcOccluded1 (robust) timed in turn with the row's repeats.\n\n";
     m << "| scene | rays | count | structure | Mrays/s | min-max | vs Embree | Morton-sorted Mrays/s | nodes/ray | tris/ray | build ms | MiB | SAH | valid |\n";
     m << "|---|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
     char buf[512];

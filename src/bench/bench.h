@@ -97,7 +97,11 @@ struct BenchRow {
     std::optional<Timing> sorted_time;
     double sort_ms = 0.0;
     bool sorted_valid = true;
-    double ratio_vs_embree = 0.0;    // our median Mrays/s over Embree rtcIntersect1/rtcOccluded1 (robust)
+    // Embree rtcIntersect1/rtcOccluded1 (robust) on the same rays, timed in
+    // turn with this row's repeats (one Embree trace, one kernel run, ...),
+    // so that a ratio compares times taken moments apart on a shared machine.
+    Timing embree_time;
+    double ratio_vs_embree = 0.0;    // our median Mrays/s over embree_time's
     double nodes_per_ray = 0.0;      // interior nodes (grid: cells) visited, mean over the counted sample
     double tris_per_ray = 0.0;       // triangles tested
     double build_ms = 0.0;
