@@ -11,7 +11,7 @@
 // best hit prune what it holds (a popped leaf is tested). Pruning at the pop
 // needed a second per-lane array, and on lavapipe every indexed access of a
 // private array is a loop over the SIMD lanes: without it, closest-hit rays
-// trace 15-20% faster (README), for a few more nodes visited.
+// trace 2-20% faster (primary rays most; README) for a few more nodes visited.
 //
 // CANOPY_SPECULATIVE (the *_speculative kernels), any-hit walks only:
 // speculative traversal (Aila and Laine 2009). A lane that reaches a leaf
