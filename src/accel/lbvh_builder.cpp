@@ -502,6 +502,8 @@ private:
     }
 
     uint32_t triangles(uint32_t ref) const { return (ref & kLeafBit) ? 1u : nodes_[ref].count(); }
+    // The nodes the subtree `ref` takes emitted as built (bottom_up's count).
+    uint32_t emitted_as_built(uint32_t ref) const { return (ref & kLeafBit) ? 1u : nodes_[ref].nodes; }
 
     enum class Plan { Leaf, AsBuilt, Descend, Balanced };
 
@@ -564,7 +566,7 @@ private:
         }
         out_[at] = BvhNode{to_aabb(node.box), next, 0};
         const uint32_t l = node.child[0], r = node.child[1];
-        const uint32_t right_next = next + 1 + ((l & kLeafBit) ? 1u : nodes_[l].nodes);
+        const uint32_t right_next = next + 1 + emitted_as_built(l);
         if (node.count() > kParallelEmit) {
             tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2, shift); },
                                  [&] { emit_as_built(r, next + 1, right_next, shift); });
@@ -611,7 +613,6 @@ private:
         }
         if (clusters.size() < 3) return false;  // the same tree either way
         auto first_of = [&](uint32_t ref) { return (ref & kLeafBit) ? ref & ~kLeafBit : nodes_[ref].first; };
-        auto emitted_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1u : nodes_[ref].nodes; };
         auto height_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1 : int(nodes_[ref].height); };
         const size_t count = clusters.size();
         // Each cluster's box, centre and triangles in compact arrays: the
@@ -770,7 +771,7 @@ private:
         const size_t m = top.size();
         std::vector<uint32_t> emitted(m);
         for (size_t i = m; i-- > 0;)
-            emitted[i] = top[i].leaf ? emitted_of(clusters[top[i].first]) : 1 + emitted[top[i].first] + emitted[top[i].first + 1];
+            emitted[i] = top[i].leaf ? emitted_as_built(clusters[top[i].first]) : 1 + emitted[top[i].first] + emitted[top[i].first + 1];
         std::vector<uint32_t> start(count);
         uint32_t at = 0;
         for (std::vector<uint32_t> walk{0}; !walk.empty();) {
