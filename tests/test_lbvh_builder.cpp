@@ -171,6 +171,84 @@ TEST(LbvhBuilder, RadixTreeHasNLeavesInMortonOrder) {
     }
 }
 
+TEST(LbvhBuilder, RadixTreeIsTheBinaryRadixTreeOfTheSortedKeys) {
+    // Every interior node of the uncollapsed tree covers a contiguous range of
+    // sorted positions and splits it where the sorted keys (code, position)
+    // first differ: at the one neighbour pair of the range with the shortest
+    // common prefix. The builder finds ranges and splits by scanning prefix
+    // bytes for ranges of up to 64 pairs and by Karras's searches above, so
+    // the soups give both: random triangles, exact copies (equal codes) and
+    // clusters of a few hundred triangles in cells far below 1/2^21 of the
+    // box (long runs of equal codes under long shared prefixes).
+    std::mt19937_64 rng(123);
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    for (int variant = 0; variant < 3; ++variant) {
+        TriangleSoup soup;
+        add_random_soup(soup, Aabb{glm::vec3(-1, 0, 3), glm::vec3(2, 0.5f, 4)}, 3000, 0.05f, 17 + variant, 0);
+        if (variant >= 1) {
+            for (size_t i = 0; i < 1500; ++i) {
+                const Triangle t = soup.triangles[(i * 13) % 3000];
+                soup.add(t.v[0], t.v[1], t.v[2], 0);
+            }
+        }
+        if (variant == 2) {
+            for (int c = 0; c < 6; ++c) {
+                const glm::vec3 centre(unit(rng) * 3 - 1, unit(rng) * 0.5f, 3 + unit(rng));
+                for (int i = 0; i < 300; ++i) {
+                    auto near = [&] { return centre + 1e-8f * glm::vec3(unit(rng), unit(rng), unit(rng)); };
+                    soup.add(near(), near(), near(), 0);
+                }
+            }
+        }
+        const std::vector<uint64_t> codes = reference_morton(soup);
+        std::vector<uint32_t> sorted(soup.size());
+        std::iota(sorted.begin(), sorted.end(), 0u);
+        std::stable_sort(sorted.begin(), sorted.end(), [&](uint32_t a, uint32_t b) { return codes[a] < codes[b]; });
+        // The common prefix of sorted keys k and k + 1.
+        auto prefix = [&](uint32_t k) {
+            const uint64_t x = codes[sorted[k]] ^ codes[sorted[k + 1]];
+            return x ? std::countl_zero(x) : 64 + std::countl_zero(k ^ (k + 1));
+        };
+
+        LbvhBuilder::Config config;
+        config.collapse_leaves = false;
+        config.max_depth = 100000;  // the tree as built, however deep
+        const Bvh bvh = LbvhBuilder::build(soup, config);
+        check_well_formed(bvh, soup, config);
+        ASSERT_EQ(std::vector<uint32_t>(bvh.prim_indices.begin(), bvh.prim_indices.end()), sorted) << variant;
+        size_t checked = 0, long_ranges = 0;
+        // The sorted range [first, last] of node i, checking its split.
+        std::function<std::pair<uint32_t, uint32_t>(uint32_t)> range = [&](uint32_t i) -> std::pair<uint32_t, uint32_t> {
+            const BvhNode& node = bvh.nodes[i];
+            if (node.is_leaf()) return {node.first, node.first + node.count - 1};
+            const auto l = range(node.first), r = range(node.first + 1);
+            EXPECT_EQ(l.second + 1, r.first) << variant << " node " << i;
+            uint32_t best = l.first;
+            int fewest = 1000, ties = 0;
+            for (uint32_t k = l.first; k < r.second; ++k) {
+                const int p = prefix(k);
+                if (p < fewest) {
+                    fewest = p;
+                    best = k;
+                    ties = 0;
+                } else if (p == fewest) {
+                    ++ties;
+                }
+            }
+            EXPECT_EQ(ties, 0) << "keys are unique, so the shortest prefix is";
+            EXPECT_EQ(l.second, best) << variant << " node " << i << " over [" << l.first << ", " << r.second << "]";
+            ++checked;
+            long_ranges += r.second - l.first > 64;
+            return {l.first, r.second};
+        };
+        const auto all = range(0);
+        EXPECT_EQ(all.first, 0u);
+        EXPECT_EQ(all.second, soup.size() - 1);
+        EXPECT_EQ(checked, soup.size() - 1);
+        EXPECT_GT(long_ranges, 20u) << "the searches for long ranges must run too";
+    }
+}
+
 TEST(LbvhBuilder, CodesSharingTheirHighBitsSortByTheirLowBits) {
     // The sort orders the high bits of the codes (10 per axis) over the whole
     // array and then each run of codes sharing them where it lies: short runs

@@ -6,25 +6,29 @@
 //    q = min(2^21 - 1, floor((c - lo) * (2^21 / extent))) in float; an axis of
 //    zero (or non-finite) centroid extent quantises to 0 instead of dividing.
 //    The three 21-bit cells interleave (x highest) into a 63-bit Morton code.
-// 2. A sort of (code, id) pairs: an LSD radix sort, 11-bit digits, over the
-//    top 30 bits only (3 passes instead of 6; a pass whose digit is the same
-//    for every key is skipped), then each run of codes sharing those bits
-//    sorted by the rest where it lies, in parallel (runs are short: few
-//    triangles share a 1/1024 cell of the centroid box; insertion, or the same
-//    radix sort for a long run such as a tiny dense mesh in a huge box gives).
-//    Every step is stable and ids start in order, so equal codes end up
-//    ordered by id. Above kParallelSort keys, the histograms and scatters run
-//    per chunk in parallel (chunk-major offsets keep the scatter stable). Keys
-//    and ids are separate arrays; the sorted ids are Bvh::prim_indices.
+// 2. A stable MSD radix sort of (code, id) pairs (sort_part): the whole array
+//    scattered once by the codes' top 11 bits (histograms and scatters per
+//    chunk in parallel, chunk-major offsets keeping it stable), then each
+//    bucket, a 1/2048 of the centroid box, sorted by the next bits where it
+//    lies, in cache, in parallel (8-bit digits, insertion sort below 33
+//    pairs; a digit equal for all skipped; a bucket still large, as a tiny
+//    dense mesh in a huge box gives, takes another parallel level). Ids start
+//    in order, so equal codes end up ordered by id. Keys and ids are separate
+//    arrays; the sorted ids are Bvh::prim_indices.
 // 3. The binary radix tree over the sorted keys, every internal node i in
 //    [0, n-2] independently (tbb::parallel_for): direction from delta(i, i+1)
-//    vs delta(i, i-1), range end by exponential then binary search, split by
-//    binary search. delta is the common-prefix length of the codes, or of the
-//    sorted positions (64 + clz(i ^ j)) where the codes are equal, so keys are
-//    unique and identical codes still give a well-formed tree.
-// 4. Bottom-up in parallel, one thread per leaf climbing parent pointers, an
-//    atomic visit counter per internal node (the second arrival proceeds):
-//    bounds, and the area-weighted SAH cost of the subtree,
+//    vs delta(i, i-1), range end, split. delta is the common-prefix length of
+//    the codes, or of the sorted positions (64 + clz(i ^ j)) where the codes
+//    are equal, so keys are unique and identical codes still give a
+//    well-formed tree. Karras finds the range end by exponential then binary
+//    search and the split by binary search; here the neighbours' deltas come
+//    first, one byte per pair, and as delta(i, j) is the least of them between
+//    i and j, ranges of up to 64 pairs (nearly all nodes) find their end and
+//    split by scanning those bytes 16 at a time (SSE2: a compare and a mask,
+//    no branch on the data), the rest by Karras's searches.
+// 4. Bottom-up: a post-order walk from the root (large subtrees' halves in
+//    parallel), giving each node its bounds and the area-weighted SAH cost of
+//    its subtree,
 //      cost(node) = min(C_tri * n * A       if n <= max_leaf_size,
 //                       C_trav * A + cost(left) + cost(right)),
 //    a single triangle costing C_tri * A. Where the leaf term wins (ties
@@ -51,21 +55,21 @@
 // where that lowers the SAH cost.
 //
 // Speed. Fresh pages are costly (a page fault per 4 KiB, every build), so the
-// builder touches little memory: no per-triangle bounds array (a triangle's
-// box is recomputed from the soup where needed: cheaper, measured, than the
-// page faults of storing it), one 64-byte record per internal node holding
-// all it needs (children, range, parent, bounds, cost, counters), sorted codes
-// kept in the sort's buffer, sorted ids sorted straight into prim_indices; and
+// builder touches little memory: one 64-byte record per internal node
+// holding all it needs (children, range, bounds, cost, counts), sorted codes
+// kept in the sort's buffer, sorted ids sorted straight into prim_indices, and
 // the large scratch arrays ask for transparent huge pages (Linux, madvise
-// mode), one fault per 2 MiB; the sort's scratch ids become the leaves'
-// parent array. The bottom-up pass and the emission prefetch the triangles of
-// the leaves a few ahead, as they read them at random.
+// mode), one fault per 2 MiB. The soup is read at random (in sorted order)
+// once: right after the sort the triangles are gathered in sorted order in
+// the GPU layout (Bvh::leaf_triangles, which flatten_child_bounds then takes
+// as they are), and the bottom-up pass and the emission read their leaves'
+// boxes from that copy, in order.
 #include "accel/lbvh_builder.h"
 
 #include "accel/large_alloc.h"
+#include "accel/ray.h"
 
 #include <algorithm>
-#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstdlib>
@@ -76,6 +80,9 @@
 #include <type_traits>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -86,16 +93,11 @@
 namespace canopy {
 namespace {
 
-constexpr uint32_t kNone = 0xffffffffu;
 constexpr uint32_t kLeafBit = 0x80000000u;  // child reference to a sorted triangle, not an internal node
 constexpr size_t kGrain = 4096;              // parallel_for grain for per-element passes
 constexpr size_t kParallelSort = size_t(1) << 15;
 constexpr size_t kPrefetch = 16;            // leaves ahead whose triangle bottom_up prefetches
 constexpr uint32_t kParallelEmit = 4096;    // subtrees with more triangles emit their children in parallel
-
-constexpr int kDigitBits = 11;
-constexpr int kBuckets = 1 << kDigitBits;
-constexpr int kDigits = (63 + kDigitBits - 1) / kDigitBits;  // 6
 
 // Trivially constructible box: written before read.
 struct Box {
@@ -109,8 +111,13 @@ struct Box {
 Box join(const Box& a, const Box& b) { return Box{glm::min(a.lo, b.lo), glm::max(a.hi, b.hi)}; }
 Aabb to_aabb(const Box& b) { return Aabb{b.lo, b.hi}; }
 
-Box bounds(const Triangle& t) {
+inline Box bounds(const Triangle& t) {
     return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
+}
+
+[[gnu::always_inline]] inline Box bounds(const gl::GpuTriangle& t) {
+    const glm::vec3 a(t.v0.x, t.v0.y, t.v0.z), b(t.v1.x, t.v1.y, t.v1.z), c(t.v2.x, t.v2.y, t.v2.z);
+    return Box{glm::min(glm::min(a, b), c), glm::max(glm::max(a, b), c)};
 }
 
 // Large scratch arrays: accel/large_alloc.h (huge pages where allowed, never zeroed).
@@ -133,142 +140,101 @@ uint64_t spread_bits(uint64_t x) {
     return x;
 }
 
-// Stable LSD radix sort of n (63-bit key, id) pairs held in keys[0], ids[0]
-// by the key's digits [first_digit, kDigits) (bits 11 * first_digit up);
-// keys[1], ids[1] are scratch of the same size. Returns which of the two
-// buffers holds the result.
-int radix_sort(uint64_t* keys[2], uint32_t* ids[2], size_t n, int first_digit) {
-    const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
-    const size_t chunks = n < kParallelSort ? 1 : std::min<size_t>(size_t(2) * threads, n / 8192);
-    auto chunk_begin = [&](size_t c) { return n * c / chunks; };
-    // hist[(c * kDigits + d) * kBuckets + b]: chunk c's count of digit d == b.
-    std::vector<uint32_t> hist(chunks * kDigits * kBuckets, 0);
-    auto per_chunk = [&](auto&& f) {
-        if (chunks == 1) {
-            f(size_t(0));
-        } else {
-            tbb::parallel_for(size_t(0), chunks, [&](size_t c) { f(c); }, tbb::simple_partitioner());
-        }
-    };
-    // All digits' histograms in one read; they serve the skip test and the first pass.
-    per_chunk([&](size_t c) {
-        uint32_t* h = hist.data() + c * kDigits * kBuckets;
-        const uint64_t* k = keys[0];
-        for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i)
-            for (int d = first_digit; d < kDigits; ++d) ++h[d * kBuckets + ((k[i] >> (d * kDigitBits)) & (kBuckets - 1))];
-    });
+// Stable MSD radix sort of (63-bit key, id) pairs by the key. sort_part
+// orders `len` pairs in (ka, va) by key bits [0, hi_bit), the bits above
+// being equal across them, with (kb, vb) as scratch of the same size: it
+// distributes them into kb, vb by their next digit (11 bits for a part of
+// more than kParallelSort pairs, counted and scattered in parallel chunks
+// whose chunk-major offsets keep it stable; 8 bits, in cache, below), sorts
+// each bucket the same way (in parallel for a large part) and copies the
+// result back. A digit equal for every pair is skipped without a scatter;
+// at most kInsertionRun pairs take an insertion sort (stable: an element
+// moves only past greater keys). So the whole array is scattered once by the
+// top 11 bits, and each bucket (a 1/2048 of the centroid box) is sorted
+// where it lies, in cache; a part still large (a tiny dense mesh inside a
+// huge box) gets another parallel level.
+constexpr size_t kInsertionRun = 32;
 
-    int src = 0;
-    bool first_pass = true;
-    std::vector<uint32_t> offsets(chunks * kBuckets);
-    for (int d = first_digit; d < kDigits; ++d) {
-        // A digit equal for all keys orders nothing: skip its pass.
-        bool all_same = false;
-        for (int b = 0; b < kBuckets; ++b) {
-            size_t total = 0;
-            for (size_t c = 0; c < chunks; ++c) total += hist[(c * kDigits + d) * kBuckets + b];
-            if (total != 0) {
-                all_same = total == n;
-                break;
+void sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t len, int hi_bit) {
+    if (len <= kInsertionRun) {
+        for (size_t a = 1; a < len; ++a) {
+            const uint64_t key = ka[a];
+            const uint32_t id = va[a];
+            size_t b = a;
+            for (; b > 0 && ka[b - 1] > key; --b) {
+                ka[b] = ka[b - 1];
+                va[b] = va[b - 1];
             }
+            ka[b] = key;
+            va[b] = id;
         }
-        if (all_same) continue;
-        const int shift = d * kDigitBits;
-        const uint64_t* sk = keys[src];
-        const uint32_t* sv = ids[src];
-        uint64_t* dk = keys[1 - src];
-        uint32_t* dv = ids[1 - src];
-        if (!first_pass) {
-            per_chunk([&](size_t c) {
-                uint32_t* h = hist.data() + (c * kDigits + d) * kBuckets;
-                std::fill(h, h + kBuckets, 0u);
-                for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i) ++h[(sk[i] >> shift) & (kBuckets - 1)];
-            });
-        }
-        first_pass = false;
+        return;
+    }
+    const bool parallel = len > kParallelSort;
+    for (;;) {
+        if (hi_bit <= 0) return;  // equal keys: already in id order
+        const int bits = std::min(parallel ? 11 : 8, hi_bit);
+        const int shift = hi_bit - bits;
+        const size_t buckets = size_t(1) << bits;
+        const uint64_t mask = buckets - 1;
+        const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
+        const size_t chunks = parallel ? std::min<size_t>(size_t(2) * threads, len / 8192) : 1;
+        auto chunk_begin = [&](size_t c) { return len * c / chunks; };
+        auto per_chunk = [&](auto&& f) {
+            if (chunks == 1) {
+                f(size_t(0));
+            } else {
+                tbb::parallel_for(size_t(0), chunks, [&](size_t c) { f(c); }, tbb::simple_partitioner());
+            }
+        };
+        // Chunk c's count of digit value d: count[c * buckets + d], then its offset.
+        std::vector<uint32_t> count(chunks * buckets, 0);
+        per_chunk([&](size_t c) {
+            uint32_t* h = count.data() + c * buckets;
+            for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i) ++h[(ka[i] >> shift) & mask];
+        });
+        std::vector<uint32_t> start(buckets + 1);
         uint32_t sum = 0;
-        for (int b = 0; b < kBuckets; ++b) {
+        bool one_bucket = false;
+        for (size_t d = 0; d < buckets; ++d) {
+            start[d] = sum;
             for (size_t c = 0; c < chunks; ++c) {
-                offsets[c * kBuckets + b] = sum;
-                sum += hist[(c * kDigits + d) * kBuckets + b];
+                const uint32_t k = count[c * buckets + d];
+                count[c * buckets + d] = sum;
+                sum += k;
             }
+            one_bucket = one_bucket || sum - start[d] == len;
+        }
+        start[buckets] = sum;
+        if (one_bucket) {
+            hi_bit = shift;  // this digit orders nothing
+            continue;
         }
         per_chunk([&](size_t c) {
-            uint32_t* off = offsets.data() + c * kBuckets;
+            uint32_t* off = count.data() + c * buckets;
             for (size_t i = chunk_begin(c), e = chunk_begin(c + 1); i < e; ++i) {
-                const uint32_t at = off[(sk[i] >> shift) & (kBuckets - 1)]++;
-                dk[at] = sk[i];
-                dv[at] = sv[i];
+                const uint32_t at = off[(ka[i] >> shift) & mask]++;
+                kb[at] = ka[i];
+                vb[at] = va[i];
             }
         });
-        src = 1 - src;
-    }
-    return src;
-}
-
-// Sorts n (63-bit key, id) pairs held in keys[0], ids[0] by key, equal keys
-// by id (ids[0] holds 0 .. n-1 in order); keys[1], ids[1] are scratch. The
-// sorted ids end in ids[0]; returns which buffer holds the sorted keys.
-// Radix passes over the high digits only (kHighDigits of them: the bits above
-// kLowBits, 10 per axis of the Morton code), which order all but the keys
-// that share those bits; such runs are short, as few triangles share a cell
-// of 1/1024 of the centroid box in every axis, and each is then sorted by
-// its low bits where it lies (insertion, or the same radix sort where long,
-// as in a tiny dense mesh in a huge box), in cache, in parallel. Half the
-// passes over the whole array of a full radix sort.
-constexpr int kHighDigits = 3;
-constexpr int kLowBits = (kDigits - kHighDigits) * kDigitBits;  // 33
-constexpr size_t kInsertionRun = 32;  // longer runs of equal high bits take the radix sort
-
-int sort_keys(uint64_t* keys[2], uint32_t* ids[2], size_t n) {
-    const int src = radix_sort(keys, ids, n, kDigits - kHighDigits);
-    uint64_t* const k = keys[src];
-    uint32_t* const v = ids[src];
-    auto high = [&](size_t i) { return k[i] >> kLowBits; };
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
-        // The runs that start in r (one may reach beyond it).
-        size_t i = r.begin();
-        while (i > 0 && i < r.end() && high(i) == high(i - 1)) ++i;
-        while (i < r.end()) {
-            size_t e = i + 1;
-            bool sorted = true;
-            while (e < n && high(e) == high(i)) {
-                sorted = sorted && k[e] >= k[e - 1];
-                ++e;
-            }
-            const size_t len = e - i;
-            if (sorted) {
-                // Nothing to do: equal keys are already in id order.
-            } else if (len <= kInsertionRun) {
-                // Stable: an element moves only past greater keys.
-                for (size_t a = i + 1; a < e; ++a) {
-                    const uint64_t key = k[a];
-                    const uint32_t id = v[a];
-                    size_t b = a;
-                    for (; b > i && k[b - 1] > key; --b) {
-                        k[b] = k[b - 1];
-                        v[b] = v[b - 1];
-                    }
-                    k[b] = key;
-                    v[b] = id;
-                }
-            } else {
-                uint64_t* run_keys[2] = {k + i, keys[1 - src] + i};
-                uint32_t* run_ids[2] = {v + i, ids[1 - src] + i};
-                if (radix_sort(run_keys, run_ids, len, 0) == 1) {
-                    std::memcpy(run_keys[0], run_keys[1], len * sizeof(uint64_t));
-                    std::memcpy(run_ids[0], run_ids[1], len * sizeof(uint32_t));
-                }
-            }
-            i = e;
+        auto bucket = [&](size_t d) {
+            const size_t first = start[d], size = start[d + 1] - first;
+            if (size > 1) sort_part(kb + first, vb + first, ka + first, va + first, size, shift);
+        };
+        if (parallel) {
+            tbb::parallel_for(size_t(0), buckets, bucket);
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, len, 1 << 15), [&](const tbb::blocked_range<size_t>& r) {
+                std::memcpy(ka + r.begin(), kb + r.begin(), r.size() * sizeof(uint64_t));
+                std::memcpy(va + r.begin(), vb + r.begin(), r.size() * sizeof(uint32_t));
+            });
+        } else {
+            for (size_t d = 0; d < buckets; ++d) bucket(d);
+            std::memcpy(ka, kb, len * sizeof(uint64_t));
+            std::memcpy(va, vb, len * sizeof(uint32_t));
         }
-    });
-    if (src == 1) {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16), [&](const tbb::blocked_range<size_t>& r) {
-            std::memcpy(ids[0] + r.begin(), ids[1] + r.begin(), r.size() * sizeof(uint32_t));
-        });
+        return;
     }
-    return src;
 }
 
 // Internal node i of the binary radix tree (node 0 is the root), with all
@@ -277,12 +243,10 @@ struct alignas(64) Node {
     Box box;
     uint32_t child[2];     // internal node index, or sorted position | kLeafBit
     uint32_t first, last;  // the sorted range it covers, inclusive
-    uint32_t parent;       // kNone for the root
     float cost;            // area-weighted SAH cost of the subtree
     uint32_t nodes;        // canonical nodes its subtree emits as built (1 if collapsed)
     uint16_t height;       // longest path to a leaf, in nodes, after collapsing (1 if collapsed)
     uint8_t collapsed;     // emitted as one leaf over [first, last]
-    uint32_t visits;       // zeroed before the bottom-up pass, then only touched through std::atomic_ref
     uint32_t count() const { return last - first + 1; }
 };
 
@@ -309,8 +273,9 @@ public:
         }
         sort(bvh.prim_indices);
         order_ = bvh.prim_indices.data();
+        gather(bvh.leaf_triangles);
         radix_tree();
-        bottom_up();
+        bottom_up(0);
         if (config_.sah_top_cluster > 0 && emit_with_sah_top(bvh)) return bvh;
         bvh.nodes = LargeArray<BvhNode>(node_count(0, 1));  // emit() writes every one
         out_ = bvh.nodes.data();
@@ -319,11 +284,29 @@ public:
     }
 
 private:
-    Box leaf_box(uint32_t sorted) const { return bounds(soup_.triangles[order_[sorted]]); }
-    void prefetch_triangle(uint32_t sorted) const {
-        const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[sorted]]);
-        __builtin_prefetch(t);
-        __builtin_prefetch(t + sizeof(Triangle) - 1);
+    // The triangle at a sorted position, from the gathered copy: read in
+    // sorted order, so in order in memory.
+    Box leaf_box(uint32_t sorted) const { return bounds(leaf_triangles_[sorted]); }
+
+    // The triangles in sorted order, in the GPU layout, with their ids and
+    // materials: the soup is read at random once (a few triangles ahead
+    // fetched, so the misses overlap), and everything after reads this copy
+    // in order; flatten_child_bounds takes it as the GPU triangles.
+    void gather(LargeVector<gl::GpuTriangle>& out) {
+        out.resize(n_);  // every element written below
+        leaf_triangles_ = out.data();
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                if (i + kPrefetch < r.end()) {
+                    const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[i + kPrefetch]]);
+                    __builtin_prefetch(t);
+                    __builtin_prefetch(t + sizeof(Triangle) - 1);
+                }
+                const uint32_t id = order_[i];
+                const Triangle& t = soup_.triangles[id];
+                out[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
+            }
+        });
     }
 
     // Steps 1 and 2: Morton codes, sorted into codes_; `order` receives the
@@ -374,119 +357,181 @@ private:
                 ids[0][i] = static_cast<uint32_t>(i);
             }
         });
-        const int result = sort_keys(keys, ids, n);
-        codes_ = keys[result];
-        key_buf_[1 - result].reset();
+        sort_part(keys[0], ids[0], keys[1], ids[1], n, 63);
+        codes_ = keys[0];
+        key_buf_[1].reset();
     }
 
-    // Step 3: Karras's construction, every internal node on its own.
+    // Step 3: Karras's construction, every internal node on its own. The
+    // common-prefix lengths of neighbouring sorted keys come first, one byte
+    // each (1..63 for codes, which are 63-bit; 64..95 for equal codes told
+    // apart by position), with 0 beyond either end: Karras's delta(i, j) is
+    // the least of them between i and j, so node i's direction, the end of
+    // its range (the first neighbour pair beyond i, in that direction, whose
+    // prefix is no longer than delta(i, i - d)) and its split (the one pair in
+    // its range whose prefix is the node's own, the range's least) are found
+    // by scanning those bytes 16 at a time, with no branch on their values.
+    // Ranges longer than kScan pairs, near the root, take Karras's
+    // exponential and binary searches instead; both give the same node.
+    static constexpr int64_t kScan = 64;
+    static constexpr int64_t kPad = kScan + 16;
+
+    // The delta of sorted keys i and j, both in range, i != j.
+    int key_delta(int64_t i, int64_t j) const {
+        const uint64_t x = codes_[i] ^ codes_[j];
+        return x ? std::countl_zero(x) : 64 + std::countl_zero(static_cast<uint32_t>(i ^ j));
+    }
+
+    // Neighbour pairs p (keys p, p + 1) from `from` on, or down from `from`
+    // with d < 0, whose prefix exceeds `dmin`, counted up to kScan; kScan
+    // means at least that many. prefix_[p + 1] is pair p's byte.
+    int64_t longer_pairs(int64_t from, int64_t d, int dmin) const {
+        const uint8_t* a = prefix_ + kPad + 1 + from;
+#if defined(__SSE2__)
+        const __m128i limit = _mm_set1_epi8(static_cast<char>(dmin));
+        for (int64_t off = 0; off < kScan; off += 16) {
+            if (d > 0) {
+                const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + off));
+                const unsigned stop = ~unsigned(_mm_movemask_epi8(_mm_cmpgt_epi8(v, limit))) & 0xffffu;
+                if (stop) return off + std::countr_zero(stop);
+            } else {
+                const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a - off - 15));
+                const unsigned stop = ~unsigned(_mm_movemask_epi8(_mm_cmpgt_epi8(v, limit))) & 0xffffu;
+                if (stop) return off + 15 - (31 - std::countl_zero(stop));
+            }
+        }
+        return kScan;
+#else
+        for (int64_t k = 0; k < kScan; ++k)
+            if (int(a[d > 0 ? k : -k]) <= dmin) return k;
+        return kScan;
+#endif
+    }
+
+    // The pair in [first, first + count) whose prefix is `dnode` (count <= kScan).
+    int64_t pair_with(int64_t first, [[maybe_unused]] int64_t count, int dnode) const {
+        const uint8_t* a = prefix_ + kPad + 1 + first;
+#if defined(__SSE2__)
+        const __m128i want = _mm_set1_epi8(static_cast<char>(dnode));
+        for (int64_t off = 0;; off += 16) {
+            const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + off));
+            const unsigned hit = unsigned(_mm_movemask_epi8(_mm_cmpeq_epi8(v, want)));
+            if (hit) return first + off + std::countr_zero(hit);
+        }
+#else
+        for (int64_t k = 0; k < count; ++k)
+            if (int(a[k]) == dnode) return first + k;
+        return first + count - 1;
+#endif
+    }
+
     void radix_tree() {
         const size_t m = n_ - 1;
         nodes_ = uninitialised<Node>(m);
-        leaf_parent_ = std::move(id_tmp_);  // the sort's scratch ids, done with: already-faulted pages
-        nodes_[0].parent = kNone;
+        id_tmp_.reset();
+        prefix_buf_ = uninitialised<uint8_t>(n_ + 1 + 2 * kPad);
+        prefix_ = prefix_buf_.get();
+        std::memset(prefix_, 0, kPad + 1);
+        std::memset(prefix_ + kPad + n_, 0, kPad + 1);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t p = r.begin(); p != r.end(); ++p)
+                prefix_[kPad + 1 + p] = static_cast<uint8_t>(key_delta(int64_t(p), int64_t(p) + 1));
+        });
         const int64_t last = n_;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, m, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t ui = r.begin(); ui != r.end(); ++ui) {
                 const int64_t i = static_cast<int64_t>(ui);
-                const uint64_t code = codes_[i];
-                // Common-prefix length of sorted keys i and j (-1 outside the
-                // array); the position breaks equal codes.
-                auto delta = [&](int64_t j) -> int {
-                    if (j < 0 || j >= last) return -1;
-                    const uint64_t x = code ^ codes_[j];
-                    return x ? std::countl_zero(x) : 64 + std::countl_zero(static_cast<uint32_t>(i ^ j));
-                };
-                const int64_t d = delta(i + 1) > delta(i - 1) ? 1 : -1;
-                const int dmin = delta(i - d);
-                int64_t lmax = 2;
-                while (delta(i + lmax * d) > dmin) lmax *= 2;
-                int64_t l = 0;
-                for (int64_t t = lmax / 2; t >= 1; t /= 2)
-                    if (delta(i + (l + t) * d) > dmin) l += t;
-                const int64_t j = i + l * d;
-                const int dnode = delta(j);
-                int64_t s = 0;
-                for (int64_t t = l;;) {
-                    t = (t + 1) / 2;
-                    if (delta(i + (s + t) * d) > dnode) s += t;
-                    if (t == 1) break;
+                // delta(i, i - 1) and delta(i, i + 1); never equal for unique keys.
+                const int below = prefix_[kPad + i], above = prefix_[kPad + 1 + i];
+                const int64_t d = above > below ? 1 : -1;
+                const int dmin = std::min(below, above);
+                int64_t l = longer_pairs(d > 0 ? i : i - 1, d, dmin);
+                int64_t j, g;
+                if (l < kScan) {
+                    j = i + l * d;
+                    const int64_t first = std::min(i, j);
+                    g = pair_with(first, l, key_delta(i, j));
+                } else {
+                    // Karras's searches; delta is -1 outside the array.
+                    auto delta = [&](int64_t k) { return k < 0 || k >= last ? -1 : key_delta(i, k); };
+                    int64_t lmax = 2 * kScan;
+                    while (delta(i + lmax * d) > dmin) lmax *= 2;
+                    l = 0;
+                    for (int64_t t = lmax / 2; t >= 1; t /= 2)
+                        if (delta(i + (l + t) * d) > dmin) l += t;
+                    j = i + l * d;
+                    const int dnode = delta(j);
+                    int64_t s = 0;
+                    for (int64_t t = l;;) {
+                        t = (t + 1) / 2;
+                        if (delta(i + (s + t) * d) > dnode) s += t;
+                        if (t == 1) break;
+                    }
+                    g = i + s * d + std::min<int64_t>(d, 0);
                 }
-                const uint32_t g = static_cast<uint32_t>(i + s * d + std::min<int64_t>(d, 0));
                 Node& node = nodes_[i];
-                node.visits = 0;
                 node.first = static_cast<uint32_t>(std::min(i, j));
                 node.last = static_cast<uint32_t>(std::max(i, j));
-                if (node.first == g) {
-                    node.child[0] = g | kLeafBit;
-                    leaf_parent_[g] = static_cast<uint32_t>(i);
-                } else {
-                    node.child[0] = g;
-                    nodes_[g].parent = static_cast<uint32_t>(i);
-                }
-                if (node.last == g + 1) {
-                    node.child[1] = (g + 1) | kLeafBit;
-                    leaf_parent_[g + 1] = static_cast<uint32_t>(i);
-                } else {
-                    node.child[1] = g + 1;
-                    nodes_[g + 1].parent = static_cast<uint32_t>(i);
-                }
+                const uint32_t split = static_cast<uint32_t>(g);
+                node.child[0] = node.first == split ? split | kLeafBit : split;
+                node.child[1] = node.last == split + 1 ? (split + 1) | kLeafBit : split + 1;
             }
         });
+        prefix_buf_.reset();
     }
 
     // Step 4: bounds, SAH costs, collapse decisions and emitted sizes, from
-    // the leaves up; the second thread to reach a node does it.
-    void bottom_up() {
-        const float c_tri = config_.triangle_cost, c_trav = config_.traversal_cost;
-        const bool collapse = config_.collapse_leaves;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, kGrain), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t leaf = r.begin(); leaf != r.end(); ++leaf) {
-                // The leaves' triangles are read in random order: fetch a few
-                // leaves ahead so the misses overlap.
-                if (leaf + kPrefetch < r.end()) prefetch_triangle(uint32_t(leaf + kPrefetch));
-                for (uint32_t p = leaf_parent_[leaf]; p != kNone; p = nodes_[p].parent) {
-                    Node& node = nodes_[p];
-                    if (std::atomic_ref<uint32_t>(node.visits).fetch_add(1, std::memory_order_acq_rel) == 0)
-                        break;  // the sibling is not done yet
-                    Box box[2];
-                    float cost[2];
-                    uint32_t nodes[2];
-                    int height[2];
-                    for (int k = 0; k < 2; ++k) {
-                        const uint32_t c = node.child[k];
-                        if (c & kLeafBit) {
-                            box[k] = leaf_box(c & ~kLeafBit);
-                            cost[k] = c_tri * box[k].area();
-                            nodes[k] = 1;
-                            height[k] = 1;
-                        } else {
-                            const Node& child = nodes_[c];
-                            box[k] = child.box;
-                            cost[k] = child.cost;
-                            nodes[k] = child.nodes;
-                            height[k] = child.height;
-                        }
-                    }
-                    node.box = join(box[0], box[1]);
-                    const float area = node.box.area();
-                    const float split = c_trav * area + cost[0] + cost[1];
-                    const uint32_t count = node.count();
-                    const float leaf_cost = c_tri * count * area;
-                    if (collapse && count <= leaf_size_ && leaf_cost <= split) {
-                        node.cost = leaf_cost;
-                        node.nodes = 1;
-                        node.height = 1;
-                        node.collapsed = 1;
-                    } else {
-                        node.cost = split;
-                        node.nodes = 1 + nodes[0] + nodes[1];
-                        node.height = static_cast<uint16_t>(1 + std::max(height[0], height[1]));
-                        node.collapsed = 0;
-                    }
-                }
+    // the leaves up: a post-order walk from the root, large subtrees' halves
+    // in parallel. Karras's nodes sit near their split in memory, so the walk
+    // reads them almost in order, and each leaf's triangle is read in sorted
+    // order (fetched a few leaves ahead: they lie at random in the soup).
+    // Node `ref` after its internal children; each writes its results into
+    // its own record (returning them by value costs a stall on the copy).
+    void bottom_up(uint32_t ref) {
+        Node& node = nodes_[ref];
+        const uint32_t count = node.count();
+        const uint32_t c0 = node.child[0], c1 = node.child[1];
+        if (count > kParallelEmit && !(c0 & kLeafBit) && !(c1 & kLeafBit)) {
+            tbb::parallel_invoke([&] { bottom_up(c0); }, [&] { bottom_up(c1); });
+        } else {
+            if (!(c0 & kLeafBit)) bottom_up(c0);
+            if (!(c1 & kLeafBit)) bottom_up(c1);
+        }
+        const float c_tri = config_.triangle_cost;
+        Box box[2];
+        float cost[2];
+        uint32_t nodes[2];
+        int height[2];
+        for (int k = 0; k < 2; ++k) {
+            const uint32_t c = node.child[k];
+            if (c & kLeafBit) {
+                box[k] = leaf_box(c & ~kLeafBit);
+                cost[k] = c_tri * box[k].area();
+                nodes[k] = 1;
+                height[k] = 1;
+            } else {
+                const Node& child = nodes_[c];
+                box[k] = child.box;
+                cost[k] = child.cost;
+                nodes[k] = child.nodes;
+                height[k] = child.height;
             }
-        });
+        }
+        node.box = join(box[0], box[1]);
+        const float area = node.box.area();
+        const float split = config_.traversal_cost * area + cost[0] + cost[1];
+        const float leaf_cost = c_tri * count * area;
+        if (config_.collapse_leaves && count <= leaf_size_ && leaf_cost <= split) {
+            node.cost = leaf_cost;
+            node.nodes = 1;
+            node.height = 1;
+            node.collapsed = 1;
+        } else {
+            node.cost = split;
+            node.nodes = 1 + nodes[0] + nodes[1];
+            node.height = static_cast<uint16_t>(1 + std::max(height[0], height[1]));
+            node.collapsed = 0;
+        }
     }
 
     // Height and node count of the balanced tree emit_balanced builds over
@@ -552,10 +597,7 @@ private:
     // Bvh::prim_indices (unsigned wrap-around: shift may move them forward).
     void emit_as_built(uint32_t ref, uint32_t at, uint32_t next, uint32_t shift = 0) {
         if (ref & kLeafBit) {
-            // Depth first, the leaves come in sorted order, their triangles
-            // at random: fetch the one a few leaves ahead.
             const uint32_t i = ref & ~kLeafBit;
-            if (i + kPrefetch < n_) prefetch_triangle(i + kPrefetch);
             out_[at] = BvhNode{to_aabb(leaf_box(i)), i + shift, 1};
             return;
         }
@@ -814,6 +856,17 @@ private:
         };
         emit_top(0, 0, 1);
         order_ = bvh.prim_indices.data();
+        // The gathered triangles, moved as the ids were (emit_top read them
+        // by sorted position).
+        LargeVector<gl::GpuTriangle> moved;
+        moved.resize(n_);  // every element written below
+        tbb::parallel_for(size_t(0), count, [&](size_t c) {
+            const uint32_t first = first_of(clusters[c]);
+            std::copy(bvh.leaf_triangles.begin() + first, bvh.leaf_triangles.begin() + first + weight[c],
+                      moved.begin() + start[c]);
+        });
+        bvh.leaf_triangles = std::move(moved);
+        leaf_triangles_ = bvh.leaf_triangles.data();
         return true;
     }
 
@@ -842,9 +895,11 @@ private:
     Buffer<uint64_t> key_buf_[2];
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
+    const gl::GpuTriangle* leaf_triangles_ = nullptr;  // the triangles in sorted order (gather)
     Buffer<Node> nodes_;                     // n - 1 internal nodes
-    Buffer<uint32_t> id_tmp_;                // the sort's scratch ids, later leaf_parent_
-    Buffer<uint32_t> leaf_parent_;
+    Buffer<uint32_t> id_tmp_;                // the sort's scratch ids
+    Buffer<uint8_t> prefix_buf_;             // neighbour pairs' prefix bytes (radix_tree)
+    uint8_t* prefix_ = nullptr;
     BvhNode* out_ = nullptr;
 };
 

@@ -88,9 +88,8 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
     switch (accel) {
         case Accel::Sah:
         case Accel::Lbvh: {
-            const Bvh bvh = accel == Accel::Sah ? SahBuilder::build(soup, options.sah)
-                                                : LbvhBuilder::build(soup, options.lbvh);
-            FlatBvh flat = flatten_child_bounds(bvh, soup);
+            Bvh bvh = accel == Accel::Sah ? SahBuilder::build(soup, options.sah) : LbvhBuilder::build(soup, options.lbvh);
+            FlatBvh flat = flatten_child_bounds(bvh, std::move(bvh.leaf_triangles), soup);
             restore_ids(flat.triangles);
             const double ms = ms_between(start, std::chrono::steady_clock::now());
             s.stats = bvh_stats(accel_name(accel), bvh, flat, ms);
