@@ -237,17 +237,29 @@ void sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t le
     }
 }
 
-// Internal node i of the binary radix tree (node 0 is the root), with all
-// that the bottom-up pass computes for it: one cache line.
-struct alignas(64) Node {
-    Box box;
-    uint32_t child[2];     // internal node index, or sorted position | kLeafBit
-    uint32_t first, last;  // the sorted range it covers, inclusive
-    float cost;            // area-weighted SAH cost of the subtree
-    uint32_t nodes;        // canonical nodes its subtree emits as built (1 if collapsed)
-    uint16_t height;       // longest path to a leaf, in nodes, after collapsing (1 if collapsed)
-    uint8_t collapsed;     // emitted as one leaf over [first, last]
+// Internal node i of the binary radix tree (node 0 is the root) as the radix
+// tree pass writes it: node i is one end of the sorted range it covers.
+struct Topo {
+    uint32_t other;  // the range's other end
+    uint32_t split;  // the left child's last position: left [first, split], right [split + 1, last]
+};
+
+// A node's range and children, from its Topo.
+struct Range {
+    uint32_t first, last, split;
     uint32_t count() const { return last - first + 1; }
+    // Internal node index, or sorted position | kLeafBit.
+    uint32_t child(int k) const {
+        return k == 0 ? (first == split ? split | kLeafBit : split) : (last == split + 1 ? (split + 1) | kLeafBit : split + 1);
+    }
+};
+
+// What the bottom-up pass gives an internal node: half a cache line.
+struct alignas(32) Info {
+    Box box;
+    uint32_t nodes;     // canonical nodes its subtree emits as built (1 if collapsed)
+    uint16_t height;    // longest path to a leaf, in nodes, after collapsing (1 if collapsed)
+    uint8_t collapsed;  // emitted as one leaf over its range
 };
 
 class Build {
@@ -275,6 +287,7 @@ public:
         order_ = bvh.prim_indices.data();
         gather(bvh.leaf_triangles);
         radix_tree();
+        info_ = uninitialised<Info>(n_ - 1);
         bottom_up(0);
         if (config_.sah_top_cluster > 0 && emit_with_sah_top(bvh)) return bvh;
         bvh.nodes = LargeArray<BvhNode>(node_count(0, 1));  // emit() writes every one
@@ -427,7 +440,7 @@ private:
 
     void radix_tree() {
         const size_t m = n_ - 1;
-        nodes_ = uninitialised<Node>(m);
+        topo_ = uninitialised<Topo>(m);
         id_tmp_.reset();
         prefix_buf_ = uninitialised<uint8_t>(n_ + 1 + 2 * kPad);
         prefix_ = prefix_buf_.get();
@@ -469,12 +482,7 @@ private:
                     }
                     g = i + s * d + std::min<int64_t>(d, 0);
                 }
-                Node& node = nodes_[i];
-                node.first = static_cast<uint32_t>(std::min(i, j));
-                node.last = static_cast<uint32_t>(std::max(i, j));
-                const uint32_t split = static_cast<uint32_t>(g);
-                node.child[0] = node.first == split ? split | kLeafBit : split;
-                node.child[1] = node.last == split + 1 ? (split + 1) | kLeafBit : split + 1;
+                topo_[i] = Topo{static_cast<uint32_t>(j), static_cast<uint32_t>(g)};
             }
         });
         prefix_buf_.reset();
@@ -485,53 +493,53 @@ private:
     // in parallel. Karras's nodes sit near their split in memory, so the walk
     // reads them almost in order, and each leaf's triangle is read in sorted
     // order (fetched a few leaves ahead: they lie at random in the soup).
-    // Node `ref` after its internal children; each writes its results into
-    // its own record (returning them by value costs a stall on the copy).
-    void bottom_up(uint32_t ref) {
-        Node& node = nodes_[ref];
-        const uint32_t count = node.count();
-        const uint32_t c0 = node.child[0], c1 = node.child[1];
-        if (count > kParallelEmit && !(c0 & kLeafBit) && !(c1 & kLeafBit)) {
-            tbb::parallel_invoke([&] { bottom_up(c0); }, [&] { bottom_up(c1); });
+    // Node `ref` after its internal children: its Info, and its subtree's
+    // cost returned (a float in a register: returning the whole record would
+    // cost a stall on its copy).
+    float bottom_up(uint32_t ref) {
+        const Range range = range_of(ref);
+        const uint32_t count = range.count();
+        const uint32_t child[2] = {range.child(0), range.child(1)};
+        float cost[2] = {0.0f, 0.0f};
+        if (count > kParallelEmit && !(child[0] & kLeafBit) && !(child[1] & kLeafBit)) {
+            tbb::parallel_invoke([&] { cost[0] = bottom_up(child[0]); }, [&] { cost[1] = bottom_up(child[1]); });
         } else {
-            if (!(c0 & kLeafBit)) bottom_up(c0);
-            if (!(c1 & kLeafBit)) bottom_up(c1);
+            for (int k = 0; k < 2; ++k)
+                if (!(child[k] & kLeafBit)) cost[k] = bottom_up(child[k]);
         }
         const float c_tri = config_.triangle_cost;
         Box box[2];
-        float cost[2];
         uint32_t nodes[2];
         int height[2];
         for (int k = 0; k < 2; ++k) {
-            const uint32_t c = node.child[k];
+            const uint32_t c = child[k];
             if (c & kLeafBit) {
                 box[k] = leaf_box(c & ~kLeafBit);
                 cost[k] = c_tri * box[k].area();
                 nodes[k] = 1;
                 height[k] = 1;
             } else {
-                const Node& child = nodes_[c];
-                box[k] = child.box;
-                cost[k] = child.cost;
-                nodes[k] = child.nodes;
-                height[k] = child.height;
+                const Info& info = info_[c];
+                box[k] = info.box;
+                nodes[k] = info.nodes;
+                height[k] = info.height;
             }
         }
-        node.box = join(box[0], box[1]);
-        const float area = node.box.area();
+        Info& info = info_[ref];
+        info.box = join(box[0], box[1]);
+        const float area = info.box.area();
         const float split = config_.traversal_cost * area + cost[0] + cost[1];
         const float leaf_cost = c_tri * count * area;
         if (config_.collapse_leaves && count <= leaf_size_ && leaf_cost <= split) {
-            node.cost = leaf_cost;
-            node.nodes = 1;
-            node.height = 1;
-            node.collapsed = 1;
-        } else {
-            node.cost = split;
-            node.nodes = 1 + nodes[0] + nodes[1];
-            node.height = static_cast<uint16_t>(1 + std::max(height[0], height[1]));
-            node.collapsed = 0;
+            info.nodes = 1;
+            info.height = 1;
+            info.collapsed = 1;
+            return leaf_cost;
         }
+        info.nodes = 1 + nodes[0] + nodes[1];
+        info.height = static_cast<uint16_t>(1 + std::max(height[0], height[1]));
+        info.collapsed = 0;
+        return split;
     }
 
     // Height and node count of the balanced tree emit_balanced builds over
@@ -546,9 +554,13 @@ private:
         return 1 + balanced_nodes(count - count / 2) + balanced_nodes(count / 2);
     }
 
-    uint32_t triangles(uint32_t ref) const { return (ref & kLeafBit) ? 1u : nodes_[ref].count(); }
+    Range range_of(uint32_t i) const {
+        const Topo t = topo_[i];
+        return Range{std::min(i, t.other), std::max(i, t.other), t.split};
+    }
+    uint32_t triangles(uint32_t ref) const { return (ref & kLeafBit) ? 1u : range_of(ref).count(); }
     // The nodes the subtree `ref` takes emitted as built (bottom_up's count).
-    uint32_t emitted_as_built(uint32_t ref) const { return (ref & kLeafBit) ? 1u : nodes_[ref].nodes; }
+    uint32_t emitted_as_built(uint32_t ref) const { return (ref & kLeafBit) ? 1u : info_[ref].nodes; }
 
     enum class Plan { Leaf, AsBuilt, Descend, Balanced };
 
@@ -556,22 +568,24 @@ private:
     // over its triangles fits below `depth`.
     Plan plan(uint32_t ref, int depth) const {
         if (ref & kLeafBit) return Plan::Leaf;
-        const Node& node = nodes_[ref];
-        if (node.collapsed) return Plan::Leaf;
-        if (depth + node.height - 1 <= max_depth_) return Plan::AsBuilt;
-        for (uint32_t c : node.child)
-            if (depth + 1 + balanced_height(triangles(c)) - 1 > max_depth_) return Plan::Balanced;
+        const Info& info = info_[ref];
+        if (info.collapsed) return Plan::Leaf;
+        if (depth + info.height - 1 <= max_depth_) return Plan::AsBuilt;
+        const Range range = range_of(ref);
+        for (int k = 0; k < 2; ++k)
+            if (depth + 1 + balanced_height(triangles(range.child(k))) - 1 > max_depth_) return Plan::Balanced;
         return Plan::Descend;
     }
 
     uint32_t node_count(uint32_t ref, int depth) const {
         switch (plan(ref, depth)) {
             case Plan::Leaf: return 1;
-            case Plan::AsBuilt: return nodes_[ref].nodes;
+            case Plan::AsBuilt: return info_[ref].nodes;
             case Plan::Balanced: return balanced_nodes(triangles(ref));
             case Plan::Descend: break;
         }
-        return 1 + node_count(nodes_[ref].child[0], depth + 1) + node_count(nodes_[ref].child[1], depth + 1);
+        const Range range = range_of(ref);
+        return 1 + node_count(range.child(0), depth + 1) + node_count(range.child(1), depth + 1);
     }
 
     // Step 5: subtree `ref` as canonical node `at`; its descendants take the
@@ -581,12 +595,12 @@ private:
         switch (plan(ref, depth)) {
             case Plan::Leaf:
             case Plan::AsBuilt: return emit_as_built(ref, at, next);
-            case Plan::Balanced: emit_balanced(nodes_[ref].first, nodes_[ref].count(), at, next); return;
+            case Plan::Balanced: emit_balanced(range_of(ref).first, range_of(ref).count(), at, next); return;
             case Plan::Descend: break;
         }
-        const Node& node = nodes_[ref];
-        out_[at] = BvhNode{to_aabb(node.box), next, 0};
-        const uint32_t l = node.child[0], r = node.child[1];
+        const Range range = range_of(ref);
+        out_[at] = BvhNode{to_aabb(info_[ref].box), next, 0};
+        const uint32_t l = range.child(0), r = range.child(1);
         const uint32_t right_next = next + 1 + node_count(l, depth + 1);
         emit(l, next, next + 2, depth + 1);
         emit(r, next + 1, right_next, depth + 1);
@@ -601,15 +615,16 @@ private:
             out_[at] = BvhNode{to_aabb(leaf_box(i)), i + shift, 1};
             return;
         }
-        const Node& node = nodes_[ref];
-        if (node.collapsed) {
-            out_[at] = BvhNode{to_aabb(node.box), node.first + shift, node.count()};
+        const Range range = range_of(ref);
+        const Info& info = info_[ref];
+        if (info.collapsed) {
+            out_[at] = BvhNode{to_aabb(info.box), range.first + shift, range.count()};
             return;
         }
-        out_[at] = BvhNode{to_aabb(node.box), next, 0};
-        const uint32_t l = node.child[0], r = node.child[1];
+        out_[at] = BvhNode{to_aabb(info.box), next, 0};
+        const uint32_t l = range.child(0), r = range.child(1);
         const uint32_t right_next = next + 1 + emitted_as_built(l);
-        if (node.count() > kParallelEmit) {
+        if (range.count() > kParallelEmit) {
             tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2, shift); },
                                  [&] { emit_as_built(r, next + 1, right_next, shift); });
         } else {
@@ -645,17 +660,17 @@ private:
         while (!stack.empty()) {
             const uint32_t ref = stack.back();
             stack.pop_back();
-            if ((ref & kLeafBit) || nodes_[ref].collapsed || nodes_[ref].count() <= limit) {
+            if ((ref & kLeafBit) || info_[ref].collapsed || range_of(ref).count() <= limit) {
                 clusters.push_back(ref);
             } else {
-                morton_top_area += nodes_[ref].box.area();
-                stack.push_back(nodes_[ref].child[1]);
-                stack.push_back(nodes_[ref].child[0]);
+                morton_top_area += info_[ref].box.area();
+                stack.push_back(range_of(ref).child(1));
+                stack.push_back(range_of(ref).child(0));
             }
         }
         if (clusters.size() < 3) return false;  // the same tree either way
-        auto first_of = [&](uint32_t ref) { return (ref & kLeafBit) ? ref & ~kLeafBit : nodes_[ref].first; };
-        auto height_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1 : int(nodes_[ref].height); };
+        auto first_of = [&](uint32_t ref) { return (ref & kLeafBit) ? ref & ~kLeafBit : range_of(ref).first; };
+        auto height_of = [&](uint32_t ref) { return (ref & kLeafBit) ? 1 : int(info_[ref].height); };
         const size_t count = clusters.size();
         // Each cluster's box, centre and triangles in compact arrays: the
         // SAH passes below read them many times, the 64-byte nodes once.
@@ -665,7 +680,7 @@ private:
         std::vector<int> height(count);
         for (size_t c = 0; c < count; ++c) {
             const uint32_t ref = clusters[c];
-            box[c] = (ref & kLeafBit) ? leaf_box(ref & ~kLeafBit) : nodes_[ref].box;
+            box[c] = (ref & kLeafBit) ? leaf_box(ref & ~kLeafBit) : info_[ref].box;
             centre[c] = 0.5f * (box[c].lo + box[c].hi);
             weight[c] = triangles(ref);
             height[c] = height_of(ref);
@@ -896,7 +911,8 @@ private:
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
     const gl::GpuTriangle* leaf_triangles_ = nullptr;  // the triangles in sorted order (gather)
-    Buffer<Node> nodes_;                     // n - 1 internal nodes
+    Buffer<Topo> topo_;                      // n - 1 internal nodes: ranges and splits
+    Buffer<Info> info_;                      // and what the bottom-up pass gives them
     Buffer<uint32_t> id_tmp_;                // the sort's scratch ids
     Buffer<uint8_t> prefix_buf_;             // neighbour pairs' prefix bytes (radix_tree)
     uint8_t* prefix_ = nullptr;
