@@ -402,6 +402,83 @@ TEST(LbvhBuilder, DepthStaysWithinTheStackForGeometricProgression) {
     }
 }
 
+TEST(LbvhBuilder, GpuLayoutEmittedDirectlyIsTheFlattenedTree) {
+    // build_flat emits the GPU layout without the canonical tree; it must be
+    // what flattening that tree gives, byte for byte: every node (both
+    // children's boxes, indices and counts), every triangle, the depth. On
+    // every path of the emission: trees as built, collapsed or not, with
+    // subtrees too deep rebuilt balanced, with an SAH-built top, a root that
+    // is one leaf.
+    std::vector<std::pair<std::string, TriangleSoup>> soups;
+    {
+        TriangleSoup random;
+        add_random_soup(random, Aabb{glm::vec3(-1, 0, 3), glm::vec3(2, 0.5f, 4)}, 4000, 0.05f, 5, 0);
+        for (size_t i = 0; i < 500; ++i) {
+            const Triangle t = random.triangles[(i * 11) % 4000];
+            random.add(t.v[0], t.v[1], t.v[2], 0);
+        }
+        soups.emplace_back("random with copies", std::move(random));
+    }
+    soups.emplace_back("one code bit per level", one_bit_per_level(300));
+    soups.emplace_back("geometric progression", geometric_progression(400, 1.1f));
+    {
+        TriangleSoup few;  // three overlapping triangles: one leaf is cheapest
+        for (int i = 0; i < 3; ++i) few.add(glm::vec3(0, 0, 0.01f * i), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+        soups.emplace_back("one leaf", std::move(few));
+    }
+    {
+        TriangleSoup two;
+        two.add(glm::vec3(0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+        two.add(glm::vec3(5, 0, 0), glm::vec3(6, 0, 0), glm::vec3(5, 1, 0), 0);
+        soups.emplace_back("two", std::move(two));
+    }
+    std::vector<std::pair<std::string, LbvhBuilder::Config>> configs(6);
+    configs[0].first = "default";
+    configs[1].first = "no collapsing";
+    configs[1].second.collapse_leaves = false;
+    configs[2].first = "max depth 20";
+    configs[2].second.max_depth = 20;
+    configs[3].first = "SAH top 16";
+    configs[3].second.sah_top_cluster = 16;
+    configs[4].first = "SAH top 64, leaves of 4";
+    configs[4].second.sah_top_cluster = 64;
+    configs[4].second.max_leaf_size = 4;
+    configs[5].first = "no collapsing, max depth 24";
+    configs[5].second.collapse_leaves = false;
+    configs[5].second.max_depth = 24;
+    size_t leaf_roots = 0, balanced = 0;
+    for (const auto& [soup_name, soup] : soups) {
+        for (const auto& [config_name, config] : configs) {
+            SCOPED_TRACE(soup_name + ", " + config_name);
+            Bvh bvh;
+            FlatBvh both;
+            LbvhBuilder::build_both(soup, config, bvh, both);
+            check_well_formed(bvh, soup, config);
+            const FlatBvh expected = flatten_child_bounds(bvh, soup);
+            const FlatBvh direct = LbvhBuilder::build_flat(soup, config);
+            for (const FlatBvh* got : {static_cast<const FlatBvh*>(&both), static_cast<const FlatBvh*>(&direct)}) {
+                EXPECT_EQ(got->depth, expected.depth);
+                ASSERT_EQ(got->nodes.size(), expected.nodes.size());
+                ASSERT_EQ(got->triangles.size(), expected.triangles.size());
+                size_t bad_nodes = 0, bad_triangles = 0;
+                for (size_t i = 0; i < expected.nodes.size(); ++i)
+                    bad_nodes += std::memcmp(&got->nodes[i], &expected.nodes[i], sizeof(gl::GpuBvhNode)) != 0;
+                for (size_t i = 0; i < expected.triangles.size(); ++i)
+                    bad_triangles += std::memcmp(&got->triangles[i], &expected.triangles[i], sizeof(gl::GpuTriangle)) != 0;
+                EXPECT_EQ(bad_nodes, 0u);
+                EXPECT_EQ(bad_triangles, 0u);
+            }
+            leaf_roots += bvh.nodes[0].is_leaf();
+            // A balanced part shows as a subtree deeper than the config allows unrebuilt.
+            LbvhBuilder::Config unlimited = config;
+            unlimited.max_depth = 100000;
+            balanced += expected.depth < check_well_formed(LbvhBuilder::build(soup, unlimited), soup, unlimited).depth;
+        }
+    }
+    EXPECT_GT(leaf_roots, 0u) << "a root that is one leaf must be among the cases";
+    EXPECT_GT(balanced, 3u) << "trees with balanced rebuilds must be among the cases";
+}
+
 TEST(LbvhBuilder, DeepMortonTreesAreRebuiltWithinTheStack) {
     const TriangleSoup soup = one_bit_per_level(1000);
     for (bool collapse : {true, false}) {

@@ -36,7 +36,7 @@ TEST(Stats, CountsOfAHandBuiltTree) {
     TriangleSoup soup;
     for (int i = 0; i < 5; ++i) soup.add(glm::vec3(i), glm::vec3(i + 1, i, i), glm::vec3(i, i + 1, i), 0);
     const FlatBvh flat = flatten_child_bounds(bvh, soup);
-    const StructureStats s = bvh_stats("x", bvh, flat, 1.5);
+    const StructureStats s = bvh_stats("x", flat, 1.5);
     EXPECT_EQ(s.nodes, 3u);
     EXPECT_EQ(s.leaves, 2u);
     EXPECT_EQ(s.max_depth, 2);
@@ -46,6 +46,40 @@ TEST(Stats, CountsOfAHandBuiltTree) {
     EXPECT_DOUBLE_EQ(s.build_ms, 1.5);
     ASSERT_TRUE(s.sah_cost);
     EXPECT_DOUBLE_EQ(*s.sah_cost, 44.0 / 14.0);
+}
+
+TEST(Stats, GpuLayoutGivesTheCanonicalTreesFigures) {
+    // The figures come from the GPU layout; they must be the canonical tree's,
+    // counted on it directly, for both builders, with and without collapsing,
+    // and for a tree that is one leaf.
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 3000, 0.05f, 9, 0);
+    TriangleSoup one;
+    one.add(glm::vec3(0), glm::vec3(1, 0, 0), glm::vec3(0, 1, 0), 0);
+    LbvhBuilder::Config raw;
+    raw.collapse_leaves = false;
+    const std::vector<std::pair<std::string, Bvh>> trees = [&] {
+        std::vector<std::pair<std::string, Bvh>> t;
+        t.emplace_back("sah", SahBuilder::build(soup));
+        t.emplace_back("lbvh", LbvhBuilder::build(soup));
+        t.emplace_back("lbvh raw", LbvhBuilder::build(soup, raw));
+        t.emplace_back("one", SahBuilder::build(one));
+        return t;
+    }();
+    for (const auto& [name, bvh] : trees) {
+        SCOPED_TRACE(name);
+        const TriangleSoup& s = name == "one" ? one : soup;
+        const StructureStats got = bvh_stats(name, flatten_child_bounds(bvh, s), 0.0);
+        const test::BvhShape shape = test::check_well_formed(bvh, s, 1000);
+        EXPECT_EQ(got.nodes, bvh.nodes.size());
+        EXPECT_EQ(got.leaves, shape.leaves);
+        EXPECT_EQ(got.max_depth, shape.depth);
+        EXPECT_EQ(got.references, s.size());
+        ASSERT_TRUE(got.sah_cost);
+        EXPECT_NEAR(*got.sah_cost, sah_cost(bvh), 1e-12 * sah_cost(bvh));
+        EXPECT_NEAR(*bvh_stats(name, flatten_child_bounds(bvh, s), 0.0, 2.0, 0.5).sah_cost, sah_cost(bvh, 2.0, 0.5),
+                    1e-12 * sah_cost(bvh, 2.0, 0.5));
+    }
 }
 
 TEST(Stats, GridCountsReferencesAndNonEmptyCells) {

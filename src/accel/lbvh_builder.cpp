@@ -270,30 +270,60 @@ public:
         max_depth_ = std::max(config.max_depth, balanced_height(n_));
     }
 
-    Bvh run() {
-        Bvh bvh;
-        if (n_ == 0) {
-            bvh.nodes = LargeArray<BvhNode>(1);
-            bvh.nodes[0] = BvhNode{};  // no triangles: an empty root, as SahBuilder gives
-            return bvh;
+    // Builds into `bvh` (the canonical tree) or `flat` (the GPU layout), or both.
+    void run(Bvh* bvh, FlatBvh* flat) {
+        if (n_ < 2) {
+            // No triangles: an empty root, as SahBuilder gives; one: a leaf.
+            Bvh small;
+            small.nodes = LargeArray<BvhNode>(1);
+            small.nodes[0] = BvhNode{};
+            if (n_ == 1) {
+                small.prim_indices = {0};
+                small.nodes[0] = BvhNode{to_aabb(bounds(soup_.triangles[0])), 0, 1};
+            }
+            if (flat) *flat = flatten_child_bounds(small, soup_);
+            if (bvh) *bvh = std::move(small);
+            return;
         }
-        if (n_ == 1) {
-            bvh.prim_indices = {0};
-            bvh.nodes = LargeArray<BvhNode>(1);
-            bvh.nodes[0] = BvhNode{to_aabb(bounds(soup_.triangles[0])), 0, 1};
-            return bvh;
-        }
-        sort(bvh.prim_indices);
-        order_ = bvh.prim_indices.data();
-        gather(bvh.leaf_triangles);
+        LargeVector<uint32_t> own_ids;
+        LargeVector<gl::GpuTriangle> own_triangles;
+        LargeVector<uint32_t>& ids = bvh ? bvh->prim_indices : own_ids;
+        LargeVector<gl::GpuTriangle>& sorted_triangles = bvh ? bvh->leaf_triangles : own_triangles;
+        sort(ids);
+        order_ = ids.data();
+        gather(sorted_triangles);
         radix_tree();
         info_ = uninitialised<Info>(n_ - 1);
         bottom_up(0);
-        if (config_.sah_top_cluster > 0 && emit_with_sah_top(bvh)) return bvh;
-        bvh.nodes = LargeArray<BvhNode>(node_count(0, 1));  // emit() writes every one
-        out_ = bvh.nodes.data();
-        emit(0, 0, 1, 1);
-        return bvh;
+        int depth = 0;
+        if (!(config_.sah_top_cluster > 0 && emit_with_sah_top(ids, sorted_triangles, bvh, flat, depth))) {
+            const uint32_t total = node_count(0, 1);
+            if (bvh) {
+                bvh->nodes = LargeArray<BvhNode>(total);  // emit() writes every one
+                out_ = bvh->nodes.data();
+            }
+            if (flat) {
+                if (plan(0, 1) == Plan::Leaf) {
+                    // One leaf: the kernels start at an interior node, so a root
+                    // whose left child is that leaf (flatten_child_bounds does the same).
+                    const Range range = range_of(0);
+                    flat->nodes.push_back(gl::GpuBvhNode{to_gl(info_[0].box.lo), range.first, to_gl(info_[0].box.hi),
+                                                         range.count(), {0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0});
+                } else {
+                    flat->nodes.resize((total - 1) / 2);  // emit() writes every one
+                    gout_ = flat->nodes.data();
+                }
+            }
+            depth = deepest(0, 1);
+            emit(0, Place{0, 1, 0, 1}, 1);
+        }
+        if (flat) {
+            flat->triangles = bvh ? sorted_triangles : std::move(sorted_triangles);
+            flat->depth = depth;
+            if (depth > static_cast<int>(gl::kStackSize))
+                throw std::runtime_error("BVH depth " + std::to_string(depth) + " exceeds the traversal stack (" +
+                                         std::to_string(gl::kStackSize) + ")");
+        }
     }
 
 private:
@@ -588,48 +618,116 @@ private:
         return 1 + node_count(range.child(0), depth + 1) + node_count(range.child(1), depth + 1);
     }
 
-    // Step 5: subtree `ref` as canonical node `at`; its descendants take the
-    // nodes from `next` on (children pair first, then the left subtree's, then
-    // the right's).
-    void emit(uint32_t ref, uint32_t at, uint32_t next, int depth) {
+    // The deepest leaf of subtree `ref` at `depth` as emit() lays it out.
+    int deepest(uint32_t ref, int depth) const {
         switch (plan(ref, depth)) {
-            case Plan::Leaf:
-            case Plan::AsBuilt: return emit_as_built(ref, at, next);
-            case Plan::Balanced: emit_balanced(range_of(ref).first, range_of(ref).count(), at, next); return;
+            case Plan::Leaf: return depth;
+            case Plan::AsBuilt: return depth + info_[ref].height - 1;
+            case Plan::Balanced: return depth + balanced_height(triangles(ref)) - 1;
             case Plan::Descend: break;
         }
         const Range range = range_of(ref);
-        out_[at] = BvhNode{to_aabb(info_[ref].box), next, 0};
+        return std::max(deepest(range.child(0), depth + 1), deepest(range.child(1), depth + 1));
+    }
+
+    // Step 5: emission, into the canonical Bvh (out_), the GPU layout (gout_)
+    // or both. Where a subtree goes: canonical node `at`, its descendants from
+    // `next` on (children pair first, then the left subtree's, then the
+    // right's); in the GPU layout, which holds the interior nodes only, in the
+    // canonical order (as flatten_child_bounds numbers them), its node `g` if
+    // interior, its descendants' interior nodes from `gnext` on. Each interior
+    // node writes its own GPU node, both children's boxes in it.
+    struct Place {
+        uint32_t at, next, g, gnext;
+    };
+
+    // The places of an interior node's children, from the canonical size of
+    // the left subtree and which children are interior.
+    static void children_places(const Place& p, uint32_t left_nodes, bool left_interior, bool right_interior,
+                                Place& left, Place& right) {
+        const uint32_t il = left_interior, ir = right_interior;
+        const uint32_t below = p.gnext + il + ir;  // the children's descendants
+        left = Place{p.next, p.next + 2, p.gnext, below};
+        right = Place{p.next + 1, p.next + 1 + left_nodes, p.gnext + il, below + (left_nodes - 1) / 2 - il};
+    }
+
+    // A child as its parent's GPU node holds it: count 0 for an interior
+    // node, index then its GPU node; else its first triangle and count.
+    struct Child {
+        Box box;
+        uint32_t index, count;
+    };
+
+    void put_interior(const Place& p, const Box& box, const Child& l, const Child& r) {
+        if (out_) out_[p.at] = BvhNode{to_aabb(box), p.next, 0};
+        if (gout_)
+            gout_[p.g] = gl::GpuBvhNode{to_gl(l.box.lo), l.index, to_gl(l.box.hi), l.count,
+                                        to_gl(r.box.lo), r.index, to_gl(r.box.hi), r.count};
+    }
+    void put_leaf(const Place& p, const Box& box, uint32_t first, uint32_t count) {
+        if (out_) out_[p.at] = BvhNode{to_aabb(box), first, count};
+    }
+
+    // Subtree `ref` emitted as built: interior, or one leaf.
+    bool interior_as_built(uint32_t ref) const { return !(ref & kLeafBit) && !info_[ref].collapsed; }
+    Child as_built_child(uint32_t ref, const Place& p, uint32_t shift) const {
+        if (ref & kLeafBit) return Child{leaf_box(ref & ~kLeafBit), (ref & ~kLeafBit) + shift, 1};
+        const Info& info = info_[ref];
+        if (info.collapsed) return Child{info.box, range_of(ref).first + shift, range_of(ref).count()};
+        return Child{info.box, p.g, 0};
+    }
+
+    // Subtree `ref` at `depth`, as planned.
+    bool interior_planned(uint32_t ref, int depth) const {
+        const Plan how = plan(ref, depth);
+        return !(how == Plan::Leaf || (how == Plan::Balanced && triangles(ref) <= leaf_size_));
+    }
+    Child planned_child(uint32_t ref, int depth, const Place& p) const {
+        if (interior_planned(ref, depth)) return Child{info_[ref].box, p.g, 0};
+        if (plan(ref, depth) == Plan::Leaf) return as_built_child(ref, p, 0);
+        return Child{info_[ref].box, range_of(ref).first, range_of(ref).count()};  // a balanced leaf
+    }
+
+    void emit(uint32_t ref, const Place& p, int depth) {
+        switch (plan(ref, depth)) {
+            case Plan::Leaf:
+            case Plan::AsBuilt: return emit_as_built(ref, p);
+            case Plan::Balanced: emit_balanced(range_of(ref).first, range_of(ref).count(), p); return;
+            case Plan::Descend: break;
+        }
+        const Range range = range_of(ref);
         const uint32_t l = range.child(0), r = range.child(1);
-        const uint32_t right_next = next + 1 + node_count(l, depth + 1);
-        emit(l, next, next + 2, depth + 1);
-        emit(r, next + 1, right_next, depth + 1);
+        Place pl, pr;
+        children_places(p, node_count(l, depth + 1), interior_planned(l, depth + 1), interior_planned(r, depth + 1), pl, pr);
+        put_interior(p, info_[ref].box, planned_child(l, depth + 1, pl), planned_child(r, depth + 1, pr));
+        emit(l, pl, depth + 1);
+        emit(r, pr, depth + 1);
     }
 
     // The subtree as the radix tree and the collapse decisions have it; its
     // triangles sit `shift` places after their sorted positions in
     // Bvh::prim_indices (unsigned wrap-around: shift may move them forward).
-    void emit_as_built(uint32_t ref, uint32_t at, uint32_t next, uint32_t shift = 0) {
+    void emit_as_built(uint32_t ref, const Place& p, uint32_t shift = 0) {
         if (ref & kLeafBit) {
             const uint32_t i = ref & ~kLeafBit;
-            out_[at] = BvhNode{to_aabb(leaf_box(i)), i + shift, 1};
+            put_leaf(p, leaf_box(i), i + shift, 1);
             return;
         }
         const Range range = range_of(ref);
         const Info& info = info_[ref];
         if (info.collapsed) {
-            out_[at] = BvhNode{to_aabb(info.box), range.first + shift, range.count()};
+            put_leaf(p, info.box, range.first + shift, range.count());
             return;
         }
-        out_[at] = BvhNode{to_aabb(info.box), next, 0};
         const uint32_t l = range.child(0), r = range.child(1);
-        const uint32_t right_next = next + 1 + emitted_as_built(l);
+        Place pl, pr;
+        children_places(p, emitted_as_built(l), interior_as_built(l), interior_as_built(r), pl, pr);
+        put_interior(p, info.box, as_built_child(l, pl, shift), as_built_child(r, pr, shift));
         if (range.count() > kParallelEmit) {
-            tbb::parallel_invoke([&] { emit_as_built(l, next, next + 2, shift); },
-                                 [&] { emit_as_built(r, next + 1, right_next, shift); });
+            tbb::parallel_invoke([&] { emit_as_built(l, pl, shift); }, [&] { emit_as_built(r, pr, shift); });
         } else {
-            emit_as_built(l, next, next + 2, shift);
-            emit_as_built(r, next + 1, right_next, shift);
+            emit_as_built(l, pl, shift);
+            emit_as_built(r, pr, shift);
         }
     }
 
@@ -652,7 +750,8 @@ private:
         bool leaf;
     };
 
-    bool emit_with_sah_top(Bvh& bvh) {
+    bool emit_with_sah_top(LargeVector<uint32_t>& ids, LargeVector<gl::GpuTriangle>& sorted_triangles, Bvh* bvh, FlatBvh* flat,
+                           int& depth) {
         const uint32_t limit = static_cast<uint32_t>(config_.sah_top_cluster);
         std::vector<uint32_t> clusters;
         double morton_top_area = 0.0;
@@ -843,62 +942,78 @@ private:
             }
         }
         // The sorted ids, moved to the clusters' new places.
-        LargeVector<uint32_t> order(bvh.prim_indices.begin(), bvh.prim_indices.end());
+        LargeVector<uint32_t> order(ids.begin(), ids.end());
         tbb::parallel_for(size_t(0), count, [&](size_t c) {
             const uint32_t first = first_of(clusters[c]);
-            std::copy(order.begin() + first, order.begin() + first + weight[c], bvh.prim_indices.begin() + start[c]);
+            std::copy(order.begin() + first, order.begin() + first + weight[c], ids.begin() + start[c]);
         });
         order_ = order.data();  // leaf_box and emit_as_built read sorted positions
 
-        bvh.nodes = LargeArray<BvhNode>(emitted[0]);
-        out_ = bvh.nodes.data();
-        std::function<void(uint32_t, uint32_t, uint32_t)> emit_top = [&](uint32_t i, uint32_t at, uint32_t next) {
+        if (bvh) {
+            bvh->nodes = LargeArray<BvhNode>(emitted[0]);
+            out_ = bvh->nodes.data();
+        }
+        if (flat) {
+            flat->nodes.resize((emitted[0] - 1) / 2);  // emit_top writes every one (the top has 3+ leaves)
+            gout_ = flat->nodes.data();
+        }
+        auto shift_of = [&](uint32_t t) { return start[top[t].first] - first_of(clusters[top[t].first]); };
+        auto interior = [&](uint32_t t) { return !top[t].leaf || interior_as_built(clusters[top[t].first]); };
+        auto child = [&](uint32_t t, const Place& p) {
+            return top[t].leaf ? as_built_child(clusters[top[t].first], p, shift_of(t)) : Child{top[t].box, p.g, 0};
+        };
+        std::function<void(uint32_t, const Place&)> emit_top = [&](uint32_t i, const Place& p) {
             const TopNode& node = top[i];
             if (node.leaf) {
-                const uint32_t ref = clusters[node.first];
-                emit_as_built(ref, at, next, start[node.first] - first_of(ref));
+                emit_as_built(clusters[node.first], p, shift_of(i));
                 return;
             }
-            out_[at] = BvhNode{to_aabb(node.box), next, 0};
             const uint32_t l = node.first, r = node.first + 1;
-            const uint32_t right_next = next + 1 + emitted[l];
+            Place pl, pr;
+            children_places(p, emitted[l], interior(l), interior(r), pl, pr);
+            put_interior(p, node.box, child(l, pl), child(r, pr));
             if (node.tris > kParallelEmit) {
-                tbb::parallel_invoke([&] { emit_top(l, next, next + 2); }, [&] { emit_top(r, next + 1, right_next); });
+                tbb::parallel_invoke([&] { emit_top(l, pl); }, [&] { emit_top(r, pr); });
             } else {
-                emit_top(l, next, next + 2);
-                emit_top(r, next + 1, right_next);
+                emit_top(l, pl);
+                emit_top(r, pr);
             }
         };
-        emit_top(0, 0, 1);
-        order_ = bvh.prim_indices.data();
+        emit_top(0, Place{0, 1, 0, 1});
+        depth = deepest;
+        order_ = ids.data();
         // The gathered triangles, moved as the ids were (emit_top read them
         // by sorted position).
         LargeVector<gl::GpuTriangle> moved;
         moved.resize(n_);  // every element written below
         tbb::parallel_for(size_t(0), count, [&](size_t c) {
             const uint32_t first = first_of(clusters[c]);
-            std::copy(bvh.leaf_triangles.begin() + first, bvh.leaf_triangles.begin() + first + weight[c],
+            std::copy(sorted_triangles.begin() + first, sorted_triangles.begin() + first + weight[c],
                       moved.begin() + start[c]);
         });
-        bvh.leaf_triangles = std::move(moved);
-        leaf_triangles_ = bvh.leaf_triangles.data();
+        sorted_triangles = std::move(moved);
+        leaf_triangles_ = sorted_triangles.data();
         return true;
     }
 
     // A balanced tree over sorted triangles [first, first + count): median
     // splits of the Morton order. Returns its bounds.
-    Box emit_balanced(uint32_t first, uint32_t count, uint32_t at, uint32_t next) {
-        Box box;
+    Box emit_balanced(uint32_t first, uint32_t count, const Place& p) {
         if (count <= leaf_size_) {
-            box = leaf_box(first);
+            Box box = leaf_box(first);
             for (uint32_t i = first + 1; i < first + count; ++i) box = join(box, leaf_box(i));
-            out_[at] = BvhNode{to_aabb(box), first, count};
+            put_leaf(p, box, first, count);
             return box;
         }
-        const uint32_t left = count - count / 2;
-        box = emit_balanced(first, left, next, next + 2);
-        box = join(box, emit_balanced(first + left, count / 2, next + 1, next + 1 + balanced_nodes(left)));
-        out_[at] = BvhNode{to_aabb(box), next, 0};
+        const uint32_t left = count - count / 2, right = count / 2;
+        const bool il = left > leaf_size_, ir = right > leaf_size_;
+        Place pl, pr;
+        children_places(p, balanced_nodes(left), il, ir, pl, pr);
+        const Box bl = emit_balanced(first, left, pl);
+        const Box br = emit_balanced(first + left, right, pr);
+        const Box box = join(bl, br);
+        put_interior(p, box, Child{bl, il ? pl.g : first, il ? 0u : left},
+                     Child{br, ir ? pr.g : first + left, ir ? 0u : right});
         return box;
     }
 
@@ -916,14 +1031,29 @@ private:
     Buffer<uint32_t> id_tmp_;                // the sort's scratch ids
     Buffer<uint8_t> prefix_buf_;             // neighbour pairs' prefix bytes (radix_tree)
     uint8_t* prefix_ = nullptr;
-    BvhNode* out_ = nullptr;
+    BvhNode* out_ = nullptr;          // the canonical tree being emitted, or null
+    gl::GpuBvhNode* gout_ = nullptr;  // the GPU layout being emitted, or null
 };
 
 }  // namespace
 
 Bvh LbvhBuilder::build(const TriangleSoup& soup, const Config& config) {
     if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
-    return Build(soup, config).run();
+    Bvh bvh;
+    Build(soup, config).run(&bvh, nullptr);
+    return bvh;
+}
+
+FlatBvh LbvhBuilder::build_flat(const TriangleSoup& soup, const Config& config) {
+    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
+    FlatBvh flat;
+    Build(soup, config).run(nullptr, &flat);
+    return flat;
+}
+
+void LbvhBuilder::build_both(const TriangleSoup& soup, const Config& config, Bvh& bvh, FlatBvh& flat) {
+    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
+    Build(soup, config).run(&bvh, &flat);
 }
 
 }  // namespace canopy

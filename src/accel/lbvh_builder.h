@@ -5,6 +5,7 @@
 #pragma once
 
 #include "accel/bvh.h"
+#include "accel/flatten.h"
 
 namespace canopy {
 
@@ -31,6 +32,14 @@ public:
 
     static Bvh build(const TriangleSoup& soup, const Config& config);
     static Bvh build(const TriangleSoup& soup) { return build(soup, Config{}); }
+    // The same tree emitted straight in the GPU layout, as
+    // flatten_child_bounds(build(soup, config), soup) would give it, without
+    // the canonical tree in between (nor its memory and its pass). Throws
+    // std::runtime_error, as flattening does, where it is deeper than the
+    // kernels' stack.
+    static FlatBvh build_flat(const TriangleSoup& soup, const Config& config);
+    // Both from one build (the test that they agree).
+    static void build_both(const TriangleSoup& soup, const Config& config, Bvh& bvh, FlatBvh& flat);
 };
 
 }  // namespace canopy

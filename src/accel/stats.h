@@ -27,7 +27,11 @@ struct StructureStats {
 // leaf area * triangles) / root area; with C_trav = C_tri = 1 by default.
 double sah_cost(const Bvh& bvh, double traversal_cost = 1.0, double triangle_cost = 1.0);
 
-StructureStats bvh_stats(const std::string& name, const Bvh& bvh, const FlatBvh& flat, double build_ms);
+// A BVH's figures read from its GPU layout, which holds the whole tree (so a
+// builder that emits that layout directly needs no canonical tree for them):
+// nodes and leaves of the binary tree, depth, references, bytes, SAH cost.
+StructureStats bvh_stats(const std::string& name, const FlatBvh& flat, double build_ms, double traversal_cost = 1.0,
+                         double triangle_cost = 1.0);
 StructureStats grid_stats(const std::string& name, const FlatGrid& flat, double build_ms);
 
 }  // namespace canopy

@@ -88,11 +88,16 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
     switch (accel) {
         case Accel::Sah:
         case Accel::Lbvh: {
-            Bvh bvh = accel == Accel::Sah ? SahBuilder::build(soup, options.sah) : LbvhBuilder::build(soup, options.lbvh);
-            FlatBvh flat = flatten_child_bounds(bvh, std::move(bvh.leaf_triangles), soup);
+            FlatBvh flat;
+            if (accel == Accel::Sah) {
+                Bvh bvh = SahBuilder::build(soup, options.sah);
+                flat = flatten_child_bounds(bvh, std::move(bvh.leaf_triangles), soup);
+            } else {
+                flat = LbvhBuilder::build_flat(soup, options.lbvh);  // no canonical tree in between
+            }
             restore_ids(flat.triangles);
             const double ms = ms_between(start, std::chrono::steady_clock::now());
-            s.stats = bvh_stats(accel_name(accel), bvh, flat, ms);
+            s.stats = bvh_stats(accel_name(accel), flat, ms);
             s.flat = std::move(flat);
             break;
         }
