@@ -55,15 +55,17 @@
 // where that lowers the SAH cost.
 //
 // Speed. Fresh pages are costly (a page fault per 4 KiB, every build), so the
-// builder touches little memory: one 64-byte record per internal node
-// holding all it needs (children, range, bounds, cost, counts), sorted codes
-// kept in the sort's buffer, sorted ids sorted straight into prim_indices, and
-// the large scratch arrays ask for transparent huge pages (Linux, madvise
-// mode), one fault per 2 MiB. The soup is read at random (in sorted order)
-// once: right after the sort the triangles are gathered in sorted order in
-// the GPU layout (Bvh::leaf_triangles, which flatten_child_bounds then takes
-// as they are), and the bottom-up pass and the emission read their leaves'
-// boxes from that copy, in order.
+// builder touches little memory: 8 bytes per internal node from the radix
+// tree pass (its range's other end and its split), 32 from the bottom-up pass
+// (box, emitted size, height, collapse), sorted codes and ids left in
+// whichever buffer the sort ended in, and the large scratch arrays ask for
+// transparent huge pages (Linux, madvise mode), one fault per 2 MiB. The
+// soup is read at random (in sorted order) once: the bottom-up pass gathers
+// each leaf's triangle into the GPU layout as it meets it, a few ahead
+// fetched, and the emission reads that copy in order. build_flat emits the
+// GPU layout directly (each interior node's GPU node written where the
+// canonical one would be, numbered as flatten_child_bounds numbers them), so
+// build_structure needs neither the canonical tree nor a flattening pass.
 #include "accel/lbvh_builder.h"
 
 #include "accel/large_alloc.h"
@@ -111,7 +113,7 @@ struct Box {
 Box join(const Box& a, const Box& b) { return Box{glm::min(a.lo, b.lo), glm::max(a.hi, b.hi)}; }
 Aabb to_aabb(const Box& b) { return Aabb{b.lo, b.hi}; }
 
-inline Box bounds(const Triangle& t) {
+[[gnu::always_inline]] inline Box bounds(const Triangle& t) {
     return Box{glm::min(glm::min(t.v[0], t.v[1]), t.v[2]), glm::max(glm::max(t.v[0], t.v[1]), t.v[2])};
 }
 
@@ -155,7 +157,9 @@ uint64_t spread_bits(uint64_t x) {
 // huge box) gets another parallel level.
 constexpr size_t kInsertionRun = 32;
 
-void sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t len, int hi_bit) {
+// With copy_back false the result may instead be left in (kb, vb): the
+// return value says where it is (true: in b).
+bool sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t len, int hi_bit, bool copy_back = true) {
     if (len <= kInsertionRun) {
         for (size_t a = 1; a < len; ++a) {
             const uint64_t key = ka[a];
@@ -168,11 +172,11 @@ void sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t le
             ka[b] = key;
             va[b] = id;
         }
-        return;
+        return false;
     }
     const bool parallel = len > kParallelSort;
     for (;;) {
-        if (hi_bit <= 0) return;  // equal keys: already in id order
+        if (hi_bit <= 0) return false;  // equal keys: already in id order
         const int bits = std::min(parallel ? 11 : 8, hi_bit);
         const int shift = hi_bit - bits;
         const size_t buckets = size_t(1) << bits;
@@ -224,16 +228,18 @@ void sort_part(uint64_t* ka, uint32_t* va, uint64_t* kb, uint32_t* vb, size_t le
         };
         if (parallel) {
             tbb::parallel_for(size_t(0), buckets, bucket);
+            if (!copy_back) return true;
             tbb::parallel_for(tbb::blocked_range<size_t>(0, len, 1 << 15), [&](const tbb::blocked_range<size_t>& r) {
                 std::memcpy(ka + r.begin(), kb + r.begin(), r.size() * sizeof(uint64_t));
                 std::memcpy(va + r.begin(), vb + r.begin(), r.size() * sizeof(uint32_t));
             });
         } else {
             for (size_t d = 0; d < buckets; ++d) bucket(d);
+            if (!copy_back) return true;
             std::memcpy(ka, kb, len * sizeof(uint64_t));
             std::memcpy(va, vb, len * sizeof(uint32_t));
         }
-        return;
+        return false;
     }
 }
 
@@ -291,7 +297,9 @@ public:
         LargeVector<gl::GpuTriangle>& sorted_triangles = bvh ? bvh->leaf_triangles : own_triangles;
         sort(ids);
         order_ = ids.data();
-        gather(sorted_triangles);
+        sorted_triangles.resize(n_);  // bottom_up gathers every one
+        gathered_ = sorted_triangles.data();
+        leaf_triangles_ = gathered_;
         radix_tree();
         info_ = uninitialised<Info>(n_ - 1);
         bottom_up(0);
@@ -329,27 +337,23 @@ public:
 private:
     // The triangle at a sorted position, from the gathered copy: read in
     // sorted order, so in order in memory.
-    Box leaf_box(uint32_t sorted) const { return bounds(leaf_triangles_[sorted]); }
+    [[gnu::always_inline]] Box leaf_box(uint32_t sorted) const { return bounds(leaf_triangles_[sorted]); }
 
-    // The triangles in sorted order, in the GPU layout, with their ids and
-    // materials: the soup is read at random once (a few triangles ahead
-    // fetched, so the misses overlap), and everything after reads this copy
-    // in order; flatten_child_bounds takes it as the GPU triangles.
-    void gather(LargeVector<gl::GpuTriangle>& out) {
-        out.resize(n_);  // every element written below
-        leaf_triangles_ = out.data();
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, kGrain), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                if (i + kPrefetch < r.end()) {
-                    const char* t = reinterpret_cast<const char*>(&soup_.triangles[order_[i + kPrefetch]]);
-                    __builtin_prefetch(t);
-                    __builtin_prefetch(t + sizeof(Triangle) - 1);
-                }
-                const uint32_t id = order_[i];
-                const Triangle& t = soup_.triangles[id];
-                out[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
-            }
-        });
+    // The triangle at sorted position i, gathered into the GPU layout with
+    // its id and material (bottom_up meets each leaf once, in nearly sorted
+    // order); returns its box. The soup is read at random here, once: the
+    // triangle a few positions ahead is fetched so that the misses overlap,
+    // and everything after reads the gathered copy, in order.
+    Box gather(uint32_t i) {
+        if (i + kPrefetch < n_) {
+            const char* ahead = reinterpret_cast<const char*>(&soup_.triangles[order_[i + kPrefetch]]);
+            __builtin_prefetch(ahead);
+            __builtin_prefetch(ahead + sizeof(Triangle) - 1);
+        }
+        const uint32_t id = order_[i];
+        const Triangle& t = soup_.triangles[id];
+        gathered_[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
+        return bounds(t);
     }
 
     // Steps 1 and 2: Morton codes, sorted into codes_; `order` receives the
@@ -383,10 +387,11 @@ private:
         }
         key_buf_[0] = uninitialised<uint64_t>(n);
         key_buf_[1] = uninitialised<uint64_t>(n);
-        id_tmp_ = uninitialised<uint32_t>(n);
+        LargeVector<uint32_t> scratch_ids;
+        scratch_ids.resize(n);  // written before read
         order.resize(n);
         uint64_t* keys[2] = {key_buf_[0].get(), key_buf_[1].get()};
-        uint32_t* ids[2] = {order.data(), id_tmp_.get()};
+        uint32_t* ids[2] = {order.data(), scratch_ids.data()};
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const Box b = bounds(soup_.triangles[i]);
@@ -400,9 +405,12 @@ private:
                 ids[0][i] = static_cast<uint32_t>(i);
             }
         });
-        sort_part(keys[0], ids[0], keys[1], ids[1], n, 63);
-        codes_ = keys[0];
-        key_buf_[1].reset();
+        // The result stays where the last scatter left it (no copy back): in
+        // the scratch buffers, the ids' then swapped into `order`.
+        const int result = sort_part(keys[0], ids[0], keys[1], ids[1], n, 63, false) ? 1 : 0;
+        if (result == 1) std::swap(order, scratch_ids);
+        codes_ = keys[result];
+        key_buf_[1 - result].reset();
     }
 
     // Step 3: Karras's construction, every internal node on its own. The
@@ -471,7 +479,6 @@ private:
     void radix_tree() {
         const size_t m = n_ - 1;
         topo_ = uninitialised<Topo>(m);
-        id_tmp_.reset();
         prefix_buf_ = uninitialised<uint8_t>(n_ + 1 + 2 * kPad);
         prefix_ = prefix_buf_.get();
         std::memset(prefix_, 0, kPad + 1);
@@ -527,6 +534,8 @@ private:
     // cost returned (a float in a register: returning the whole record would
     // cost a stall on its copy).
     float bottom_up(uint32_t ref) {
+        // The walk meets nodes in nearly ascending order: fetch a line ahead.
+        __builtin_prefetch(&topo_[std::min(ref + 16, n_ - 2)]);
         const Range range = range_of(ref);
         const uint32_t count = range.count();
         const uint32_t child[2] = {range.child(0), range.child(1)};
@@ -544,7 +553,7 @@ private:
         for (int k = 0; k < 2; ++k) {
             const uint32_t c = child[k];
             if (c & kLeafBit) {
-                box[k] = leaf_box(c & ~kLeafBit);
+                box[k] = gather(c & ~kLeafBit);
                 cost[k] = c_tri * box[k].area();
                 nodes[k] = 1;
                 height[k] = 1;
@@ -1026,9 +1035,9 @@ private:
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
     const gl::GpuTriangle* leaf_triangles_ = nullptr;  // the triangles in sorted order (gather)
+    gl::GpuTriangle* gathered_ = nullptr;
     Buffer<Topo> topo_;                      // n - 1 internal nodes: ranges and splits
     Buffer<Info> info_;                      // and what the bottom-up pass gives them
-    Buffer<uint32_t> id_tmp_;                // the sort's scratch ids
     Buffer<uint8_t> prefix_buf_;             // neighbour pairs' prefix bytes (radix_tree)
     uint8_t* prefix_ = nullptr;
     BvhNode* out_ = nullptr;          // the canonical tree being emitted, or null
