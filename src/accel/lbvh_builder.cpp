@@ -539,6 +539,8 @@ private:
         const Range range = range_of(ref);
         const uint32_t count = range.count();
         const uint32_t child[2] = {range.child(0), range.child(1)};
+        for (uint32_t c : child)
+            if (!(c & kLeafBit)) __builtin_prefetch(&topo_[c]);
         float cost[2] = {0.0f, 0.0f};
         if (count > kParallelEmit && !(child[0] & kLeafBit) && !(child[1] & kLeafBit)) {
             tbb::parallel_invoke([&] { cost[0] = bottom_up(child[0]); }, [&] { cost[1] = bottom_up(child[1]); });
@@ -729,6 +731,9 @@ private:
             return;
         }
         const uint32_t l = range.child(0), r = range.child(1);
+        // The children's ranges are read next, their records now: overlap the misses.
+        if (!(l & kLeafBit)) __builtin_prefetch(&topo_[l]);
+        if (!(r & kLeafBit)) __builtin_prefetch(&topo_[r]);
         Place pl, pr;
         children_places(p, emitted_as_built(l), interior_as_built(l), interior_as_built(r), pl, pr);
         put_interior(p, info.box, as_built_child(l, pl, shift), as_built_child(r, pr, shift));
