@@ -682,7 +682,11 @@ private:
     // Subtree `ref` emitted as built: interior, or one leaf.
     bool interior_as_built(uint32_t ref) const { return !(ref & kLeafBit) && !info_[ref].collapsed; }
     Child as_built_child(uint32_t ref, const Place& p, uint32_t shift) const {
-        if (ref & kLeafBit) return Child{leaf_box(ref & ~kLeafBit), (ref & ~kLeafBit) + shift, 1};
+        if (ref & kLeafBit) {
+            const uint32_t i = ref & ~kLeafBit;
+            __builtin_prefetch(&leaf_triangles_[std::min<size_t>(i + kPrefetch, n_ - 1)]);
+            return Child{leaf_box(i), i + shift, 1};
+        }
         const Info& info = info_[ref];
         if (info.collapsed) return Child{info.box, range_of(ref).first + shift, range_of(ref).count()};
         return Child{info.box, p.g, 0};
