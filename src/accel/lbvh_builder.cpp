@@ -346,9 +346,11 @@ private:
     // and everything after reads the gathered copy, in order.
     Box gather(uint32_t i) {
         if (i + kPrefetch < n_) {
-            const char* ahead = reinterpret_cast<const char*>(&soup_.triangles[order_[i + kPrefetch]]);
+            const uint32_t id = order_[i + kPrefetch];
+            const char* ahead = reinterpret_cast<const char*>(&soup_.triangles[id]);
             __builtin_prefetch(ahead);
             __builtin_prefetch(ahead + sizeof(Triangle) - 1);
+            if (id < soup_.material.size()) __builtin_prefetch(&soup_.material[id]);
         }
         const uint32_t id = order_[i];
         const Triangle& t = soup_.triangles[id];
@@ -410,7 +412,10 @@ private:
         const int result = sort_part(keys[0], ids[0], keys[1], ids[1], n, 63, false) ? 1 : 0;
         if (result == 1) std::swap(order, scratch_ids);
         codes_ = keys[result];
-        key_buf_[1 - result].reset();
+        // The other key buffer, n * 8 bytes already faulted in, becomes the
+        // radix tree's n - 1 Topo records (8 bytes each).
+        static_assert(sizeof(Topo) == sizeof(uint64_t) && alignof(Topo) <= alignof(uint64_t));
+        topo_ = Buffer<Topo>(reinterpret_cast<Topo*>(key_buf_[1 - result].release()));
     }
 
     // Step 3: Karras's construction, every internal node on its own. The
@@ -478,7 +483,6 @@ private:
 
     void radix_tree() {
         const size_t m = n_ - 1;
-        topo_ = uninitialised<Topo>(m);
         prefix_buf_ = uninitialised<uint8_t>(n_ + 1 + 2 * kPad);
         prefix_ = prefix_buf_.get();
         std::memset(prefix_, 0, kPad + 1);
