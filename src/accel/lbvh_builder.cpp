@@ -543,8 +543,14 @@ private:
         const Range range = range_of(ref);
         const uint32_t count = range.count();
         const uint32_t child[2] = {range.child(0), range.child(1)};
-        for (uint32_t c : child)
-            if (!(c & kLeafBit)) __builtin_prefetch(&topo_[c]);
+        // The grandchildren's ranges, a level ahead (the children's were
+        // fetched so by the parent).
+        for (uint32_t c : child) {
+            if (c & kLeafBit) continue;
+            const Range rc = range_of(c);
+            for (int k = 0; k < 2; ++k)
+                if (!(rc.child(k) & kLeafBit)) __builtin_prefetch(&topo_[rc.child(k)]);
+        }
         float cost[2] = {0.0f, 0.0f};
         if (count > kParallelEmit && !(child[0] & kLeafBit) && !(child[1] & kLeafBit)) {
             tbb::parallel_invoke([&] { cost[0] = bottom_up(child[0]); }, [&] { cost[1] = bottom_up(child[1]); });
@@ -745,6 +751,14 @@ private:
         Place pl, pr;
         children_places(p, emitted_as_built(l), interior_as_built(l), interior_as_built(r), pl, pr);
         put_interior(p, info.box, as_built_child(l, pl, shift), as_built_child(r, pr, shift));
+        // One level ahead: the grandchildren's records, which the children
+        // read first thing (their ranges, fetched above, are in by now).
+        for (const uint32_t c : {l, r}) {
+            if (!interior_as_built(c)) continue;
+            const Range rc = range_of(c);
+            for (int k = 0; k < 2; ++k)
+                if (!(rc.child(k) & kLeafBit)) __builtin_prefetch(&info_[rc.child(k)]);
+        }
         if (range.count() > kParallelEmit) {
             tbb::parallel_invoke([&] { emit_as_built(l, pl, shift); }, [&] { emit_as_built(r, pr, shift); });
         } else {
