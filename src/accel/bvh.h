@@ -6,7 +6,6 @@
 #include <vector>
 
 #include "accel/large_alloc.h"
-#include "layout.h"
 #include "scene/triangle_soup.h"
 
 namespace canopy {
@@ -21,10 +20,6 @@ struct BvhNode {
 struct Bvh {
     LargeArray<BvhNode> nodes;            // nodes[0] is the root
     LargeVector<uint32_t> prim_indices;   // triangle ids, grouped by leaf
-    // Where the builder gathered them anyway (LbvhBuilder), the triangles in
-    // prim_indices order as the GPU reads them; else empty.
-    // flatten_child_bounds takes them instead of gathering the soup again.
-    LargeVector<gl::GpuTriangle> leaf_triangles;
 };
 
 }  // namespace canopy

@@ -11,12 +11,15 @@
 
 namespace canopy {
 
-namespace {
-
-// The GPU triangles in leaf order, from the soup.
-void gather_triangles(const Bvh& bvh, const TriangleSoup& soup, LargeVector<gl::GpuTriangle>& triangles) {
+// Every canonical interior node becomes one GPU node, numbered in the
+// canonical order (so the root stays 0 and the builder's memory order, depth
+// first within each build task, is kept); a prefix count over the interior
+// nodes gives each its GPU index, and then every node is filled independently,
+// in parallel.
+FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
+    FlatBvh out;
     const size_t n_prims = bvh.prim_indices.size();
-    triangles.resize(n_prims);  // every element written below
+    out.triangles.resize(n_prims);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n_prims, 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
             // Leaf order reads the soup at random: fetch a few ahead so the misses overlap.
@@ -28,32 +31,9 @@ void gather_triangles(const Bvh& bvh, const TriangleSoup& soup, LargeVector<gl::
             }
             const uint32_t id = bvh.prim_indices[i];
             const Triangle& t = soup.triangles[id];
-            triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup.material_of(id), to_gl(t.v[2]), 0};
+            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup.material_of(id), to_gl(t.v[2]), 0};
         }
     });
-}
-
-}  // namespace
-
-// Every canonical interior node becomes one GPU node, numbered in the
-// canonical order (so the root stays 0 and the builder's memory order, depth
-// first within each build task, is kept); a prefix count over the interior
-// nodes gives each its GPU index, and then every node is filled independently,
-// in parallel.
-FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
-    LargeVector<gl::GpuTriangle> copy(bvh.leaf_triangles.begin(), bvh.leaf_triangles.end());
-    return flatten_child_bounds(bvh, std::move(copy), soup);
-}
-
-FlatBvh flatten_child_bounds(const Bvh& bvh, LargeVector<gl::GpuTriangle>&& leaf_triangles, const TriangleSoup& soup) {
-    FlatBvh out;
-    const size_t n_prims = bvh.prim_indices.size();
-    if (leaf_triangles.empty()) {
-        gather_triangles(bvh, soup, out.triangles);
-    } else {
-        if (leaf_triangles.size() != n_prims) throw std::runtime_error("BVH leaf triangles do not match its ids");
-        out.triangles = std::move(leaf_triangles);
-    }
     const gl::GpuBvhNode nothing{{0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0,
                                  {0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0};
     if (n_prims == 0 || bvh.nodes.empty()) {

@@ -19,11 +19,6 @@ struct FlatBvh {
 };
 
 // Throws std::runtime_error if the tree is deeper than the kernels' stack.
-// The triangles are copied from bvh.leaf_triangles where the builder gathered
-// them, else gathered from the soup.
 FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup);
-// The same, taking the builder's gathered triangles (std::move(bvh.leaf_triangles))
-// as they are; empty, it gathers them.
-FlatBvh flatten_child_bounds(const Bvh& bvh, LargeVector<gl::GpuTriangle>&& leaf_triangles, const TriangleSoup& soup);
 
 }  // namespace canopy

@@ -292,9 +292,8 @@ public:
             return;
         }
         LargeVector<uint32_t> own_ids;
-        LargeVector<gl::GpuTriangle> own_triangles;
         LargeVector<uint32_t>& ids = bvh ? bvh->prim_indices : own_ids;
-        LargeVector<gl::GpuTriangle>& sorted_triangles = bvh ? bvh->leaf_triangles : own_triangles;
+        LargeVector<gl::GpuTriangle> sorted_triangles;  // the GPU layout's triangles
         sort(ids);
         order_ = ids.data();
         sorted_triangles.resize(n_);  // bottom_up gathers every one
@@ -326,7 +325,7 @@ public:
             emit(0, Place{0, 1, 0, 1}, 1);
         }
         if (flat) {
-            flat->triangles = bvh ? sorted_triangles : std::move(sorted_triangles);
+            flat->triangles = std::move(sorted_triangles);
             flat->depth = depth;
             if (depth > static_cast<int>(gl::kStackSize))
                 throw std::runtime_error("BVH depth " + std::to_string(depth) + " exceeds the traversal stack (" +

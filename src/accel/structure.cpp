@@ -90,8 +90,7 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
         case Accel::Lbvh: {
             FlatBvh flat;
             if (accel == Accel::Sah) {
-                Bvh bvh = SahBuilder::build(soup, options.sah);
-                flat = flatten_child_bounds(bvh, std::move(bvh.leaf_triangles), soup);
+                flat = flatten_child_bounds(SahBuilder::build(soup, options.sah), soup);
             } else {
                 flat = LbvhBuilder::build_flat(soup, options.lbvh);  // no canonical tree in between
             }
