@@ -35,9 +35,11 @@
 //    included) the subtree is collapsed into one leaf: Karras subtrees are
 //    contiguous ranges of the sorted order, so the leaf is that range and
 //    Bvh::prim_indices is simply the sorted order.
-// 5. Emission of the canonical Bvh top-down (large subtrees in parallel), each
-//    node's place computed from the subtree node counts of step 4, so
-//    children pairs are contiguous and the root is node 0.
+// 5. Emission top-down (large subtrees in parallel), of the canonical Bvh
+//    (build), the GPU layout (build_flat) or both, each node's place computed
+//    from the subtree node counts of step 4, so children pairs are contiguous
+//    and the root is node 0; in the GPU layout, which holds interior nodes
+//    only, each one at its rank among them in that order.
 //
 // Depth. A Morton tree can be up to 63 + log2(n) levels deep (one code bit per
 // level, e.g. positions in geometric progression), beyond the 64-entry
