@@ -1,6 +1,7 @@
 #include "accel/stats.h"
 
 #include <algorithm>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -56,10 +57,15 @@ StructureStats bvh_stats(const std::string& name, const FlatBvh& flat, double bu
         root_area = box.area();
         sum = traversal_cost * root_area;
         s.nodes = 1;
-        std::vector<std::pair<uint32_t, int>> stack{{0, 1}};
-        while (!stack.empty()) {
-            const auto [i, depth] = stack.back();
-            stack.pop_back();
+        // One pass in node order: every layout puts children after their
+        // parent (flatten_child_bounds checks it), so a node's depth is known
+        // when it is reached; nodes the root does not reach keep depth 0.
+        const size_t m = flat.nodes.size();
+        std::vector<uint16_t> depth(m, 0);
+        depth[0] = 1;
+        for (size_t i = 0; i < m; ++i) {
+            const int d = depth[i];
+            if (d == 0) continue;
             const gl::GpuBvhNode& n = flat.nodes[i];
             const struct {
                 gl::vec3 lo, hi;
@@ -73,11 +79,12 @@ StructureStats bvh_stats(const std::string& name, const FlatBvh& flat, double bu
                 if (c.count > 0) {
                     ++s.leaves;
                     s.references += c.count;
-                    s.max_depth = std::max(s.max_depth, depth + 1);
+                    s.max_depth = std::max(s.max_depth, d + 1);
                     sum += triangle_cost * a * c.count;
                 } else {
+                    if (c.index <= i || c.index >= m) throw std::runtime_error("BVH child precedes its parent");
                     sum += traversal_cost * a;
-                    stack.push_back({c.index, depth + 1});
+                    depth[c.index] = static_cast<uint16_t>(d + 1);
                 }
             }
         }
