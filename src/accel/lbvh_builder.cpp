@@ -273,7 +273,7 @@ struct alignas(32) Info {
 class Build {
 public:
     Build(const TriangleSoup& soup, const LbvhBuilder::Config& config)
-        : soup_(soup), n_(static_cast<uint32_t>(soup.size())), config_(config) {
+        : soup_(soup), n_(checked_size(soup)), config_(config) {
         leaf_size_ = config.collapse_leaves ? static_cast<uint32_t>(std::max(1, config.max_leaf_size)) : 1u;
         max_depth_ = std::max(config.max_depth, balanced_height(n_));
     }
@@ -299,8 +299,7 @@ public:
         sort(ids);
         order_ = ids.data();
         sorted_triangles.resize(n_);  // bottom_up gathers every one
-        gathered_ = sorted_triangles.data();
-        leaf_triangles_ = gathered_;
+        sorted_triangles_ = sorted_triangles.data();
         radix_tree();
         info_ = uninitialised<Info>(n_ - 1);
         bottom_up(0);
@@ -336,9 +335,15 @@ public:
     }
 
 private:
+    // Sorted positions are 31-bit (kLeafBit marks a leaf reference).
+    static uint32_t checked_size(const TriangleSoup& soup) {
+        if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
+        return static_cast<uint32_t>(soup.size());
+    }
+
     // The triangle at a sorted position, from the gathered copy: read in
     // sorted order, so in order in memory.
-    [[gnu::always_inline]] Box leaf_box(uint32_t sorted) const { return bounds(leaf_triangles_[sorted]); }
+    [[gnu::always_inline]] Box leaf_box(uint32_t sorted) const { return bounds(sorted_triangles_[sorted]); }
 
     // The triangle at sorted position i, gathered into the GPU layout with
     // its id and material (bottom_up meets each leaf once, in nearly sorted
@@ -355,7 +360,7 @@ private:
         }
         const uint32_t id = order_[i];
         const Triangle& t = soup_.triangles[id];
-        gathered_[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
+        sorted_triangles_[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
         return bounds(t);
     }
 
@@ -695,7 +700,7 @@ private:
     Child as_built_child(uint32_t ref, const Place& p, uint32_t shift) const {
         if (ref & kLeafBit) {
             const uint32_t i = ref & ~kLeafBit;
-            __builtin_prefetch(&leaf_triangles_[std::min<size_t>(i + kPrefetch, n_ - 1)]);
+            __builtin_prefetch(&sorted_triangles_[std::min<size_t>(i + kPrefetch, n_ - 1)]);
             return Child{leaf_box(i), i + shift, 1};
         }
         const Info& info = info_[ref];
@@ -734,17 +739,17 @@ private:
     // triangles sit `shift` places after their sorted positions in
     // Bvh::prim_indices (unsigned wrap-around: shift may move them forward).
     void emit_as_built(uint32_t ref, const Place& p, uint32_t shift = 0) {
-        if (ref & kLeafBit) {
-            const uint32_t i = ref & ~kLeafBit;
-            put_leaf(p, leaf_box(i), i + shift, 1);
+        if (!interior_as_built(ref)) {
+            // A leaf: only the canonical tree has a node of its own for it
+            // (the GPU layout holds it in its parent's).
+            if (out_) {
+                const Child leaf = as_built_child(ref, p, shift);
+                put_leaf(p, leaf.box, leaf.index, leaf.count);
+            }
             return;
         }
         const Range range = range_of(ref);
         const Info& info = info_[ref];
-        if (info.collapsed) {
-            put_leaf(p, info.box, range.first + shift, range.count());
-            return;
-        }
         const uint32_t l = range.child(0), r = range.child(1);
         // The children's ranges are read next, their records now: overlap the misses.
         if (!(l & kLeafBit)) __builtin_prefetch(&topo_[l]);
@@ -978,12 +983,15 @@ private:
                 walk.push_back(node.first);
             }
         }
-        // The sorted ids, moved to the clusters' new places.
-        LargeVector<uint32_t> order(ids.begin(), ids.end());
-        tbb::parallel_for(size_t(0), count, [&](size_t c) {
-            const uint32_t first = first_of(clusters[c]);
-            std::copy(order.begin() + first, order.begin() + first + weight[c], ids.begin() + start[c]);
-        });
+        // Each cluster's run of an array in sorted order, moved to its new place.
+        auto move_runs = [&](const auto& from, auto& to) {
+            tbb::parallel_for(size_t(0), count, [&](size_t c) {
+                const uint32_t first = first_of(clusters[c]);
+                std::copy(from.begin() + first, from.begin() + first + weight[c], to.begin() + start[c]);
+            });
+        };
+        const LargeVector<uint32_t> order(ids.begin(), ids.end());
+        move_runs(order, ids);
         order_ = order.data();  // leaf_box and emit_as_built read sorted positions
 
         if (bvh) {
@@ -1023,13 +1031,9 @@ private:
         // by sorted position).
         LargeVector<gl::GpuTriangle> moved;
         moved.resize(n_);  // every element written below
-        tbb::parallel_for(size_t(0), count, [&](size_t c) {
-            const uint32_t first = first_of(clusters[c]);
-            std::copy(sorted_triangles.begin() + first, sorted_triangles.begin() + first + weight[c],
-                      moved.begin() + start[c]);
-        });
+        move_runs(sorted_triangles, moved);
         sorted_triangles = std::move(moved);
-        leaf_triangles_ = sorted_triangles.data();
+        sorted_triangles_ = sorted_triangles.data();
         return true;
     }
 
@@ -1062,8 +1066,7 @@ private:
     Buffer<uint64_t> key_buf_[2];
     const uint64_t* codes_ = nullptr;        // sorted Morton codes
     const uint32_t* order_ = nullptr;        // sorted triangle ids (Bvh::prim_indices)
-    const gl::GpuTriangle* leaf_triangles_ = nullptr;  // the triangles in sorted order (gather)
-    gl::GpuTriangle* gathered_ = nullptr;
+    gl::GpuTriangle* sorted_triangles_ = nullptr;  // the triangles at their sorted positions (gather)
     Buffer<Topo> topo_;                      // n - 1 internal nodes: ranges and splits
     Buffer<Info> info_;                      // and what the bottom-up pass gives them
     Buffer<uint8_t> prefix_buf_;             // neighbour pairs' prefix bytes (radix_tree)
@@ -1075,21 +1078,18 @@ private:
 }  // namespace
 
 Bvh LbvhBuilder::build(const TriangleSoup& soup, const Config& config) {
-    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
     Bvh bvh;
     Build(soup, config).run(&bvh, nullptr);
     return bvh;
 }
 
 FlatBvh LbvhBuilder::build_flat(const TriangleSoup& soup, const Config& config) {
-    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
     FlatBvh flat;
     Build(soup, config).run(nullptr, &flat);
     return flat;
 }
 
 void LbvhBuilder::build_both(const TriangleSoup& soup, const Config& config, Bvh& bvh, FlatBvh& flat) {
-    if (soup.size() >= kLeafBit) throw std::length_error("LBVH: more than 2^31 - 1 triangles");
     Build(soup, config).run(&bvh, &flat);
 }
 
