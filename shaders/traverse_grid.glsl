@@ -49,6 +49,27 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
     return t;
 }
 
+// After a cell: forwards, no later cell can hold a closer hit; backwards,
+// this cell holds the segment's start; else the next cell, or the walk's end
+// at the grid's face. A macro, as it updates the walk's state in place.
+#define CANOPY_GRID_ADVANCE()                                                                           \
+    {                                                                                                   \
+        if (kAnyHit ? -t_exit <= t_enter : best <= t_exit) {                                            \
+            walking = false;                                                                            \
+        } else {                                                                                        \
+            int a = t_next.x <= t_next.y && t_next.x <= t_next.z ? 0 : (t_next.y <= t_next.z ? 1 : 2); \
+            bvec3 pick = bvec3(a == 0, a == 1, a == 2);                                                 \
+            cell += ivec3(pick) * step_dir;                                                             \
+            if (any(lessThan(cell, ivec3(0))) || any(greaterThanEqual(cell, res))) {                    \
+                walking = false;                                                                        \
+            } else {                                                                                    \
+                t_next = mix(t_next,                                                                    \
+                             key_sign * grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv), \
+                             pick);                                                                     \
+            }                                                                                           \
+        }                                                                                               \
+    }
+
 bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out HitShading hit_shading,
                 out uvec2 counted) {
     hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_shading = HitShading(vec3(0.0), 0u);
@@ -104,11 +125,28 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
     uvec4 mail_a = uvec4(kNoHit), mail_b = uvec4(kNoHit);
     int max_steps = res.x + res.y + res.z + 3;
     int s = 0;
-    for (; s < max_steps && walking; ++s) {
-        float t_exit = min(t_next.x, min(t_next.y, t_next.z));
-        uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
-        uint begin = GRID_WORD(c), end = GRID_WORD(c + 1u);
-        if (kCountWork) ++counted.x;
+    float t_exit = kMissT;
+    for (;;) {
+        // While-while (as the BVH walk): a lane steps through empty cells
+        // without entering the triangle loop, so that the lanes of a SIMD
+        // packet test their cells' triangles together (on lavapipe an `if`
+        // does not branch: the triangle loop ran for every lane at every
+        // step where any lane's cell held triangles). Each ray visits the same
+        // cells and tests the same triangles in the same order as before, and
+        // as the CPU twin's single loop.
+        uint begin = 0u, end = 0u;
+        for (; s < max_steps && walking; ++s) {
+            t_exit = min(t_next.x, min(t_next.y, t_next.z));
+            uint c = uint(cell.x) + uint(res.x) * (uint(cell.y) + uint(res.y) * uint(cell.z));
+            begin = GRID_WORD(c); end = GRID_WORD(c + 1u);
+            if (kCountWork) ++counted.x;
+            if (begin < end) break;
+            CANOPY_GRID_ADVANCE();
+        }
+        if (!(s < max_steps && walking)) break;
+        // Stopped neither by the walk's end nor at a cell with triangles: the
+        // driver cut the loop short.
+        if (!(begin < end)) return false;
         uint k = begin;
         for (; k < end; ++k) {
             uint id = GRID_WORD(ref_base + k);
@@ -129,22 +167,8 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
         // A cell cut short by llvmpipe's loop limit: the walk is unfinished,
         // whatever the tests below would say.
         if (k < end) return false;
-        // Forwards: no later cell can hold a closer hit. Backwards: this cell
-        // holds the segment's start.
-        if (kAnyHit ? -t_exit <= t_enter : best <= t_exit) {
-            walking = false;
-        } else {
-            int a = t_next.x <= t_next.y && t_next.x <= t_next.z ? 0 : (t_next.y <= t_next.z ? 1 : 2);
-            bvec3 pick = bvec3(a == 0, a == 1, a == 2);
-            cell += ivec3(pick) * step_dir;
-            if (any(lessThan(cell, ivec3(0))) || any(greaterThanEqual(cell, res))) {
-                walking = false;
-            } else {
-                t_next = mix(t_next,
-                             key_sign * grid_plane_t(r, cell + ivec3(greaterThan(step_dir, ivec3(0))), res, lo, hi, cs, inv),
-                             pick);
-            }
-        }
+        CANOPY_GRID_ADVANCE();
+        ++s;
     }
     // The loop ends by itself only with walking false or all steps taken.
     return !walking || s >= max_steps;
