@@ -317,10 +317,12 @@ TEST(LbvhBuilder, CollapsingLowersTheSahCost) {
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 3, 0);
     LbvhBuilder::Config raw;
     raw.collapse_leaves = false;
-    const double raw_cost = sah_cost(LbvhBuilder::build(soup, raw));
     LbvhBuilder::Config config;
+    // By the builder's own cost model (its C_trav is not 1: lbvh_builder.h).
+    const auto model_cost = [&](const Bvh& b) { return sah_cost(b, config.traversal_cost, config.triangle_cost); };
+    const double raw_cost = model_cost(LbvhBuilder::build(soup, raw));
     const Bvh bvh = LbvhBuilder::build(soup, config);
-    const double cost = sah_cost(bvh);
+    const double cost = model_cost(bvh);
     EXPECT_LT(cost, raw_cost);
     // Where an interior node holds few enough triangles for a leaf, keeping it
     // must have been cheaper than the leaf (the builder's own rule, area-weighted).

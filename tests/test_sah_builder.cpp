@@ -45,6 +45,7 @@ TEST(SahBuilder, TraversalCostTradesNodesForTriangles) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 3, 0);
     SahBuilder::Config cheap, dear;
+    cheap.traversal_cost = 1.0f;
     dear.traversal_cost = 3.0f;
     const Bvh a = SahBuilder::build(soup, cheap), b = SahBuilder::build(soup, dear);
     test::check_well_formed(a, soup, uint32_t(cheap.max_leaf_size));

@@ -13,7 +13,7 @@ class LbvhBuilder {
 public:
     struct Config {
         int max_leaf_size = 8;        // a collapsed subtree holds at most this many triangles
-        float traversal_cost = 1.0f;  // SAH C_trav, relative to...
+        float traversal_cost = 1.5f;  // SAH C_trav, relative to... (1.5: as SahBuilder's, which says why)
         float triangle_cost = 1.0f;   // ...C_tri, for the leaf-collapse decision
         bool collapse_leaves = true;  // false: one triangle per leaf, the raw radix tree
         // Longest root-to-leaf path, in nodes (root = 1), as flatten_child_bounds
