@@ -4,9 +4,11 @@
 // the top of the image.
 #include "layout.h"
 
-layout(local_size_x = kGroupSize) in;
+layout(local_size_x = kCameraGroupSize) in;
 
-layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { GpuRay rays[]; };
+// A GpuRay as two 16-byte words in its field order (layout.h), one store each
+// instead of one per field.
+layout(std430, set = 0, binding = kCameraBindingRays) writeonly buffer Rays { uvec4 ray_words[]; };
 layout(std430, set = 0, binding = kCameraBindingStatus) buffer Status { uint still; };
 layout(push_constant) uniform Push { CameraParams cam; };
 
@@ -17,12 +19,10 @@ void main() {
     uint x = pixel % cam.width, y = pixel / cam.width;
     float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
     float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
-    rays[i].origin = cam.eye;
-    rays[i].tmin = 0.0;
     vec3 dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
-    rays[i].dir = dir;
+    ray_words[2u * i] = uvec4(floatBitsToUint(cam.eye), floatBitsToUint(0.0));  // origin, tmin
+    ray_words[2u * i + 1u] = uvec4(floatBitsToUint(dir), 0x7F800000u);          // dir, tmax = +inf
     // A ray that does not move along an axis (an axis-aligned view's centre
     // row or column): the trace kernels need their code for it (layout.h).
     if (still_axis(dir)) atomicOr(still, 1u);
-    rays[i].tmax = uintBitsToFloat(0x7F800000u);  // +inf
 }

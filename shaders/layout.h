@@ -233,6 +233,13 @@ CANOPY_GPU_STRUCT(CameraParams) {
     uint first_pixel; uint count; uint pad0; uint pad1;
 };
 
+// The camera kernel's workgroup: each of its rays costs little. 128 (every
+// Vulkan device's least maxComputeWorkGroupSize) with its two-word stores took
+// 0.89x the time of 64 with field stores on lavapipe (dragon, 800x600, the two
+// builds run in turn, 4 rounds, fastest of 8 renders: 6.0-6.5 -> 5.5-5.8 ms);
+// 256 took about 0.85x.
+CANOPY_CONST(uint, kCameraGroupSize, 128u);
+
 // Rows per band of the primary rays' dispatch order (RangeParams::image_width).
 // Measured on lavapipe, dragon, against row order: 2 rows +1-5%, 4 rows
 // +5-7%, 8 rows +1-3%, 8x8 Morton tiles +1-3%.

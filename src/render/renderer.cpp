@@ -39,6 +39,7 @@ size_t tile_pixels(const gpu::Context& ctx) {
 }
 
 uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1) / gl::kGroupSize); }
+uint32_t camera_groups(size_t n) { return static_cast<uint32_t>((n + gl::kCameraGroupSize - 1) / gl::kCameraGroupSize); }
 
 gl::RangeParams range_params(uint32_t offset, uint32_t count) {
     gl::RangeParams r{};
@@ -197,7 +198,7 @@ std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& k
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = static_cast<uint32_t>(std::min(tile, n - first));
         ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-            kernel.dispatch(cmd, &cam, groups(cam.count));
+            kernel.dispatch(cmd, &cam, camera_groups(cam.count));
             gpu::stage_barrier(cmd);  // rays before the host reads them
         });
         rays.download(out.data() + first, cam.count * sizeof(Ray));
@@ -415,7 +416,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
             vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
             gpu::stage_barrier(cmd);
-            camera.dispatch(cmd, &cam, groups(count));
+            camera.dispatch(cmd, &cam, camera_groups(count));
         });
         // Whether the wave's rays include one that does not move along an
         // axis: only then do the trace kernels need their code for it
