@@ -38,8 +38,8 @@ size_t tile_pixels(const gpu::Context& ctx) {
                      size_t(limits.maxComputeWorkGroupCount[0]) * gl::kGroupSize, size_t(1) << 22});
 }
 
-uint32_t groups(size_t n) { return static_cast<uint32_t>((n + gl::kGroupSize - 1) / gl::kGroupSize); }
-uint32_t camera_groups(size_t n) { return static_cast<uint32_t>((n + gl::kCameraGroupSize - 1) / gl::kCameraGroupSize); }
+// Workgroups for n invocations (the camera kernel's are kCameraGroupSize wide).
+uint32_t groups(size_t n, uint32_t size = gl::kGroupSize) { return static_cast<uint32_t>((n + size - 1) / size); }
 
 gl::RangeParams range_params(uint32_t offset, uint32_t count) {
     gl::RangeParams r{};
@@ -198,7 +198,7 @@ std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& k
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = static_cast<uint32_t>(std::min(tile, n - first));
         ctx.submit_and_wait([&](VkCommandBuffer cmd) {
-            kernel.dispatch(cmd, &cam, camera_groups(cam.count));
+            kernel.dispatch(cmd, &cam, groups(cam.count, gl::kCameraGroupSize));
             gpu::stage_barrier(cmd);  // rays before the host reads them
         });
         rays.download(out.data() + first, cam.count * sizeof(Ray));
@@ -416,7 +416,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
             vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
             gpu::stage_barrier(cmd);
-            camera.dispatch(cmd, &cam, camera_groups(count));
+            camera.dispatch(cmd, &cam, groups(count, gl::kCameraGroupSize));
         });
         // Whether the wave's rays include one that does not move along an
         // axis: only then do the trace kernels need their code for it
