@@ -41,11 +41,15 @@ layout(set = 0, binding = kShadeBindingLights) uniform usamplerBuffer light_texe
 #define LIGHT_WORD(i) texelFetch(light_texels, int(i))
 layout(std430, set = 0, binding = kShadeBindingPaths) readonly buffer Paths { GpuPath paths[]; };
 layout(std430, set = 0, binding = kShadeBindingAccum) buffer Accum { vec4 accum[]; };
-layout(std430, set = 0, binding = kShadeBindingShadowRays) writeonly buffer ShadowRays { GpuRay shadow_rays[]; };
+// The records this kernel writes, as 16-byte words in their field order
+// (layout.h): one store each instead of one per field (llvmpipe stores lane
+// by lane, once per store instruction). Reads stay by field: where only some
+// fields are used, whole words were slower.
+layout(std430, set = 0, binding = kShadeBindingShadowRays) writeonly buffer ShadowRays { uvec4 shadow_ray_words[]; };
 layout(std430, set = 0, binding = kShadeBindingShadowLight) writeonly buffer ShadowLight { vec4 shadow_light[]; };
-layout(std430, set = 0, binding = kShadeBindingShadowRanges) writeonly buffer ShadowRanges { GpuShadowRange ranges[]; };
-layout(std430, set = 0, binding = kShadeBindingNextRays) writeonly buffer NextRays { GpuRay next_rays[]; };
-layout(std430, set = 0, binding = kShadeBindingNextPaths) writeonly buffer NextPaths { GpuPath next_paths[]; };
+layout(std430, set = 0, binding = kShadeBindingShadowRanges) writeonly buffer ShadowRanges { uvec4 range_words[]; };
+layout(std430, set = 0, binding = kShadeBindingNextRays) writeonly buffer NextRays { uvec4 next_ray_words[]; };
+layout(std430, set = 0, binding = kShadeBindingNextPaths) writeonly buffer NextPaths { uvec4 next_path_words[]; };
 layout(std430, set = 0, binding = kShadeBindingCounters) buffer Counters { GpuWaveCounters counters; };
 layout(std430, set = 0, binding = kShadeBindingImage) writeonly buffer Image { uint pixels[]; };
 layout(push_constant) uniform Push { RangeParams range; };
@@ -116,10 +120,9 @@ void main() {
                         vec3 c, dir; float tmax;
                         if (!light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) continue;
                         float t0 = spawn_tmin(dir);
-                        shadow_rays[j].origin = origin;
-                        shadow_rays[j].tmin = t0;
-                        shadow_rays[j].dir = dir;
-                        shadow_rays[j].tmax = tmax <= 1.0 ? tmax - t0 : tmax;  // a point light's end moved in by epsilon too
+                        float end = tmax <= 1.0 ? tmax - t0 : tmax;  // a point light's end moved in by epsilon too
+                        shadow_ray_words[2u * j] = uvec4(floatBitsToUint(origin), floatBitsToUint(t0));
+                        shadow_ray_words[2u * j + 1u] = uvec4(floatBitsToUint(dir), floatBitsToUint(end));
                         shadow_light[j] = vec4(c, 0.0);
                         // Rays that do not move along an axis need the trace
                         // kernels' code for them (layout.h, kSpecStillRays).
@@ -137,20 +140,15 @@ void main() {
             if (max3(w) >= kMinPathWeight) {
                 uint j = atomicAdd(counters.reflection, 1u);
                 vec3 r = reflect(d, n);
-                next_rays[j].origin = origin;
-                next_rays[j].tmin = spawn_tmin(r);
-                next_rays[j].dir = r;
-                next_rays[j].tmax = kInfinity;
+                next_ray_words[2u * j] = uvec4(floatBitsToUint(origin), floatBitsToUint(spawn_tmin(r)));
+                next_ray_words[2u * j + 1u] = uvec4(floatBitsToUint(r), 0x7F800000u);  // tmax = +inf
                 if (still_axis(r)) atomicOr(counters.reflection_still, 1u);
-                next_paths[j].weight = w;
-                next_paths[j].pixel = pixel;
+                next_path_words[j] = uvec4(floatBitsToUint(w), pixel);
             }
         }
     }
     if (kShadows) {
-        ranges[i].pixel = pixel;
-        ranges[i].first = shadow_first;
-        ranges[i].count = shadow_count;
+        range_words[i] = uvec4(pixel, shadow_first, shadow_count, 0u);  // GpuShadowRange
     }
     if (kWritePixels) pixels[pixel] = srgb_pixel(color);  // no later wave adds to it
     else if (range.depth == 0u) accum[pixel] = vec4(color, 1.0);
