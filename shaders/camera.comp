@@ -20,8 +20,8 @@ void main() {
     float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
     float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
     vec3 dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
-    ray_words[2u * i] = uvec4(floatBitsToUint(cam.eye), floatBitsToUint(0.0));  // origin, tmin
-    ray_words[2u * i + 1u] = uvec4(floatBitsToUint(dir), 0x7F800000u);          // dir, tmax = +inf
+    ray_words[2u * i] = record_word(cam.eye, 0.0);                          // origin, tmin
+    ray_words[2u * i + 1u] = record_word(dir, uintBitsToFloat(0x7F800000u));  // dir, tmax = +inf
     // A ray that does not move along an axis (an axis-aligned view's centre
     // row or column): the trace kernels need their code for it (layout.h).
     if (still_axis(dir)) atomicOr(still, 1u);

@@ -45,6 +45,12 @@ CANOPY_GPU_STRUCT(GpuRay) {
     vec3 origin; float tmin;
     vec3 dir;    float tmax;
 };
+#ifndef __cplusplus
+// A vec3 and a float as one 16-byte word of a record here (GpuRay's origin and
+// tmin, its dir and tmax): the kernels store records word by word, as
+// llvmpipe stores lane by lane, once per store instruction.
+uvec4 record_word(vec3 v, float w) { return uvec4(floatBitsToUint(v), floatBitsToUint(w)); }
+#endif
 
 // A closest hit, exactly the 16-byte record of the hit file format. u, v are the
 // barycentric weights of the triangle's second and third vertex (Embree's

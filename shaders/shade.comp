@@ -121,8 +121,8 @@ void main() {
                         if (!light_sample(k, m, p, n, v, weight, origin, c, dir, tmax)) continue;
                         float t0 = spawn_tmin(dir);
                         float end = tmax <= 1.0 ? tmax - t0 : tmax;  // a point light's end moved in by epsilon too
-                        shadow_ray_words[2u * j] = uvec4(floatBitsToUint(origin), floatBitsToUint(t0));
-                        shadow_ray_words[2u * j + 1u] = uvec4(floatBitsToUint(dir), floatBitsToUint(end));
+                        shadow_ray_words[2u * j] = record_word(origin, t0);
+                        shadow_ray_words[2u * j + 1u] = record_word(dir, end);
                         shadow_light[j] = vec4(c, 0.0);
                         // Rays that do not move along an axis need the trace
                         // kernels' code for them (layout.h, kSpecStillRays).
@@ -140,8 +140,8 @@ void main() {
             if (max3(w) >= kMinPathWeight) {
                 uint j = atomicAdd(counters.reflection, 1u);
                 vec3 r = reflect(d, n);
-                next_ray_words[2u * j] = uvec4(floatBitsToUint(origin), floatBitsToUint(spawn_tmin(r)));
-                next_ray_words[2u * j + 1u] = uvec4(floatBitsToUint(r), 0x7F800000u);  // tmax = +inf
+                next_ray_words[2u * j] = record_word(origin, spawn_tmin(r));
+                next_ray_words[2u * j + 1u] = record_word(r, kInfinity);
                 if (still_axis(r)) atomicOr(counters.reflection_still, 1u);
                 next_path_words[j] = uvec4(floatBitsToUint(w), pixel);
             }
