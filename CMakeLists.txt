@@ -46,7 +46,7 @@ file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.
 # SOURCE.comp with -DDEFINE each (the by-address variants, shaders/layout.h
 # says why; the contracted ones, without `precise`, src/accel/accuracy.h; the
 # speculative BVH walks, which need subgroup votes, shaders/traverse_bvh.glsl).
-set(KERNELS camera trace_bvh trace_grid shade resolve finish_image
+set(KERNELS camera trace_bvh trace_grid shade resolve finish_image sort_rays
     trace_bvh_by_address:trace_bvh:CANOPY_BY_ADDRESS
     trace_grid_by_address:trace_grid:CANOPY_BY_ADDRESS
     shade_by_address:shade:CANOPY_BY_ADDRESS

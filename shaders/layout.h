@@ -211,6 +211,11 @@ CANOPY_CONST(uint, kSpecShadeHits, 12u);
 // the rays it uploads; only then is the variant with that code used.
 CANOPY_CONST(uint, kSpecStillRays, 13u);
 CANOPY_CONST(float, kStillDir, 1e-20f);
+// uint, sort_rays.comp: which of its three stages the pipeline runs.
+CANOPY_CONST(uint, kSpecSortStage, 14u);
+CANOPY_CONST(uint, kSortStageKeys, 0u);     // each ray's bucket, and its rank in it (an atomic count)
+CANOPY_CONST(uint, kSortStageScan, 1u);     // bucket counts to first slots (one workgroup)
+CANOPY_CONST(uint, kSortStageScatter, 2u);  // each ray and its path to its slot
 #ifdef __cplusplus
 // The axes along which a ray with direction d does not move, and whether it
 // has one (src/accel/ray.h: the same for a host Ray).
@@ -356,6 +361,30 @@ CANOPY_CONST(uint, kResolveBindingLight, 2u);
 CANOPY_CONST(uint, kResolveBindingAccum, 3u);
 CANOPY_CONST(uint, kResolveBindingCount, 4u);
 
+// sort_rays.comp: a reflection wave's rays and paths reordered by a coarse
+// key, the direction's octant (3 bits, most significant), then the Morton
+// code of the origin's cell in a grid of 2^kSortCellBits cells per axis over
+// the scene's box: a counting sort, so rays of one SIMD packet start near one
+// another and go the same way (the README's tuning table measures it).
+CANOPY_GPU_STRUCT(SortParams) {
+    vec3 lo; uint count;   // the scene box's least corner; the wave's rays
+    vec3 scale; uint pad;  // cells per unit of length along each axis
+};
+CANOPY_CONST(uint, kSortCellBits, 4u);
+CANOPY_CONST(uint, kSortBuckets, 8u << (3u * kSortCellBits));
+CANOPY_CONST(uint, kSortGroupSize, 128u);
+// The wave as the shade kernel wrote it, and the keys once written, are read
+// as RGBA32UI texels (a gather on llvmpipe, where a storage load is a loop
+// over the lanes).
+CANOPY_CONST(uint, kSortBindingRays, 0u);         // texels
+CANOPY_CONST(uint, kSortBindingPaths, 1u);        // texels
+CANOPY_CONST(uint, kSortBindingKeys, 2u);         // uvec2 per ray: bucket, rank
+CANOPY_CONST(uint, kSortBindingKeyTexels, 3u);    // the same buffer, as texels (the scatter reads it)
+CANOPY_CONST(uint, kSortBindingBuckets, 4u);      // uint per bucket: count (zeroed first), then first slot
+CANOPY_CONST(uint, kSortBindingSortedRays, 5u);
+CANOPY_CONST(uint, kSortBindingSortedPaths, 6u);
+CANOPY_CONST(uint, kSortBindingCount, 7u);
+
 // finish_image.comp: linear radiance to sRGB RGBA8.
 CANOPY_CONST(uint, kFinishBindingAccum, 0u);
 CANOPY_CONST(uint, kFinishBindingImage, 1u);
@@ -387,6 +416,8 @@ static_assert(sizeof(GpuLight) == 64 && offsetof(GpuLight, type) == 12 && offset
               offsetof(GpuLight, range) == 28 && offsetof(GpuLight, radiance) == 32 &&
               offsetof(GpuLight, cos_outer) == 44 && offsetof(GpuLight, cos_inner) == 48);
 static_assert(sizeof(GpuPath) == 16 && offsetof(GpuPath, pixel) == 12);
+static_assert(sizeof(SortParams) == 32 && offsetof(SortParams, count) == 12 && offsetof(SortParams, scale) == 16);
+static_assert(kSortBuckets % kSortGroupSize == 0, "the scan stage gives each lane whole buckets");
 static_assert(sizeof(GpuShadowRange) == 16 && offsetof(GpuShadowRange, first) == 4 &&
               offsetof(GpuShadowRange, count) == 8);
 static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, shadow_still) == 4 &&

@@ -56,7 +56,7 @@ TEST_F(Cli, HelpListsSubcommands) {
 TEST_F(Cli, RenderHelpListsEveryOption) {
     const Result r = run({"render", "--help"});
     ASSERT_EQ(r.code, 0) << r;
-    for (const char* opt : {"--accel", "--width", "--height", "--out", "--device", "--validate"})
+    for (const char* opt : {"--accel", "--width", "--height", "--out", "--device", "--validate", "--reflection-order"})
         EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
     // The accel choices are named.
     EXPECT_NE(r.out.find("sah"), std::string::npos) << r;
@@ -426,6 +426,14 @@ TEST_F(Cli, UnknownAccelIsUsageError) {
     EXPECT_EQ(b.signal, 0) << b;
     EXPECT_NE(b.err.find("bvh4"), std::string::npos) << b;
     EXPECT_FALSE(fs::exists(path("h.bin")));
+}
+
+TEST_F(Cli, UnknownReflectionOrderIsUsageError) {
+    const Result r = run({"render", "--reflection-order", "shuffled", "--out", path("o.png")});
+    EXPECT_EQ(r.code, 2) << r;
+    EXPECT_EQ(r.signal, 0) << r;
+    EXPECT_NE(r.err.find("--reflection-order shuffled"), std::string::npos) << r;
+    EXPECT_FALSE(fs::exists(path("o.png")));
 }
 
 TEST_F(Cli, BadWidthIsUsageError) {

@@ -263,6 +263,7 @@ Scene gap_scene(float s, float gap) {
 class RendererTest : public test::VulkanTest<> {
 protected:
     bool shade_in_trace_ = true;  // RenderOptions::shade_in_trace of render_stats()
+    ReflectionOrder reflection_order_ = ReflectionOrder::Auto;  // and its reflection_order
 
     RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
                              const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr,
@@ -275,6 +276,7 @@ protected:
         o.effects = effects;
         o.capture = capture;
         o.shade_in_trace = shade_in_trace_;
+        o.reflection_order = reflection_order_;
         RenderStats st;
         Image img = render(*ctx_, scene, o, &st);
         EXPECT_EQ(img.pixels.size(), size_t(width) * size_t(height));
@@ -571,6 +573,105 @@ TEST_F(RendererTest, FacingMirrorsReachEveryDepth) {
     EXPECT_TRUE(st.reflection_by_depth.empty());
     EXPECT_EQ(shade_spec(st)["reflections"], "0") << all_kernels(st);
     EXPECT_GT(st.shadow_rays, 0u);
+}
+
+// The key shaders/sort_rays.comp orders a reflection wave by, recomputed
+// here from its definition in layout.h (SortParams): the direction's octant,
+// then the Morton code of the origin's cell among 2^kSortCellBits per axis of
+// the scene's box.
+uint32_t reflection_sort_key(const Ray& r, const Aabb& box) {
+    const glm::vec3 ext = glm::max(box.hi - box.lo, glm::vec3(1e-30f));
+    const glm::vec3 scale = float(1u << gl::kSortCellBits) / ext;
+    const glm::vec3 o = origin(r), d = direction(r);
+    uint32_t key = 0;
+    for (int a = 0; a < 3; ++a) {
+        const float f = (o[a] - box.lo[a]) * scale[a];
+        const uint32_t c = f >= 0.0f ? uint32_t(std::min(f, float((1u << gl::kSortCellBits) - 1u))) : 0u;
+        for (uint32_t b = 0; b < gl::kSortCellBits; ++b) key |= ((c >> b) & 1u) << (3u * b + uint32_t(a));
+    }
+    const uint32_t octant = (d.x > 0.0f ? 4u : 0u) | (d.y > 0.0f ? 2u : 0u) | (d.z > 0.0f ? 1u : 0u);
+    return octant << (3u * gl::kSortCellBits) | key;
+}
+
+// 1e'. Reordered reflection waves (sort_rays.comp): each wave holds the same
+// rays, bit for bit, each still with its own pixel, now in key order; the
+// pixels are the same. The BVHs and Embree trace the sorted order here too
+// (auto picks it for the grid only).
+TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
+    std::vector<std::pair<std::string, Scene>> scenes;
+    scenes.emplace_back("facing_mirrors", small_scene("facing_mirrors.gltf"));
+    scenes.emplace_back("builtin", builtin_cornell_box());
+    EffectOptions fx;
+    fx.max_depth = 3;
+    for (const auto& [name, scene] : scenes) {
+        for (Accel accel : kAllAccels) {
+            SCOPED_TRACE(name + " " + accel_name(accel));
+            Image sorted_image, shaded_image;
+            reflection_order_ = ReflectionOrder::Sorted;
+            const RenderStats a = render_stats(scene, accel, kWidth, kHeight, fx, true, &sorted_image);
+            reflection_order_ = ReflectionOrder::AsShaded;
+            const RenderStats b = render_stats(scene, accel, kWidth, kHeight, fx, true, &shaded_image);
+            reflection_order_ = ReflectionOrder::Auto;
+            EXPECT_TRUE(has_kernel(a, "sort_rays")) << all_kernels(a);
+            EXPECT_FALSE(has_kernel(b, "sort_rays")) << all_kernels(b);
+            if (a.gpu_timed) {
+                EXPECT_GT(a.sort_ms, 0.0);
+            }
+            EXPECT_EQ(b.sort_ms, 0.0);
+            EXPECT_EQ(sorted_image.pixels, shaded_image.pixels);
+            EXPECT_EQ(a.reflection_by_depth, b.reflection_by_depth);
+            EXPECT_EQ(a.shadow_rays, b.shadow_rays);
+            ASSERT_GT(a.reflection_rays(), 0u);
+            size_t unsorted_waves = 0;
+            for (int depth = 1; depth <= int(fx.max_depth); ++depth) {
+                SCOPED_TRACE("depth " + std::to_string(depth));
+                const CapturedWave* ws = find_wave(a, Kind::Reflection, depth);
+                const CapturedWave* wb = find_wave(b, Kind::Reflection, depth);
+                ASSERT_EQ(ws == nullptr, wb == nullptr);
+                if (!ws) continue;
+                ASSERT_EQ(ws->rays.size(), wb->rays.size());
+                // Every pixel's ray and hit, bit for bit.
+                const std::map<uint32_t, size_t> pa = by_pixel(*ws), pb = by_pixel(*wb);
+                ASSERT_EQ(pa.size(), ws->rays.size()) << "a pixel has two rays in one wave";
+                size_t moved = 0, mismatched = 0;
+                for (const auto& [pixel, i] : pa) {
+                    const auto it = pb.find(pixel);
+                    if (it == pb.end()) {
+                        ++mismatched;
+                        continue;
+                    }
+                    const size_t j = it->second;
+                    moved += i != j;
+                    mismatched += std::memcmp(&ws->rays[i], &wb->rays[j], sizeof(Ray)) != 0 ||
+                                  std::memcmp(&ws->hits[i], &wb->hits[j], sizeof(Hit)) != 0;
+                }
+                EXPECT_EQ(mismatched, 0u);
+                // In key order (ties in any order); the shade kernel's own order is not.
+                size_t descents = 0, shaded_descents = 0;
+                for (size_t i = 1; i < ws->rays.size(); ++i) {
+                    descents += reflection_sort_key(ws->rays[i], scene.soup.bounds()) <
+                                reflection_sort_key(ws->rays[i - 1], scene.soup.bounds());
+                    shaded_descents += reflection_sort_key(wb->rays[i], scene.soup.bounds()) <
+                                       reflection_sort_key(wb->rays[i - 1], scene.soup.bounds());
+                }
+                EXPECT_EQ(descents, 0u);
+                unsorted_waves += shaded_descents > 0;
+                std::printf("[ %s %s depth %d ] %zu reflection rays, %zu moved; %zu key descents as shaded\n", name.c_str(),
+                            accel_name(accel), depth, ws->rays.size(), moved, shaded_descents);
+            }
+            EXPECT_GT(unsorted_waves, 0u) << "the shade kernel's order was sorted already: this test shows nothing";
+        }
+    }
+    // Auto: the grid only.
+    RenderOptions o;
+    for (Accel accel : kAllAccels) {
+        o.accel = accel;
+        EXPECT_EQ(sorts_reflections(o), accel == Accel::Grid) << accel_name(accel);
+    }
+    o.reflection_order = ReflectionOrder::AsShaded;
+    EXPECT_FALSE(sorts_reflections(o));
+    EXPECT_EQ(parse_reflection_order("as-shaded"), ReflectionOrder::AsShaded);
+    EXPECT_THROW(parse_reflection_order("Sorted"), InputError);
 }
 
 // 1f. The shadow-ray count, recomputed on the CPU from the captured primary

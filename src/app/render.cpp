@@ -67,6 +67,7 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
     j << "], \"timings_ms\": {\"build\": " << st.build_ms << ", \"primary\": " << st.primary_ms
       << ", \"shadow\": " << st.shadow_ms << ", \"reflection\": " << st.reflection_ms << ", \"camera\": " << st.camera_ms
       << ", \"shade\": " << st.shade_ms
+      << ", \"sort\": " << st.sort_ms
       << ", \"total\": " << st.total_ms << "}, \"gpu_timed\": " << (st.gpu_timed ? "true" : "false")
       << ", \"finished_on_cpu\": " << st.finished_on_cpu << ", \"kernels\": [";
     for (size_t i = 0; i < st.kernels.size(); ++i) j << (i ? ", " : "") << json_string(st.kernels[i]);
@@ -132,6 +133,7 @@ void add_render_command(CLI::App& app) {
         std::string scene, out = "canopy.png", json, save_rays;
         std::vector<std::string> lights;
         bool no_shadows = false, no_reflections = false;
+        std::string reflection_order = "auto";
         RenderOptions render;
         StructureOptions structure;
         AccuracyOptions accuracy;
@@ -150,6 +152,10 @@ void add_render_command(CLI::App& app) {
         ->capture_default_str();
     cmd->add_flag("--no-shadows", args->no_shadows, "Light without shadow rays (every light reaches every surface)");
     cmd->add_flag("--no-reflections", args->no_reflections, "Trace no reflection rays (mirrors shade as their surface)");
+    cmd->add_option("--reflection-order", args->reflection_order,
+                    "Trace each reflection wave as the shade kernel wrote it (as-shaded) or reordered on the device by "
+                    "direction and origin (sorted); auto: sorted for the grid only")
+        ->capture_default_str();
     cmd->add_option("--light", args->lights,
                     "Add a white point light at X,Y,Z (world space) of intensity I candela (default 1); repeatable")
         ->take_all();
@@ -165,6 +171,7 @@ void add_render_command(CLI::App& app) {
         ro.build = args->structure.build();
         ro.effects.shadows = !args->no_shadows;
         ro.effects.reflections = !args->no_reflections;
+        ro.reflection_order = parse_reflection_order(args->reflection_order);
         ro.capture = !args->save_rays.empty();
         // Every output is checked before the render, and each is replaced whole
         // or not at all.
@@ -210,8 +217,9 @@ void add_render_command(CLI::App& app) {
             std::printf(" %s%s %zu (%.2f ms)", kind_name(w.kind),
                         w.kind == CapturedWave::Kind::Primary ? "" : ("@" + std::to_string(w.depth)).c_str(), w.rays,
                         w.trace_ms);
-        std::printf("\ncamera kernel: %.2f ms; shading kernels: %.2f ms; total: %.2f ms\n", st.camera_ms, st.shade_ms,
-                    st.total_ms);
+        std::printf("\ncamera kernel: %.2f ms; shading kernels: %.2f ms", st.camera_ms, st.shade_ms);
+        if (st.sort_ms > 0) std::printf("; reflection reordering: %.2f ms", st.sort_ms);
+        std::printf("; total: %.2f ms\n", st.total_ms);
         if (st.finished_on_cpu > 0)
             std::printf("note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",
                         st.finished_on_cpu);

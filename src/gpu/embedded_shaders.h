@@ -14,6 +14,7 @@ std::span<const uint32_t> trace_grid();
 std::span<const uint32_t> shade();
 std::span<const uint32_t> resolve();
 std::span<const uint32_t> finish_image();
+std::span<const uint32_t> sort_rays();
 // The scene-reading kernels with the scene's buffers reached by device address
 // (for buffers beyond their descriptors' limits; see shaders/layout.h).
 std::span<const uint32_t> trace_bvh_by_address();

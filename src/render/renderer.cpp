@@ -168,10 +168,25 @@ struct WaveBuffers {
     WaveBuffers(gpu::Context& ctx, size_t n)
         : rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer", gpu::Buffer::Access::Texels),
           hits(ctx, n * sizeof(gl::GpuHit), "the hit buffer"),
-          paths(ctx, n * sizeof(gl::GpuPath), "the path buffer") {}
+          paths(ctx, n * sizeof(gl::GpuPath), "the path buffer", gpu::Buffer::Access::Texels) {}
 };
 
 }  // namespace
+
+bool sorts_reflections(const RenderOptions& options) {
+    return options.reflection_order == ReflectionOrder::Sorted ||
+           (options.reflection_order == ReflectionOrder::Auto && options.accel == Accel::Grid);
+}
+
+const char* reflection_order_name(ReflectionOrder order) {
+    return order == ReflectionOrder::Auto ? "auto" : order == ReflectionOrder::Sorted ? "sorted" : "as-shaded";
+}
+
+ReflectionOrder parse_reflection_order(const std::string& name) {
+    for (ReflectionOrder o : {ReflectionOrder::Auto, ReflectionOrder::Sorted, ReflectionOrder::AsShaded})
+        if (name == reflection_order_name(o)) return o;
+    throw InputError("--reflection-order " + name + ": expected auto, sorted or as-shaded");
+}
 
 const char* kind_name(CapturedWave::Kind k) {
     return k == Kind::Primary ? "primary" : k == Kind::Shadow ? "shadow" : "reflection";
@@ -230,6 +245,9 @@ struct Renderer::Impl {
     gpu::ComputePipeline camera;
     gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
+    std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter (sort_reflections)
+    gpu::Buffer sort_buckets;
+    gl::SortParams sort_params{};
     std::vector<gpu::SpecConstant> shade_spec;
     std::string shade_name;  // the shade kernel and its specialisation, as the kernel list shows it
     std::vector<std::string> kernels;
@@ -239,8 +257,8 @@ struct Renderer::Impl {
     struct TileBuffers {
         size_t tile, shadow_capacity, shade_chunk;
         WaveBuffers waves[2];
-        gpu::Buffer accum, image, counters, shadow_rays, shadow_hits, shadow_light, ranges;
-        TileBuffers(gpu::Context& ctx, const Effects& fx, size_t tile, size_t shadow_capacity)
+        gpu::Buffer accum, image, counters, shadow_rays, shadow_hits, shadow_light, ranges, sort_keys;
+        TileBuffers(gpu::Context& ctx, const Effects& fx, size_t tile, size_t shadow_capacity, bool sort)
             : tile(tile), shadow_capacity(shadow_capacity),
               shade_chunk(fx.shadows ? std::max<size_t>(1, shadow_capacity / fx.lights) : tile),
               waves{WaveBuffers(ctx, tile), WaveBuffers(ctx, fx.reflections ? tile : 1)},
@@ -251,7 +269,8 @@ struct Renderer::Impl {
                           gpu::Buffer::Access::Texels),
               shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer"),
               shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer"),
-              ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer") {}
+              ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer"),
+              sort_keys(ctx, (sort ? tile : 1) * sizeof(uint32_t) * 2, "the sort key buffer", gpu::Buffer::Access::Texels) {}
     };
     std::unique_ptr<TileBuffers> buffers;
 
@@ -277,6 +296,8 @@ struct Renderer::Impl {
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
           camera_status(c, 16, "the camera kernel's status"),
+          sort_buckets(c, (fx.reflections && sorts_reflections(o) ? gl::kSortBuckets : 1) * sizeof(uint32_t),
+                       "the sort bucket buffer"),
           origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
         shade_tris.upload(inputs.triangles);
         materials.upload(inputs.materials);
@@ -304,6 +325,47 @@ struct Renderer::Impl {
         if (!write_pixels)
             finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
                                                             sizeof(gl::RangeParams));
+        if (fx.reflections && sorts_reflections(options)) {
+            kernels.push_back("sort_rays");
+            for (uint32_t stage : {gl::kSortStageKeys, gl::kSortStageScan, gl::kSortStageScatter}) {
+                sort_stages[stage] = std::make_unique<gpu::ComputePipeline>(
+                    ctx, shaders::sort_rays(), gl::kSortBindingCount, sizeof(gl::SortParams),
+                    std::vector<gpu::SpecConstant>{{gl::kSpecSortStage, stage}},
+                    1u << gl::kSortBindingRays | 1u << gl::kSortBindingPaths | 1u << gl::kSortBindingKeyTexels);
+                sort_stages[stage]->bind(gl::kSortBindingBuckets, sort_buckets);
+            }
+            // The cells of the scene's box (the origins of reflection rays lie
+            // on its surfaces; one outside goes to a border cell).
+            const Aabb box = s.soup.bounds();
+            const glm::vec3 ext = glm::max(box.hi - box.lo, glm::vec3(1e-30f));
+            const glm::vec3 scale = float(1u << gl::kSortCellBits) / ext;
+            sort_params.lo = {box.lo.x, box.lo.y, box.lo.z};
+            sort_params.scale = {scale.x, scale.y, scale.z};
+        }
+    }
+
+    // Reorders the `count` rays and paths of `from` into `to` (sort_rays.comp).
+    double sort_wave(const gpu::TimestampPair& time, TileBuffers& b, WaveBuffers& from, WaveBuffers& to,
+                     uint32_t count) {
+        for (auto& stage : sort_stages) {
+            stage->bind(gl::kSortBindingRays, from.rays);
+            stage->bind(gl::kSortBindingPaths, from.paths);
+            stage->bind(gl::kSortBindingKeys, b.sort_keys);
+            stage->bind(gl::kSortBindingKeyTexels, b.sort_keys);
+            stage->bind(gl::kSortBindingSortedRays, to.rays);
+            stage->bind(gl::kSortBindingSortedPaths, to.paths);
+        }
+        gl::SortParams params = sort_params;
+        params.count = count;
+        return timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
+            vkCmdFillBuffer(cmd, sort_buckets.handle(), 0, VK_WHOLE_SIZE, 0);
+            gpu::stage_barrier(cmd);
+            sort_stages[gl::kSortStageKeys]->dispatch(cmd, &params, groups(count, gl::kSortGroupSize));
+            gpu::stage_barrier(cmd);
+            sort_stages[gl::kSortStageScan]->dispatch(cmd, &params, 1);
+            gpu::stage_barrier(cmd);
+            sort_stages[gl::kSortStageScatter]->dispatch(cmd, &params, groups(count, gl::kSortGroupSize));
+        });
     }
 
     // The shade kernel, created (and bound to the buffers that exist) on first use.
@@ -344,7 +406,7 @@ struct Renderer::Impl {
         const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
         if (buffers && buffers->tile == tile) return *buffers;
         buffers.reset();
-        buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity);
+        buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity, sort_stages[0] != nullptr);
         TileBuffers& b = *buffers;
         if (shade) bind_shade(b);
         if (resolve) {
@@ -513,6 +575,12 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
                 wave_rays = made.reflection;
                 wave_still = made.reflection_still != 0;
+                if (sort_stages[0] && wave_rays > 0) {
+                    // This wave's buffers are free now: the next wave goes
+                    // there in its new order, and the loop's step flips back.
+                    st.sort_ms += sort_wave(time, b, next, w, wave_rays);
+                    cur ^= 1u;
+                }
             } else {
                 wave_rays = 0;
             }

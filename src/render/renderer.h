@@ -37,6 +37,8 @@ struct CapturedWave {
 
 const char* kind_name(CapturedWave::Kind k);
 
+enum class ReflectionOrder { Auto, Sorted, AsShaded };
+
 struct RenderOptions {
     int width = 800;
     int height = 600;
@@ -52,6 +54,13 @@ struct RenderOptions {
     // pass reading rays and hits back. Same pixels either way (tests compare).
     // Not with `capture`: that kernel writes no hits to keep.
     bool shade_in_trace = true;
+    // Each reflection wave reordered on the device before it is traced
+    // (shaders/sort_rays.comp: by the direction's octant, then the origin's
+    // cell), so the lanes of a SIMD packet trace similar rays. Auto: for the
+    // grid only, where it wins on lavapipe; the BVHs lost more to the sort
+    // than they gained on most scenes (the README's tuning table). Same pixels
+    // either way (tests compare); the rays' order in `capture` changes.
+    ReflectionOrder reflection_order = ReflectionOrder::Auto;
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;
 };
@@ -71,6 +80,7 @@ struct RenderStats {
     double reflection_ms = 0.0;
     double camera_ms = 0.0;    // the camera kernel (GPU timestamps)
     double shade_ms = 0.0;     // shade, resolve and finish kernels (GPU timestamps)
+    double sort_ms = 0.0;      // the reflection waves' reordering (sort_rays.comp; GPU timestamps)
     double total_ms = 0.0;     // the whole render(), uploads and downloads included
     size_t primary_rays = 0;
     size_t shadow_rays = 0;
@@ -111,6 +121,12 @@ private:
 };
 
 // One image of the scene's camera (render_camera) at options.width x height.
+// Whether a render with these options reorders its reflection waves.
+bool sorts_reflections(const RenderOptions& options);
+// "auto", "sorted", "as-shaded"; parse_reflection_order throws InputError on anything else.
+const char* reflection_order_name(ReflectionOrder order);
+ReflectionOrder parse_reflection_order(const std::string& name);
+
 Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options, RenderStats* stats = nullptr);
 
 // The primary rays the camera kernel writes for `camera` at width x height,
