@@ -124,6 +124,8 @@ TEST_F(Cli, ReadmeRenderCommandWritesDefaultSizeImage) {
     ASSERT_NE(dev, std::string::npos) << r;
     const size_t eol = r.out.find('\n', dev);
     EXPECT_GT(eol, dev + 8 + 2) << "empty device name\n" << r;
+    // And the driver that answers (VkPhysicalDeviceDriverProperties), for the figures a run reports.
+    EXPECT_NE(r.out.substr(dev, eol - dev).find(", driver "), std::string::npos) << r;
     const size_t mrays = r.out.find("Mrays/s");
     ASSERT_NE(mrays, std::string::npos) << r;
     // "primary rays: N, X Mrays/s": N is every pixel, X a positive number.
