@@ -24,6 +24,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include <glm/glm.hpp>
@@ -416,11 +417,15 @@ TEST_F(Cli, TraceMissingRayFile) {
 }
 
 TEST_F(Cli, UnknownAccelIsUsageError) {
-    const Result a = run({"render", "--accel", "bogus", "--out", path("b.png")});
-    EXPECT_EQ(a.code, 2) << a;
-    EXPECT_EQ(a.signal, 0) << a;
-    EXPECT_NE(a.err.find("bogus"), std::string::npos) << a;
-    EXPECT_FALSE(fs::exists(path("b.png")));
+    // And an unknown reflection order: named in the message, nothing written.
+    for (const auto& [option, value, said] : {std::tuple{"--accel", "bogus", "bogus"},
+                                              std::tuple{"--reflection-order", "shuffled", "--reflection-order shuffled"}}) {
+        const Result a = run({"render", option, value, "--out", path("b.png")});
+        EXPECT_EQ(a.code, 2) << a;
+        EXPECT_EQ(a.signal, 0) << a;
+        EXPECT_NE(a.err.find(said), std::string::npos) << a;
+        EXPECT_FALSE(fs::exists(path("b.png")));
+    }
 
     write_file("one.bin", std::string(32, '\0'));
     const Result b = run({"trace", "builtin", "--rays", path("one.bin"), "--out", path("h.bin"), "--accel", "bvh4"});
@@ -428,14 +433,6 @@ TEST_F(Cli, UnknownAccelIsUsageError) {
     EXPECT_EQ(b.signal, 0) << b;
     EXPECT_NE(b.err.find("bvh4"), std::string::npos) << b;
     EXPECT_FALSE(fs::exists(path("h.bin")));
-}
-
-TEST_F(Cli, UnknownReflectionOrderIsUsageError) {
-    const Result r = run({"render", "--reflection-order", "shuffled", "--out", path("o.png")});
-    EXPECT_EQ(r.code, 2) << r;
-    EXPECT_EQ(r.signal, 0) << r;
-    EXPECT_NE(r.err.find("--reflection-order shuffled"), std::string::npos) << r;
-    EXPECT_FALSE(fs::exists(path("o.png")));
 }
 
 TEST_F(Cli, BadWidthIsUsageError) {

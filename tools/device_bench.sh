@@ -12,9 +12,8 @@ chmod 700 /tmp/xdg
 [ -x "$d/canopy" ] || { echo "device_bench: no $d/canopy (run tools/device_bundle.sh here and carry .device)"; exit 2; }
 # The NVIDIA driver's Vulkan manifest where the image keeps it, unless the loader finds one already.
 if [ -z "${VK_DRIVER_FILES:-}" ] && ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then
-    for f in /usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json /usr/share/vulkan/icd.d/nvidia_icd.json; do
-        [ -f "$f" ] && export VK_DRIVER_FILES=$f && break
-    done
+    f=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+    [ -f "$f" ] && export VK_DRIVER_FILES=$f
 fi
 { uname -a; nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv 2>&1; nproc; } >"$out/machine.txt"
 cat "$out/machine.txt"

@@ -32,7 +32,7 @@ done
 # driver loads and a bare image may lack (the device tool's notes bring the
 # same as Debian packages).
 for lib in libGLdispatch.so.0 libGLX.so.0 libEGL.so.1 libOpenGL.so.0 libGL.so.1; do
-    f=$(ldconfig -p | awk -v l="$lib" '$1 == l && /x86-64/ {print $NF; exit}')
+    f=$(ldconfig -p | awk -v l="$lib" '!found && $1 == l && /x86-64/ {print $NF; found = 1}')
     [ -n "$f" ] && cp -L "$f" "$dest/lib/"
 done
 for m in "${models[@]}"; do
@@ -46,6 +46,7 @@ missing=$(LD_LIBRARY_PATH=$dest/lib ldd "$dest/canopy" | awk '$2 == "=>" && $3 !
           grep -v -E '^(libc|libm|libpthread|libdl|librt)\.so' || true)
 [ -z "$missing" ] || { echo "device_bundle: not in the bundle: $missing" >&2; exit 1; }
 size=$(du -sb "$dest" | cut -f1)
-tree=$(cd "$root" && git ls-files -z | xargs -0 du -cb 2>/dev/null | tail -1 | cut -f1)
+# What travels beside it: tracked files and untracked ones git does not ignore.
+tree=$(cd "$root" && git ls-files -z -co --exclude-standard | xargs -0 -r stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
 echo "device_bundle: $dest, $((size / 1048576)) MiB (with the tracked files $(((size + tree) / 1048576)) MiB of the 64 MiB that travel)"
 [ $((size + tree)) -le $((64 * 1048576)) ] || { echo "device_bundle: over 64 MiB: bundle fewer models" >&2; exit 1; }
