@@ -13,7 +13,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bin=$root/build/canopy
 scenes=$root/../shared/scenes
-[ -x "$bin" ] || { echo "device_bundle: $bin is not built (bash tools/setup.sh build)" >&2; exit 1; }
+[ -x "$bin" ] || { echo "device_bundle: $bin is not built (bash tools/setup.sh render)" >&2; exit 1; }
 models=("$@")
 [ ${#models[@]} -gt 0 ] || models=(stanford_dragon_res2.glb toy_car.glb)
 dest=$root/.device
