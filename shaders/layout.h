@@ -215,7 +215,12 @@ CANOPY_CONST(float, kStillDir, 1e-20f);
 CANOPY_CONST(uint, kSpecSortStage, 14u);
 CANOPY_CONST(uint, kSortStageKeys, 0u);     // each ray's bucket, and its rank in it (an atomic count)
 CANOPY_CONST(uint, kSortStageScan, 1u);     // bucket counts to first slots (one workgroup)
-CANOPY_CONST(uint, kSortStageScatter, 2u);  // each ray and its path to its slot
+CANOPY_CONST(uint, kSortStageScatter, 2u);  // each ray's index to its slot of the permutation
+// bool, trace kernels: the lanes take the rays in the order of the
+// permutation at kTraceBindingOrder (sort_rays.comp's), lane g the ray
+// order[offset + g]; its hit still goes to the ray's own index, so nothing
+// after the trace sees the order.
+CANOPY_CONST(uint, kSpecRayOrder, 15u);
 #ifdef __cplusplus
 // The axes along which a ray with direction d does not move, and whether it
 // has one (src/accel/ray.h: the same for a host Ray).
@@ -336,7 +341,10 @@ CANOPY_CONST(uint, kTraceBindingWork, 5u);
 // at random, cost 3.5% of the trace time on lavapipe.)
 CANOPY_CONST(uint, kTraceBindingMaterials, 6u);
 CANOPY_CONST(uint, kTraceBindingImage, 7u);
-CANOPY_CONST(uint, kTraceBindingCount, 8u);
+// kRayOrder only (always bound, a dummy otherwise): the permutation, four
+// ray indices a texel.
+CANOPY_CONST(uint, kTraceBindingOrder, 8u);
+CANOPY_CONST(uint, kTraceBindingCount, 9u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
 CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits
@@ -361,11 +369,13 @@ CANOPY_CONST(uint, kResolveBindingLight, 2u);
 CANOPY_CONST(uint, kResolveBindingAccum, 3u);
 CANOPY_CONST(uint, kResolveBindingCount, 4u);
 
-// sort_rays.comp: a reflection wave's rays and paths reordered by a coarse
-// key, the direction's octant (3 bits, most significant), then the Morton
-// code of the origin's cell in a grid of 2^kSortCellBits cells per axis over
-// the scene's box: a counting sort, so rays of one SIMD packet start near one
-// another and go the same way (the README's tuning table measures it).
+// sort_rays.comp: the order in which the trace kernel's lanes take a
+// reflection wave's rays (kSpecRayOrder), sorted by a coarse key, the
+// direction's octant (3 bits, most significant), then the Morton code of the
+// origin's cell in a grid of 2^kSortCellBits cells per axis over the scene's
+// box: a counting sort of the rays' indices, so rays of one SIMD packet start
+// near one another and go the same way (the README's tuning table measures
+// it). The rays themselves stay where the shade kernel wrote them.
 CANOPY_GPU_STRUCT(SortParams) {
     vec3 lo; uint count;   // the scene box's least corner; the wave's rays
     vec3 scale; uint pad;  // cells per unit of length along each axis
@@ -373,17 +383,14 @@ CANOPY_GPU_STRUCT(SortParams) {
 CANOPY_CONST(uint, kSortCellBits, 4u);
 CANOPY_CONST(uint, kSortBuckets, 8u << (3u * kSortCellBits));
 CANOPY_CONST(uint, kSortGroupSize, 128u);
-// The wave as the shade kernel wrote it, and the keys once written, are read
-// as RGBA32UI texels (a gather on llvmpipe, where a storage load is a loop
-// over the lanes).
+// The wave's rays, and the keys once written, are read as RGBA32UI texels (a
+// gather on llvmpipe, where a storage load is a loop over the lanes).
 CANOPY_CONST(uint, kSortBindingRays, 0u);         // texels
-CANOPY_CONST(uint, kSortBindingPaths, 1u);        // texels
-CANOPY_CONST(uint, kSortBindingKeys, 2u);         // uvec2 per ray: bucket, rank
-CANOPY_CONST(uint, kSortBindingKeyTexels, 3u);    // the same buffer, as texels (the scatter reads it)
-CANOPY_CONST(uint, kSortBindingBuckets, 4u);      // uint per bucket: count (zeroed first), then first slot
-CANOPY_CONST(uint, kSortBindingSortedRays, 5u);
-CANOPY_CONST(uint, kSortBindingSortedPaths, 6u);
-CANOPY_CONST(uint, kSortBindingCount, 7u);
+CANOPY_CONST(uint, kSortBindingKeys, 1u);         // uvec2 per ray: bucket, rank
+CANOPY_CONST(uint, kSortBindingKeyTexels, 2u);    // the same buffer, as texels (the scatter reads it)
+CANOPY_CONST(uint, kSortBindingBuckets, 3u);      // uint per bucket: count (zeroed first), then first slot
+CANOPY_CONST(uint, kSortBindingOrder, 4u);        // uint per slot: the index of the ray that goes there
+CANOPY_CONST(uint, kSortBindingCount, 5u);
 
 // finish_image.comp: linear radiance to sRGB RGBA8.
 CANOPY_CONST(uint, kFinishBindingAccum, 0u);

@@ -1,24 +1,23 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// Reorders a reflection wave (its rays and their paths) by a coarse key, the
-// direction's octant, then the Morton code of the origin's cell (layout.h,
-// SortParams): a counting sort in three dispatches, one per stage
-// (kSpecSortStage). The rays a SIMD packet of lanes traces then start near one
-// another and go the same way, so its lanes walk similar paths. Only the order
-// changes: every ray keeps its path, so the pixels are the same.
+// The order in which the trace kernel's lanes take a reflection wave's rays
+// (kSpecRayOrder), by a coarse key, the direction's octant, then the Morton
+// code of the origin's cell (layout.h, SortParams): a counting sort of the
+// rays' indices in three dispatches, one per stage (kSpecSortStage). The rays
+// a SIMD packet of lanes traces then start near one another and go the same
+// way, so its lanes walk similar paths. Nothing moves but the order: every
+// hit is written at its ray's index, so the pixels are the same.
 #include "layout.h"
 
 layout(local_size_x = kSortGroupSize) in;
 layout(constant_id = kSpecSortStage) const uint kStage = kSortStageKeys;
 
-// Rays as two 16-byte words, paths as one (GpuRay, GpuPath).
+// Rays as two 16-byte words (GpuRay).
 layout(set = 0, binding = kSortBindingRays) uniform usamplerBuffer ray_texels;
-layout(set = 0, binding = kSortBindingPaths) uniform usamplerBuffer path_texels;
 layout(std430, set = 0, binding = kSortBindingKeys) writeonly buffer Keys { uvec2 keys[]; };
 layout(set = 0, binding = kSortBindingKeyTexels) uniform usamplerBuffer key_texels;  // two rays' keys a texel
 layout(std430, set = 0, binding = kSortBindingBuckets) buffer Buckets { uint buckets[]; };
-layout(std430, set = 0, binding = kSortBindingSortedRays) writeonly buffer SortedRays { uvec4 sorted_rays[]; };
-layout(std430, set = 0, binding = kSortBindingSortedPaths) writeonly buffer SortedPaths { uvec4 sorted_paths[]; };
+layout(std430, set = 0, binding = kSortBindingOrder) writeonly buffer Order { uint order[]; };
 layout(push_constant) uniform Push { SortParams p; };
 
 const uint kCells = 1u << kSortCellBits;
@@ -77,9 +76,6 @@ void main() {
         if (i >= p.count) return;
         uvec4 pair = texelFetch(key_texels, int(i >> 1u));
         uvec2 k = (i & 1u) == 0u ? pair.xy : pair.zw;
-        uint slot = buckets[k.x] + k.y;
-        sorted_rays[2u * slot] = texelFetch(ray_texels, int(2u * i));
-        sorted_rays[2u * slot + 1u] = texelFetch(ray_texels, int(2u * i + 1u));
-        sorted_paths[slot] = texelFetch(path_texels, int(i));
+        order[buckets[k.x] + k.y] = i;
     }
 }

@@ -12,6 +12,7 @@ layout(constant_id = kSpecBoxTest) const uint kBoxTest = kBoxRobust;
 layout(constant_id = kSpecCountWork) const bool kCountWork = false;
 layout(constant_id = kSpecShadeHits) const bool kShadeHits = false;
 layout(constant_id = kSpecStillRays) const bool kStillRays = true;
+layout(constant_id = kSpecRayOrder) const bool kRayOrder = false;
 #ifdef CANOPY_TRACE_BVH
 layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 #endif
@@ -29,6 +30,8 @@ layout(std430, set = 0, binding = kTraceBindingWork) writeonly buffer Work { uve
 layout(set = 0, binding = kTraceBindingMaterials) uniform usamplerBuffer material_texels;
 #define MATERIAL_WORD(i) texelFetch(material_texels, int(i))
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
+// kRayOrder: lane g takes ray order[offset + g] (four indices a texel).
+layout(set = 0, binding = kTraceBindingOrder) uniform usamplerBuffer order_texels;
 layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
 #include "scene_buffers.glsl"
@@ -77,7 +80,9 @@ bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out
 void main() {
     uint g = gl_GlobalInvocationID.x;
     if (g >= range.count) return;
-    uint i = range.offset + coherent_ray(g, range.count, range.image_width);
+    uint k = range.offset + g;
+    uint i = kRayOrder ? texelFetch(order_texels, int(k >> 2u))[k & 3u]
+                       : range.offset + coherent_ray(g, range.count, range.image_width);
     uvec4 w0 = texelFetch(ray_texels, int(2u * i)), w1 = texelFetch(ray_texels, int(2u * i + 1u));
     RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
     float t, u, v;

@@ -593,10 +593,11 @@ uint32_t reflection_sort_key(const Ray& r, const Aabb& box) {
     return octant << (3u * gl::kSortCellBits) | key;
 }
 
-// 1e'. Reordered reflection waves (sort_rays.comp): each wave holds the same
-// rays, bit for bit, each still with its own pixel, now in key order; the
-// pixels are the same. The BVHs and Embree trace the sorted order here too
-// (auto picks it for the grid only).
+// 1e'. Sorted reflection waves (sort_rays.comp, kSpecRayOrder): the trace
+// kernel takes each wave's rays in key order, a permutation of the wave;
+// every pixel's ray and hit are the same, bit for bit, and so is the image.
+// The BVHs and Embree (which ignores the order) take the sorted order here
+// too (auto picks it for the grid only).
 TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
     std::vector<std::pair<std::string, Scene>> scenes;
     scenes.emplace_back("facing_mirrors", small_scene("facing_mirrors.gltf"));
@@ -614,6 +615,11 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
             reflection_order_ = ReflectionOrder::Auto;
             EXPECT_TRUE(has_kernel(a, "sort_rays")) << all_kernels(a);
             EXPECT_FALSE(has_kernel(b, "sort_rays")) << all_kernels(b);
+            if (accel != Accel::Embree) {
+                EXPECT_TRUE(has_kernel(a, "closest-hit ordered") || has_kernel(a, "closest-hit still-rays ordered"))
+                    << all_kernels(a);
+                EXPECT_FALSE(has_kernel(b, "ordered")) << all_kernels(b);
+            }
             if (a.gpu_timed) {
                 EXPECT_GT(a.sort_ms, 0.0);
             }
@@ -630,10 +636,12 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
                 ASSERT_EQ(ws == nullptr, wb == nullptr);
                 if (!ws) continue;
                 ASSERT_EQ(ws->rays.size(), wb->rays.size());
-                // Every pixel's ray and hit, bit for bit.
+                EXPECT_TRUE(wb->order.empty());
+                // Every pixel's ray and hit, bit for bit (the shade kernel's
+                // atomics may order the two renders' waves differently).
                 const std::map<uint32_t, size_t> pa = by_pixel(*ws), pb = by_pixel(*wb);
                 ASSERT_EQ(pa.size(), ws->rays.size()) << "a pixel has two rays in one wave";
-                size_t moved = 0, mismatched = 0;
+                size_t mismatched = 0;
                 for (const auto& [pixel, i] : pa) {
                     const auto it = pb.find(pixel);
                     if (it == pb.end()) {
@@ -641,28 +649,37 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
                         continue;
                     }
                     const size_t j = it->second;
-                    moved += i != j;
                     mismatched += std::memcmp(&ws->rays[i], &wb->rays[j], sizeof(Ray)) != 0 ||
                                   std::memcmp(&ws->hits[i], &wb->hits[j], sizeof(Hit)) != 0;
                 }
                 EXPECT_EQ(mismatched, 0u);
-                // In key order (ties in any order); the shade kernel's own order is not.
-                size_t descents = 0, shaded_descents = 0;
-                for (size_t i = 1; i < ws->rays.size(); ++i) {
-                    descents += reflection_sort_key(ws->rays[i], scene.soup.bounds()) <
-                                reflection_sort_key(ws->rays[i - 1], scene.soup.bounds());
-                    shaded_descents += reflection_sort_key(wb->rays[i], scene.soup.bounds()) <
-                                       reflection_sort_key(wb->rays[i - 1], scene.soup.bounds());
+                // The order: a permutation of the wave, in key order (ties in
+                // any order); the shade kernel's own order is not.
+                ASSERT_EQ(ws->order.size(), ws->rays.size());
+                std::vector<bool> seen(ws->rays.size(), false);
+                size_t repeated = 0, descents = 0, shaded_descents = 0;
+                for (size_t k = 0; k < ws->order.size(); ++k) {
+                    const uint32_t r = ws->order[k];
+                    ASSERT_LT(r, ws->rays.size());
+                    repeated += seen[r];
+                    seen[r] = true;
+                    if (k > 0) {
+                        descents += reflection_sort_key(ws->rays[r], scene.soup.bounds()) <
+                                    reflection_sort_key(ws->rays[ws->order[k - 1]], scene.soup.bounds());
+                        shaded_descents += reflection_sort_key(wb->rays[k], scene.soup.bounds()) <
+                                           reflection_sort_key(wb->rays[k - 1], scene.soup.bounds());
+                    }
                 }
+                EXPECT_EQ(repeated, 0u);
                 EXPECT_EQ(descents, 0u);
                 unsorted_waves += shaded_descents > 0;
-                std::printf("[ %s %s depth %d ] %zu reflection rays, %zu moved; %zu key descents as shaded\n", name.c_str(),
-                            accel_name(accel), depth, ws->rays.size(), moved, shaded_descents);
+                std::printf("[ %s %s depth %d ] %zu reflection rays; %zu key descents as shaded\n", name.c_str(),
+                            accel_name(accel), depth, ws->rays.size(), shaded_descents);
             }
             EXPECT_GT(unsorted_waves, 0u) << "the shade kernel's order was sorted already: this test shows nothing";
         }
     }
-    // Auto: the grid only.
+// Auto: the grid only.
     RenderOptions o;
     for (Accel accel : kAllAccels) {
         o.accel = accel;

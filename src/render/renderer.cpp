@@ -105,9 +105,10 @@ public:
     // pass).
     // `image_width`: GpuTracer::record's (primary rays in pixel order).
     // `still_rays`: GpuTracer::record's (whether some ray does not move along an axis).
+    // `order`: GpuTracer::record's (the order the lanes take the rays in; Embree ignores it).
     double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
                  const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0,
-                 bool still_rays = true) {
+                 bool still_rays = true, const gpu::Buffer* order = nullptr) {
         if (shaded) *shaded = false;
         if (n == 0) return 0.0;
         if (embree_) {
@@ -118,7 +119,7 @@ public:
         const auto run = [&](const HitShading* with) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time_.begin(cmd);
-                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width, still_rays);
+                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width, still_rays, order);
                 time_.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
             });
@@ -168,7 +169,7 @@ struct WaveBuffers {
     WaveBuffers(gpu::Context& ctx, size_t n)
         : rays(ctx, n * sizeof(gl::GpuRay), "the ray buffer", gpu::Buffer::Access::Texels),
           hits(ctx, n * sizeof(gl::GpuHit), "the hit buffer"),
-          paths(ctx, n * sizeof(gl::GpuPath), "the path buffer", gpu::Buffer::Access::Texels) {}
+          paths(ctx, n * sizeof(gl::GpuPath), "the path buffer") {}
 };
 
 }  // namespace
@@ -245,7 +246,7 @@ struct Renderer::Impl {
     gpu::ComputePipeline camera;
     gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
-    std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter (sort_reflections)
+    std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter (sorts_reflections)
     gpu::Buffer sort_buckets;
     gl::SortParams sort_params{};
     std::vector<gpu::SpecConstant> shade_spec;
@@ -257,7 +258,7 @@ struct Renderer::Impl {
     struct TileBuffers {
         size_t tile, shadow_capacity, shade_chunk;
         WaveBuffers waves[2];
-        gpu::Buffer accum, image, counters, shadow_rays, shadow_hits, shadow_light, ranges, sort_keys;
+        gpu::Buffer accum, image, counters, shadow_rays, shadow_hits, shadow_light, ranges, sort_keys, order;
         TileBuffers(gpu::Context& ctx, const Effects& fx, size_t tile, size_t shadow_capacity, bool sort)
             : tile(tile), shadow_capacity(shadow_capacity),
               shade_chunk(fx.shadows ? std::max<size_t>(1, shadow_capacity / fx.lights) : tile),
@@ -270,7 +271,8 @@ struct Renderer::Impl {
               shadow_hits(ctx, shadow_capacity * sizeof(gl::GpuHit), "the shadow hit buffer"),
               shadow_light(ctx, shadow_capacity * sizeof(float) * 4, "the shadow contribution buffer"),
               ranges(ctx, (fx.shadows ? tile : 1) * sizeof(gl::GpuShadowRange), "the shadow range buffer"),
-              sort_keys(ctx, (sort ? tile : 1) * sizeof(uint32_t) * 2, "the sort key buffer", gpu::Buffer::Access::Texels) {}
+              sort_keys(ctx, (sort ? tile : 1) * sizeof(uint32_t) * 2, "the sort key buffer", gpu::Buffer::Access::Texels),
+              order(ctx, (sort ? tile : 1) * sizeof(uint32_t), "the ray order buffer", gpu::Buffer::Access::Texels) {}
     };
     std::unique_ptr<TileBuffers> buffers;
 
@@ -331,7 +333,7 @@ struct Renderer::Impl {
                 sort_stages[stage] = std::make_unique<gpu::ComputePipeline>(
                     ctx, shaders::sort_rays(), gl::kSortBindingCount, sizeof(gl::SortParams),
                     std::vector<gpu::SpecConstant>{{gl::kSpecSortStage, stage}},
-                    1u << gl::kSortBindingRays | 1u << gl::kSortBindingPaths | 1u << gl::kSortBindingKeyTexels);
+                    1u << gl::kSortBindingRays | 1u << gl::kSortBindingKeyTexels);
                 sort_stages[stage]->bind(gl::kSortBindingBuckets, sort_buckets);
             }
             // The cells of the scene's box (the origins of reflection rays lie
@@ -344,16 +346,14 @@ struct Renderer::Impl {
         }
     }
 
-    // Reorders the `count` rays and paths of `from` into `to` (sort_rays.comp).
-    double sort_wave(const gpu::TimestampPair& time, TileBuffers& b, WaveBuffers& from, WaveBuffers& to,
-                     uint32_t count) {
+    // The order in which the trace kernel takes the `count` rays of `wave`,
+    // into b.order (sort_rays.comp).
+    double sort_wave(const gpu::TimestampPair& time, TileBuffers& b, WaveBuffers& wave, uint32_t count) {
         for (auto& stage : sort_stages) {
-            stage->bind(gl::kSortBindingRays, from.rays);
-            stage->bind(gl::kSortBindingPaths, from.paths);
+            stage->bind(gl::kSortBindingRays, wave.rays);
             stage->bind(gl::kSortBindingKeys, b.sort_keys);
             stage->bind(gl::kSortBindingKeyTexels, b.sort_keys);
-            stage->bind(gl::kSortBindingSortedRays, to.rays);
-            stage->bind(gl::kSortBindingSortedPaths, to.paths);
+            stage->bind(gl::kSortBindingOrder, b.order);
         }
         gl::SortParams params = sort_params;
         params.count = count;
@@ -488,6 +488,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         if (options.capture) triangle_at.assign(count, gl::kNoHit);
 
         uint32_t wave_rays = count;
+        bool wave_sorted = false;  // b.order holds the order of this wave's rays
         for (uint32_t depth = 0, cur = 0; wave_rays > 0; ++depth, cur ^= 1u) {
             WaveBuffers& w = waves[cur];
             WaveBuffers& next = waves[cur ^ 1u];
@@ -496,8 +497,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const HitShading shading{&materials, &image};
             // Primary rays: in pixel order, traced in bands of rows.
             const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
-            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest,
-                                                 shade_hits ? &shading : nullptr, &shaded, image_width, wave_still);
+            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, shade_hits ? &shading : nullptr,
+                                                 &shaded, image_width, wave_still, wave_sorted ? &b.order : nullptr);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;
@@ -505,7 +506,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
 
             std::vector<Hit> wave_hits;  // capture only
             if (options.capture) {
-                CapturedWave c{kind, int(depth), w.rays.download<Ray>(wave_rays), w.hits.download<Hit>(wave_rays), {}, {}};
+                CapturedWave c{kind, int(depth), w.rays.download<Ray>(wave_rays), w.hits.download<Hit>(wave_rays), {}, {}, {}};
+                if (wave_sorted) c.order = b.order.download<uint32_t>(wave_rays);
                 std::vector<uint32_t> local(wave_rays);
                 if (depth == 0) std::iota(local.begin(), local.end(), 0u);
                 else {
@@ -575,12 +577,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
                 wave_rays = made.reflection;
                 wave_still = made.reflection_still != 0;
-                if (sort_stages[0] && wave_rays > 0) {
-                    // This wave's buffers are free now: the next wave goes
-                    // there in its new order, and the loop's step flips back.
-                    st.sort_ms += sort_wave(time, b, next, w, wave_rays);
-                    cur ^= 1u;
-                }
+                wave_sorted = sort_stages[0] && wave_rays > 0;
+                if (wave_sorted) st.sort_ms += sort_wave(time, b, next, wave_rays);
             } else {
                 wave_rays = 0;
             }

@@ -33,6 +33,7 @@ struct CapturedWave {
     std::vector<Hit> hits;           // closest hits (any-hit results for shadow rays)
     std::vector<uint32_t> pixels;    // per ray: its pixel (row-major image index)
     std::vector<uint32_t> parents;   // per ray: the triangle it leaves (kNoHit for primary rays)
+    std::vector<uint32_t> order;     // a sorted reflection wave: the order the trace kernel took its rays in
 };
 
 const char* kind_name(CapturedWave::Kind k);
@@ -54,12 +55,13 @@ struct RenderOptions {
     // pass reading rays and hits back. Same pixels either way (tests compare).
     // Not with `capture`: that kernel writes no hits to keep.
     bool shade_in_trace = true;
-    // Each reflection wave reordered on the device before it is traced
-    // (shaders/sort_rays.comp: by the direction's octant, then the origin's
-    // cell), so the lanes of a SIMD packet trace similar rays. Auto: for the
-    // grid only, where it wins on lavapipe; the BVHs lost more to the sort
-    // than they gained on most scenes (the README's tuning table). Same pixels
-    // either way (tests compare); the rays' order in `capture` changes.
+    // Each reflection wave's rays taken by the trace kernel in an order sorted
+    // on the device (shaders/sort_rays.comp: by the direction's octant, then
+    // the origin's cell), so the lanes of a SIMD packet trace similar rays;
+    // the rays stay where they are, and each hit is written at its ray's
+    // index. Auto: for the grid only, where it wins on lavapipe; the BVHs lost
+    // more to the sort than they gained on most scenes (the README's tuning
+    // table). Same rays, hits and pixels either way (tests compare).
     ReflectionOrder reflection_order = ReflectionOrder::Auto;
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;

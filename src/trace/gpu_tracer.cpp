@@ -80,7 +80,8 @@ void GpuTracer::set_speculative(bool on) {
     speculate_ = on;
     for (auto& by_query : pipelines_)
         for (auto& by_still : by_query)
-            for (auto& p : by_still) p.reset();
+            for (auto& by_order : by_still)
+                for (auto& p : by_order) p.reset();
 }
 
 std::string GpuTracer::kernel_name() const {
@@ -98,25 +99,28 @@ std::vector<std::string> GpuTracer::pipelines(bool with_kernel) const {
     for (int v = 0; v < 3; ++v)
         for (int q = 0; q < 2; ++q)
             for (int still = 0; still < 2; ++still)
-                if (pipelines_[v][q][still]) {
+                for (int ordered = 0; ordered < 2; ++ordered) {
+                    if (!pipelines_[v][q][still][ordered]) continue;
                     const std::string kernel =
                         kernel_name() + (speculates(q ? Query::Any : Query::Closest, Variant(v)) ? "_speculative " : " ");
                     names.push_back((with_kernel ? kernel : "") + (q ? "any-hit" : "closest-hit") + kVariants[v] +
-                                    (still ? " still-rays" : ""));
+                                    (still ? " still-rays" : "") + (ordered ? " ordered" : ""));
                 }
     return names;
 }
 
-gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool still_rays) {
+gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool still_rays, bool ordered) {
     // The grid's walk has no code for such rays to leave out: one variant.
     if (!structure_.bvh()) still_rays = true;
-    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[int(variant)][query == Query::Any ? 1 : 0][still_rays ? 1 : 0];
+    std::unique_ptr<gpu::ComputePipeline>& p =
+        pipelines_[int(variant)][query == Query::Any ? 1 : 0][still_rays ? 1 : 0][ordered ? 1 : 0];
     if (!p) {
         const bool counting = variant == Variant::Counting, shading = variant == Variant::Shading;
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
         spec.push_back({gl::kSpecStillRays, still_rays ? 1u : 0u});
+        spec.push_back({gl::kSpecRayOrder, ordered ? 1u : 0u});
         // Packed wherever it fits: measured on lavapipe (dragon, fastest of 8
         // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
         // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
@@ -147,13 +151,14 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
         // Rays and materials always (tiled to fit, tiny); the scene's buffers
         // unless by address.
         const uint32_t scene_texels = (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
-        const uint32_t texels =
-            1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingMaterials | (by_address_ ? 0u : scene_texels);
+        const uint32_t texels = 1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingMaterials |
+                                1u << gl::kTraceBindingOrder | (by_address_ ? 0u : scene_texels);
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::TraceParams), spec,
                                                    texels);
         // The work buffer is statically used, so it must be bound even where
         // kCountWork folds its one store away: once, to the dummy.
         if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
+        if (!ordered) p->bind(gl::kTraceBindingOrder, *no_texels_);
         if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
             p->bind(gl::kTraceBindingMaterials, *no_texels_);
             p->bind(gl::kTraceBindingImage, *no_work_);
@@ -164,12 +169,13 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                        Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width,
-                       bool still_rays) {
+                       bool still_rays, const gpu::Buffer* order) {
     if (shading && (work || query != Query::Closest))
         throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
     gpu::ComputePipeline& kernel =
-        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain, still_rays);
+        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain, still_rays, order != nullptr);
     kernel.bind(gl::kTraceBindingRays, rays);
+    if (order) kernel.bind(gl::kTraceBindingOrder, *order);
     if (work) kernel.bind(gl::kTraceBindingWork, *work);
     if (shading) {
         kernel.bind(gl::kTraceBindingMaterials, *shading->materials);

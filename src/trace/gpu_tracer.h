@@ -83,9 +83,13 @@ public:
     // `still_rays` false: the caller knows that no ray there has |dir| below
     // gl::kStillDir on an axis, and the BVH kernels leave out the robust box
     // test's code for such rays (kSpecStillRays in shaders/layout.h).
+    // `order` (a texel buffer of `count` ray indices, a permutation): the
+    // kernel's lanes take the rays in that order (kSpecRayOrder; the
+    // renderer's sorted reflection waves); each hit is still written at its
+    // ray's index.
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                 Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr,
-                uint32_t image_width = 0, bool still_rays = true);
+                uint32_t image_width = 0, bool still_rays = true, const gpu::Buffer* order = nullptr);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
@@ -127,12 +131,13 @@ public:
     // the code for rays that do not move along an axis.
     bool has_pipeline(Query query, bool counting = false) const {
         const auto& p = pipelines_[int(counting ? Variant::Counting : Variant::Plain)][query == Query::Any ? 1 : 0];
-        return p[0] != nullptr || p[1] != nullptr;
+        return p[0][0] || p[0][1] || p[1][0] || p[1][1];
     }
     // The pipelines created so far, in words: "closest-hit", "any-hit",
     // "closest-hit shade_hits" (record() with `shading`), "... counting", each
     // followed by " still-rays" where it has the code for rays that do not
-    // move along an axis (always for the grid, whose walk has no such code);
+    // move along an axis (always for the grid, whose walk has no such code)
+    // and by " ordered" where its lanes take the rays in a given order;
     // `with_kernel`: each after its SPIR-V's name, e.g.
     // "trace_bvh_speculative any-hit" (what a render lists as its kernels).
     std::vector<std::string> pipelines(bool with_kernel = false) const;
@@ -151,8 +156,8 @@ private:
     bool by_address_ = false;
     bool packed_stack_ = false;
     bool speculate_ = true;
-    gpu::ComputePipeline& pipeline(Query query, Variant variant, bool still_rays);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2][2];  // by Variant, Query, still rays
+    gpu::ComputePipeline& pipeline(Query query, Variant variant, bool still_rays, bool ordered);
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2][2][2];  // by Variant, Query, still rays, ordered
 };
 
 }  // namespace canopy
