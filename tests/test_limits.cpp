@@ -102,7 +102,8 @@ TEST_F(Limits, BuffersBeyondEachLimitFailNamingIt) {
 TEST_F(Limits, TexelBindingsRefuseStorageBuffers) {
     gpu::ComputePipeline kernel(*ctx_, shaders::trace_bvh(), gl::kTraceBindingCount, sizeof(gl::TraceParams), {},
                                 1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingNodes |
-                                    1u << gl::kTraceBindingTriangles | 1u << gl::kTraceBindingMaterials);
+                                    1u << gl::kTraceBindingTriangles | 1u << gl::kTraceBindingMaterials |
+                                    1u << gl::kTraceBindingOrder);
     gpu::Buffer storage(*ctx_, 64, "a storage buffer"), texels(*ctx_, 64, "a texel buffer", gpu::Buffer::Access::Texels);
     EXPECT_EQ(storage.texel_view(), VkBufferView(VK_NULL_HANDLE));
     expect_gpu_error([&] { kernel.bind(gl::kTraceBindingNodes, storage); }, {"texel binding", "Access::Texels"});
