@@ -153,8 +153,8 @@ void add_render_command(CLI::App& app) {
     cmd->add_flag("--no-shadows", args->no_shadows, "Light without shadow rays (every light reaches every surface)");
     cmd->add_flag("--no-reflections", args->no_reflections, "Trace no reflection rays (mirrors shade as their surface)");
     cmd->add_option("--reflection-order", args->reflection_order,
-                    "Trace each reflection wave as the shade kernel wrote it (as-shaded) or reordered on the device by "
-                    "direction and origin (sorted); auto: sorted for the grid only")
+                    "Trace each reflection wave's rays in the order the shade kernel wrote them (as-shaded) or in an "
+                    "order sorted on the device by direction and origin (sorted); auto: sorted for the grid only")
         ->capture_default_str();
     cmd->add_option("--light", args->lights,
                     "Add a white point light at X,Y,Z (world space) of intensity I candela (default 1); repeatable")
