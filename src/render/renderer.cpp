@@ -246,7 +246,8 @@ struct Renderer::Impl {
     gpu::ComputePipeline camera;
     gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
-    std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter (sorts_reflections)
+    bool sorting;  // reflection waves traced in a sorted order (sorts_reflections, and the scene has mirrors)
+    std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter
     gpu::Buffer sort_buckets;
     gl::SortParams sort_params{};
     std::vector<gpu::SpecConstant> shade_spec;
@@ -298,7 +299,8 @@ struct Renderer::Impl {
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
           camera_status(c, 16, "the camera kernel's status"),
-          sort_buckets(c, (fx.reflections && sorts_reflections(o) ? gl::kSortBuckets : 1) * sizeof(uint32_t),
+          sorting(fx.reflections && sorts_reflections(o)),
+          sort_buckets(c, (sorting ? gl::kSortBuckets : 1) * sizeof(uint32_t),
                        "the sort bucket buffer"),
           origin_scale(ray_offset_scale(s.soup.bounds().extent())) {
         shade_tris.upload(inputs.triangles);
@@ -327,7 +329,7 @@ struct Renderer::Impl {
         if (!write_pixels)
             finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
                                                             sizeof(gl::RangeParams));
-        if (fx.reflections && sorts_reflections(options)) {
+        if (sorting) {
             kernels.push_back("sort_rays");
             for (uint32_t stage : {gl::kSortStageKeys, gl::kSortStageScan, gl::kSortStageScatter}) {
                 sort_stages[stage] = std::make_unique<gpu::ComputePipeline>(
@@ -347,14 +349,9 @@ struct Renderer::Impl {
     }
 
     // The order in which the trace kernel takes the `count` rays of `wave`,
-    // into b.order (sort_rays.comp).
-    double sort_wave(const gpu::TimestampPair& time, TileBuffers& b, WaveBuffers& wave, uint32_t count) {
-        for (auto& stage : sort_stages) {
-            stage->bind(gl::kSortBindingRays, wave.rays);
-            stage->bind(gl::kSortBindingKeys, b.sort_keys);
-            stage->bind(gl::kSortBindingKeyTexels, b.sort_keys);
-            stage->bind(gl::kSortBindingOrder, b.order);
-        }
+    // into the tile's order buffer (sort_rays.comp; tile_buffers() binds it).
+    double sort_wave(const gpu::TimestampPair& time, WaveBuffers& wave, uint32_t count) {
+        for (auto& stage : sort_stages) stage->bind(gl::kSortBindingRays, wave.rays);
         gl::SortParams params = sort_params;
         params.count = count;
         return timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
@@ -406,7 +403,7 @@ struct Renderer::Impl {
         const size_t shadow_capacity = fx.shadows ? std::min(tile * fx.lights, ray_limit) : 1;
         if (buffers && buffers->tile == tile) return *buffers;
         buffers.reset();
-        buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity, sort_stages[0] != nullptr);
+        buffers = std::make_unique<TileBuffers>(ctx, fx, tile, shadow_capacity, sorting);
         TileBuffers& b = *buffers;
         if (shade) bind_shade(b);
         if (resolve) {
@@ -419,6 +416,12 @@ struct Renderer::Impl {
             finish->bind(gl::kFinishBindingAccum, b.accum);
             finish->bind(gl::kFinishBindingImage, b.image);
         }
+        if (sorting)
+            for (auto& stage : sort_stages) {
+                stage->bind(gl::kSortBindingKeys, b.sort_keys);
+                stage->bind(gl::kSortBindingKeyTexels, b.sort_keys);
+                stage->bind(gl::kSortBindingOrder, b.order);
+            }
         return b;
     }
 
@@ -577,8 +580,8 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
                 wave_rays = made.reflection;
                 wave_still = made.reflection_still != 0;
-                wave_sorted = sort_stages[0] && wave_rays > 0;
-                if (wave_sorted) st.sort_ms += sort_wave(time, b, next, wave_rays);
+                wave_sorted = sorting && wave_rays > 0;
+                if (wave_sorted) st.sort_ms += sort_wave(time, next, wave_rays);
             } else {
                 wave_rays = 0;
             }
