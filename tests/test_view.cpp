@@ -30,7 +30,10 @@ namespace fs = std::filesystem;
 // One Xvfb per test process (ctest runs each test in its own, several at
 // once), on a display number the server picks itself (-displayfd): choosing
 // a free number here raced with a concurrent test's Xvfb, whose server this
-// process then used until that test ended and took it away.
+// process then used until that test ended and took it away. -noreset: by
+// default the server resets when its last client leaves (this process's
+// probe, each viewer run), and a viewer connecting during the reset was
+// refused ("Failed to open display"; 1 run in about 15 under ctest -j4).
 class XvfbDisplay {
 public:
     static XvfbDisplay& get() {
@@ -40,6 +43,18 @@ public:
     bool ok() const { return pid_ > 0; }
     const std::string& name() const { return name_; }
     const std::string& why() const { return why_; }
+    // What a failed viewer's report adds: whether the server still runs, its
+    // socket is there and this process can still connect.
+    std::string health() const {
+        int status = 0;
+        const bool alive = pid_ > 0 && ::waitpid(pid_, &status, WNOHANG) == 0;
+        const std::string socket = "/tmp/.X11-unix/X" + name_.substr(1);
+        Display* d = XOpenDisplay(name_.c_str());
+        if (d) XCloseDisplay(d);
+        return "[Xvfb on " + name_ + ": " + (alive ? "running" : "gone") + ", " + socket +
+               (fs::exists(socket) ? " present" : " missing") + ", " + (d ? "this test connects" : "this test cannot connect") +
+               "]\n";
+    }
     ~XvfbDisplay() {
         if (pid_ > 0) {
             ::kill(pid_, SIGTERM);
@@ -62,7 +77,7 @@ private:
             why_ = "could not make a pipe for Xvfb's display number";
             return;
         }
-        std::vector<std::string> args = {xvfb, "-displayfd", std::to_string(fds[1]), "-screen", "0", "1280x1024x24",
+        std::vector<std::string> args = {xvfb, "-displayfd", std::to_string(fds[1]), "-screen", "0", "1280x1024x24", "-noreset",
                                          "-nolisten", "tcp"};
         std::vector<char*> argv;
         for (std::string& a : args) argv.push_back(a.data());
@@ -125,7 +140,9 @@ protected:
     Result view(std::vector<std::string> args, int timeout_s = 120) {
         args.insert(args.begin(), "view");
         args.push_back("--validate");
-        return run(args, timeout_s, display_env());
+        Result r = run(args, timeout_s, display_env());
+        if (r.code != 0) r.err += XvfbDisplay::get().health();
+        return r;
     }
 };
 
