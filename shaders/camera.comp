@@ -3,6 +3,7 @@
 // Camera kernel: one primary ray per pixel through the pixel's centre, row 0 at
 // the top of the image.
 #include "layout.h"
+#include "camera.glsl"
 
 layout(local_size_x = kCameraGroupSize) in;
 
@@ -16,10 +17,7 @@ void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= cam.count) return;
     uint pixel = cam.first_pixel + i;
-    uint x = pixel % cam.width, y = pixel / cam.width;
-    float sx = (2.0 * (float(x) + 0.5) / float(cam.width) - 1.0) * cam.aspect * cam.tan_half_fov;
-    float sy = (1.0 - 2.0 * (float(y) + 0.5) / float(cam.height)) * cam.tan_half_fov;
-    vec3 dir = normalize(cam.forward + sx * cam.right + sy * cam.up);
+    vec3 dir = camera_dir(cam.forward, cam.right, cam.up, cam.aspect, cam.tan_half_fov, cam.width, cam.height, pixel);
     ray_words[2u * i] = record_word(cam.eye, 0.0);                          // origin, tmin
     ray_words[2u * i + 1u] = record_word(dir, uintBitsToFloat(0x7F800000u));  // dir, tmax = +inf
     // A ray that does not move along an axis (an axis-aligned view's centre

@@ -198,9 +198,13 @@ CANOPY_CONST(uint, kSpecCountWork, 11u);
 // shades its ray's hit (headlight.glsl, the function shade.comp uses there,
 // from the same vertices and material)
 // and writes the sRGB pixel to kTraceBindingImage, so no shade pass runs and
-// no kernel reads the rays and hits back. Nor are the hits written, but for
-// the kIncomplete mark of a ray the driver cut short (the host then traces
-// that tile again with the plain kernel and shades it with the shade pass).
+// no kernel reads the rays and hits back. Nor are the rays read: the kernel
+// makes its pixel's primary ray itself (camera.glsl, kTraceBindingCamera), so
+// no camera kernel runs either. Nor are the hits written, but for the
+// kIncomplete mark of a ray the driver cut short, or (without kStillRays) of
+// a ray that does not move along an axis, left untraced: the host then runs
+// the camera kernel for that tile, traces it with the plain kernel and shades
+// it with the shade pass.
 CANOPY_CONST(uint, kSpecShadeHits, 12u);
 // bool, trace kernels: some ray of the dispatch does not move along an axis
 // (|dir| < kStillDir there), which the robust box test must treat as a slab
@@ -344,7 +348,11 @@ CANOPY_CONST(uint, kTraceBindingImage, 7u);
 // kRayOrder only (always bound, a dummy otherwise): the permutation, four
 // ray indices a texel.
 CANOPY_CONST(uint, kTraceBindingOrder, 8u);
-CANOPY_CONST(uint, kTraceBindingCount, 9u);
+// kShadeHits only (always bound, a dummy otherwise): the CameraParams the
+// kernel makes its rays from (camera.glsl), ray i of the range being pixel
+// first_pixel + i.
+CANOPY_CONST(uint, kTraceBindingCamera, 9u);
+CANOPY_CONST(uint, kTraceBindingCount, 10u);
 
 CANOPY_CONST(uint, kShadeBindingRays, 0u);          // this wave's rays
 CANOPY_CONST(uint, kShadeBindingHits, 1u);          // and their closest hits

@@ -32,12 +32,15 @@ layout(set = 0, binding = kTraceBindingMaterials) uniform usamplerBuffer materia
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
 // kRayOrder: lane g takes ray order[offset + g] (four indices a texel).
 layout(set = 0, binding = kTraceBindingOrder) uniform usamplerBuffer order_texels;
+// kShadeHits: the camera the kernel makes its rays from.
+layout(std430, set = 0, binding = kTraceBindingCamera) readonly buffer Camera { CameraParams cam; };
 layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
 #include "scene_buffers.glsl"
 
 #include "ray.glsl"
 #include "ray_order.glsl"
+#include "camera.glsl"
 #include "material.glsl"
 #include "headlight.glsl"
 #include "srgb.glsl"
@@ -83,15 +86,36 @@ void main() {
     uint k = range.offset + g;
     uint i = kRayOrder ? texelFetch(order_texels, int(k >> 2u))[k & 3u]
                        : range.offset + coherent_ray(g, range.count, range.image_width);
-    uvec4 w0 = texelFetch(ray_texels, int(2u * i)), w1 = texelFetch(ray_texels, int(2u * i + 1u));
-    RayPrep r = prepare_ray(uintBitsToFloat(w0.xyz), uintBitsToFloat(w1.xyz), uintBitsToFloat(w0.w), uintBitsToFloat(w1.w));
+    vec3 origin, dir;
+    float tmin, tmax;
+    if (kShadeHits) {  // the pixel's primary ray, as camera.comp makes it
+        origin = cam.eye;
+        dir = camera_dir(cam.forward, cam.right, cam.up, cam.aspect, cam.tan_half_fov, cam.width, cam.height,
+                         cam.first_pixel + i);
+        tmin = 0.0;
+        tmax = uintBitsToFloat(0x7F800000u);
+    } else {
+        uvec4 w0 = texelFetch(ray_texels, int(2u * i)), w1 = texelFetch(ray_texels, int(2u * i + 1u));
+        origin = uintBitsToFloat(w0.xyz);
+        dir = uintBitsToFloat(w1.xyz);
+        tmin = uintBitsToFloat(w0.w);
+        tmax = uintBitsToFloat(w1.w);
+    }
     float t, u, v;
     uint id;
     HitShading hs;
     uvec2 counted;
-    if (!CANOPY_TRACE(r, t, id, u, v, hs, counted)) {
+    // Made here, a ray that does not move along an axis reaches a kernel
+    // compiled without the code for it: it is left to the host (layout.h).
+    if (kShadeHits && !kStillRays && still_axis(dir)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
+    } else {
+        RayPrep r = prepare_ray(origin, dir, tmin, tmax);
+        if (!CANOPY_TRACE(r, t, id, u, v, hs, counted)) {
+            id = kIncomplete;
+            atomicAdd(incomplete, 1u);
+        }
     }
     // The one-wave render (kShadeHits) needs no hits, only the mark of an
     // unfinished ray (the host then traces the tile again without shading):
@@ -106,7 +130,7 @@ void main() {
         vec3 color = kBackground;
         if (id != kNoHit) {
             Material m = material(hs.material);
-            color = headlit_normal(m.emissive.rgb, m.albedo.rgb, hs.n, normalize(r.dir));
+            color = headlit_normal(m.emissive.rgb, m.albedo.rgb, hs.n, normalize(dir));
         }
         pixels[i] = srgb_pixel(color);
     }

@@ -2,12 +2,17 @@
 // the scene calls for nothing else (no lights, no mirrors: one wave of primary
 // rays is the whole render). For each such scene and each of our structures,
 // two renderers of the same image are timed in alternation, repeat by repeat:
-// - "render": the one-wave render as `canopy render` runs it, the trace
-//   kernel shading its own hits (RenderOptions::shade_in_trace, kSpecShadeHits);
-// - "wavefront": the plain closest-hit kernel, then the shade pass.
+// - "render": the one-wave render as `canopy render` runs it, one trace
+//   kernel that makes its pixel's primary ray, traces it and shades its hit
+//   (RenderOptions::shade_in_trace, kSpecShadeHits): no camera kernel, no ray
+//   or hit buffer;
+// - "wavefront": the camera kernel, the plain closest-hit kernel, then the
+//   shade pass.
 // "Primary rays alone" is the wavefront renderer's camera kernel plus its
-// plain trace kernel, the same rays traced by the same kernel without any
-// shading. Every time is GPU timestamps; a ratio is the median of the
+// plain trace kernel: the same rays made and traced, as every render with more
+// than one wave does, without any shading. "Trace alone" is that trace kernel
+// by itself (the rays already in their buffer, as the bench traces its ray
+// sets). Every time is GPU timestamps; a ratio is the median of the
 // per-repeat ratios (each from one pair of renders, so the machine's drift
 // falls on both). The two renderers' pixels are compared too.
 #pragma once
@@ -24,9 +29,11 @@ struct OneWaveRow {
     std::string scene, accel;
     size_t triangles = 0, pixels = 0;
     Timing alone;          // camera + plain trace (of the wavefront renderer)
-    Timing render;         // camera + shading trace
+    Timing trace;          // plain trace (of the wavefront renderer)
+    Timing render;         // the shading trace (and the camera, where a tile fell back to the wavefront)
     Timing wavefront;      // camera + plain trace + shade pass
     double render_ratio = 0.0, wavefront_ratio = 0.0;  // over `alone`, medians of the per-repeat ratios
+    double render_trace_ratio = 0.0;                    // render over `trace`, the median of the per-repeat ratios
     bool same_pixels = true;                            // render's image equals wavefront's
 };
 

@@ -98,11 +98,11 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     // Traces rays [0, n) of `rays` into `hits`; returns the trace time in ms.
-    // With `shading` (our structures only), the kernel shades the hits into
+    // With `shading` (our structures only), the kernel makes the rays from
+    // shading->camera (`rays` is not read) and shades their hits into
     // shading->image instead of writing them; `shaded` says whether every
-    // pixel got written (not when some rays had to be finished on the CPU:
-    // then every hit is written, and the caller shades them with the shade
-    // pass).
+    // pixel got written (not when the kernel left some rays to the host: the
+    // caller then makes the rays and traces them again without `shading`).
     // `image_width`: GpuTracer::record's (primary rays in pixel order).
     // `still_rays`: GpuTracer::record's (whether some ray does not move along an axis).
     // `order`: GpuTracer::record's (the order the lanes take the rays in; Embree ignores it).
@@ -125,19 +125,19 @@ public:
             });
             return gpu_timed() ? time_.ms() : 0.0;
         };
-        double ms = run(shading);
-        // The shading kernel writes no hits but the unfinished rays' marks: for
-        // the shade pass the caller then runs, the plain kernel traces the
-        // tile again (its unfinished rays are finished below).
-        if (shading && gpu_->unfinished() > 0) ms += run(nullptr);
+        const double ms = run(shading);
+        // The shading kernel writes no hits but the marks of the rays it left
+        // (and reads no rays): the caller makes the rays and traces them again.
+        if (shading) {
+            if (shaded) *shaded = gpu_->unfinished() == 0;
+            return ms;
+        }
         if (gpu_->unfinished() > 0) {
             // The driver cut some rays short: finish them with the CPU reference.
             const std::vector<Ray> host_rays = rays.download<Ray>(n);
             std::vector<Hit> host_hits = hits.download<Hit>(n);
             finished_on_cpu_ += gpu_->finish_on_cpu(host_rays.data(), host_hits.data(), n, query);
             hits.upload(host_hits);
-        } else if (shaded) {
-            *shaded = shading != nullptr;
         }
         return ms;
     }
@@ -245,6 +245,7 @@ struct Renderer::Impl {
     bool shade_hits;  // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
     gpu::ComputePipeline camera;
     gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
+    gpu::Buffer camera_buffer;  // the tile's CameraParams, for the trace kernel that makes its own rays (shade_hits)
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
     bool sorting;  // reflection waves traced in a sorted order (sorts_reflections, and the scene has mirrors)
     std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter
@@ -299,6 +300,7 @@ struct Renderer::Impl {
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
           camera_status(c, 16, "the camera kernel's status"),
+          camera_buffer(c, sizeof(gl::CameraParams), "the camera parameters"),
           sorting(fx.reflections && sorts_reflections(o)),
           sort_buckets(c, (sorting ? gl::kSortBuckets : 1) * sizeof(uint32_t),
                        "the sort bucket buffer"),
@@ -476,6 +478,28 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
         cam.first_pixel = static_cast<uint32_t>(first);
         cam.count = count;
+        // The one wave, where the trace kernel shades it, makes its own rays
+        // from the camera (kShadeHits, shaders/layout.h): no camera kernel,
+        // no ray buffer. Where it leaves rays to the host (cut short by the
+        // driver, or not moving along an axis), the tile is made and traced
+        // again below, the wavefront way; the time it took stays in the
+        // primary wave's.
+        double one_wave_ms = 0.0;
+        if (shade_hits) {
+            camera_buffer.upload(&cam, sizeof cam);
+            const HitShading shading{&materials, &image, &camera_buffer};
+            bool shaded = false;
+            one_wave_ms = tracer.trace(waves[0].rays, waves[0].hits, count, Query::Closest, &shading, &shaded,
+                                       uint32_t(width), false);
+            if (shaded) {
+                st.primary_ms += one_wave_ms;
+                st.primary_rays += count;
+                st.waves.push_back(WaveStats{Kind::Primary, 0, count, one_wave_ms});
+                image.download(out.pixels.data() + first, count * sizeof(uint32_t));
+                if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
+                continue;
+            }
+        }
         camera.bind(gl::kCameraBindingRays, waves[0].rays);
         camera.bind(gl::kCameraBindingStatus, camera_status);
         st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
@@ -496,12 +520,11 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             WaveBuffers& w = waves[cur];
             WaveBuffers& next = waves[cur ^ 1u];
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
-            bool shaded = false;
-            const HitShading shading{&materials, &image};
             // Primary rays: in pixel order, traced in bands of rows.
             const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
-            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, shade_hits ? &shading : nullptr,
-                                                 &shaded, image_width, wave_still, wave_sorted ? &b.order : nullptr);
+            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, nullptr, nullptr, image_width,
+                                                 wave_still, wave_sorted ? &b.order : nullptr) +
+                                    (depth == 0 ? one_wave_ms : 0.0);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;
@@ -525,8 +548,6 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 wave_hits = c.hits;
                 st.captured.push_back(std::move(c));
             }
-
-            if (shaded) break;  // one wave, its pixels written: nothing to shade, nothing follows
 
             gpu::ComputePipeline& shade = shade_pipeline();
             shade.bind(gl::kShadeBindingRays, w.rays);

@@ -42,7 +42,8 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     : ctx_(ctx), structure_(std::move(structure)), accuracy_(accuracy) {
     build_ms_ = structure_.stats.build_ms;
     status_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace status buffer");
-    no_work_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused work buffer");
+    // As large as the largest block bound to it (the camera's).
+    no_work_ = std::make_unique<gpu::Buffer>(ctx, sizeof(gl::CameraParams), "the trace kernels' unused work buffer");
     no_texels_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused material buffer",
                                                gpu::Buffer::Access::Texels);
     const FlatBvh* bvh = structure_.bvh();
@@ -162,6 +163,7 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
         if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
             p->bind(gl::kTraceBindingMaterials, *no_texels_);
             p->bind(gl::kTraceBindingImage, *no_work_);
+            p->bind(gl::kTraceBindingCamera, *no_work_);
         }
     }
     return *p;
@@ -180,6 +182,7 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
     if (shading) {
         kernel.bind(gl::kTraceBindingMaterials, *shading->materials);
         kernel.bind(gl::kTraceBindingImage, *shading->image);
+        kernel.bind(gl::kTraceBindingCamera, *shading->camera);
     }
     kernel.bind(gl::kTraceBindingHits, hits);
     if (!by_address_) {

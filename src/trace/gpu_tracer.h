@@ -28,10 +28,14 @@ void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool 
 // What the closest-hit kernel needs to shade its own hits (kSpecShadeHits in
 // shaders/layout.h: the one-wave render of a scene without lights): the
 // renderer's materials (GpuMaterial, indexed by the structure's
-// GpuTriangle::material) and the image its pixels go to (one uint per ray).
+// GpuTriangle::material), the image its pixels go to (one uint per ray) and
+// the camera (one CameraParams) it makes its rays from: ray i of the trace is
+// the primary ray of pixel camera.first_pixel + i, and the ray buffer is not
+// read.
 struct HitShading {
     const gpu::Buffer* materials = nullptr;
     const gpu::Buffer* image = nullptr;
+    const gpu::Buffer* camera = nullptr;
 };
 
 class GpuTracer : public Tracer {
