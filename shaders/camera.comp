@@ -16,8 +16,8 @@ layout(push_constant) uniform Push { CameraParams cam; };
 void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= cam.count) return;
-    uint pixel = cam.first_pixel + i;
-    vec3 dir = camera_dir(cam.forward, cam.right, cam.up, cam.aspect, cam.tan_half_fov, cam.width, cam.height, pixel);
+    vec3 dir = camera_dir(cam.forward, cam.right, cam.up, cam.aspect, cam.tan_half_fov, cam.width, cam.height,
+                          tile_pixel(cam.first_row, cam.first_col, cam.width, i));
     ray_words[2u * i] = record_word(cam.eye, 0.0);                          // origin, tmin
     ray_words[2u * i + 1u] = record_word(dir, uintBitsToFloat(0x7F800000u));  // dir, tmax = +inf
     // A ray that does not move along an axis (an axis-aligned view's centre

@@ -242,15 +242,16 @@ CANOPY_CONST(uint, kBoxRobust, 1u);
 CANOPY_CONST(uint, kOriginByEpsilon, 0u);
 CANOPY_CONST(uint, kOriginByOffset, 1u);
 
-// Push constants of camera.comp. The kernel writes the rays of pixels
-// [first_pixel, first_pixel + count) (row-major, row 0 at the top) to ray
-// buffer entries [0, count): images larger than one buffer go in tiles.
+// Push constants of camera.comp. The kernel writes the rays of the `count`
+// pixels from (first_col, first_row) on (row-major, row 0 at the top) to ray
+// buffer entries [0, count): images larger than one buffer go in tiles (of at
+// most 2^22 pixels, so first_col + count is below 2^23).
 CANOPY_GPU_STRUCT(CameraParams) {
     vec3 eye;     float tan_half_fov;
     vec3 forward; float aspect;
     vec3 right;   uint width;
     vec3 up;      uint height;
-    uint first_pixel; uint count; uint pad0; uint pad1;
+    uint first_row; uint first_col; uint count; uint pad0;
 };
 
 // The camera kernel's workgroup: each of its rays costs little. 128 (every
@@ -349,8 +350,8 @@ CANOPY_CONST(uint, kTraceBindingImage, 7u);
 // ray indices a texel.
 CANOPY_CONST(uint, kTraceBindingOrder, 8u);
 // kShadeHits only (always bound, a dummy otherwise): the CameraParams the
-// kernel makes its rays from (camera.glsl), ray i of the range being pixel
-// first_pixel + i.
+// kernel makes its rays from (camera.glsl), ray i of the range being the
+// tile's i-th pixel, as the camera kernel's.
 CANOPY_CONST(uint, kTraceBindingCamera, 9u);
 CANOPY_CONST(uint, kTraceBindingCount, 10u);
 
@@ -437,8 +438,8 @@ static_assert(sizeof(GpuShadowRange) == 16 && offsetof(GpuShadowRange, first) ==
               offsetof(GpuShadowRange, count) == 8);
 static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, shadow_still) == 4 &&
               offsetof(GpuWaveCounters, reflection) == 8 && offsetof(GpuWaveCounters, reflection_still) == 12);
-static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_pixel) == 64 &&
-              offsetof(CameraParams, count) == 68 && offsetof(CameraParams, tan_half_fov) == 12 &&
+static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_row) == 64 &&
+              offsetof(CameraParams, first_col) == 68 && offsetof(CameraParams, count) == 72 && offsetof(CameraParams, tan_half_fov) == 12 &&
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);

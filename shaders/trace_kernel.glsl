@@ -81,6 +81,24 @@ bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out
 #endif
 
 void main() {
+    // The camera's fields, read while every lane still runs: llvmpipe loads a
+    // uniform address once for all lanes only then (after a lane has left,
+    // lane by lane: 4-5 ms of the 800x600 one-wave render on lavapipe).
+    vec3 cam_eye, cam_forward, cam_right, cam_up;
+    float cam_aspect, cam_tan;
+    uint cam_width, cam_height, cam_row, cam_col;
+    if (kShadeHits) {
+        cam_eye = cam.eye;
+        cam_forward = cam.forward;
+        cam_right = cam.right;
+        cam_up = cam.up;
+        cam_aspect = cam.aspect;
+        cam_tan = cam.tan_half_fov;
+        cam_width = cam.width;
+        cam_height = cam.height;
+        cam_row = cam.first_row;
+        cam_col = cam.first_col;
+    }
     uint g = gl_GlobalInvocationID.x;
     if (g >= range.count) return;
     uint k = range.offset + g;
@@ -89,9 +107,9 @@ void main() {
     vec3 origin, dir;
     float tmin, tmax;
     if (kShadeHits) {  // the pixel's primary ray, as camera.comp makes it
-        origin = cam.eye;
-        dir = camera_dir(cam.forward, cam.right, cam.up, cam.aspect, cam.tan_half_fov, cam.width, cam.height,
-                         cam.first_pixel + i);
+        origin = cam_eye;
+        dir = camera_dir(cam_forward, cam_right, cam_up, cam_aspect, cam_tan, cam_width, cam_height,
+                         tile_pixel(cam_row, cam_col, cam_width, i));
         tmin = 0.0;
         tmax = uintBitsToFloat(0x7F800000u);
     } else {

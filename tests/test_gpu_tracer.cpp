@@ -452,6 +452,44 @@ TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
 }
 
 
+// The camera kernel's rays, in the tiles of an image larger than one (the
+// second starting in the middle of a row), against the pinhole model in
+// double precision for every pixel: a ray one pixel off is 20 times the
+// tolerance away (camera.glsl finds each pixel's column and row without an
+// integer division).
+class CameraKernelTest : public test::VulkanTest<> {};
+
+TEST_F(CameraKernelTest, RaysOfEveryPixelOfSeveralTilesFollowThePinholeModel) {
+    Camera cam;
+    cam.eye = glm::vec3(0.3f, 1.2f, 4.0f);
+    cam.forward = glm::vec3(-0.1f, -0.2f, -1.0f);
+    cam.up = glm::vec3(0.05f, 1.0f, 0.0f);
+    cam.yfov = 0.9f;
+    const int width = 2100, height = 2100;  // 4.41M pixels: two tiles on every device we know of
+    const std::vector<Ray> rays = camera_rays(*ctx_, cam, width, height);
+    ASSERT_EQ(rays.size(), size_t(width) * height);
+    const glm::vec3 f = glm::normalize(cam.forward);
+    const glm::vec3 r = glm::normalize(glm::cross(f, cam.up));
+    const glm::vec3 u = glm::cross(r, f);
+    const double t = std::tan(0.5 * double(cam.yfov)), aspect = double(width) / double(height);
+    size_t off = 0, bad_ends = 0;
+    double worst = 0.0;
+    for (int y = 0; y < height; ++y) {
+        const double sy = (1.0 - 2.0 * (y + 0.5) / height) * t;
+        for (int x = 0; x < width; ++x) {
+            const double sx = (2.0 * (x + 0.5) / width - 1.0) * aspect * t;
+            const glm::dvec3 d = glm::normalize(glm::dvec3(f) + sx * glm::dvec3(r) + sy * glm::dvec3(u));
+            const Ray& ray = rays[size_t(y) * width + x];
+            const double e = glm::length(glm::dvec3(to_glm(ray.dir)) - d);
+            worst = std::max(worst, e);
+            off += e > 2e-5;
+            bad_ends += to_glm(ray.origin) != cam.eye || ray.tmin != 0.0f || !std::isinf(ray.tmax);
+        }
+    }
+    EXPECT_EQ(off, 0u) << "largest direction error " << worst;
+    EXPECT_EQ(bad_ends, 0u);
+}
+
 // The hard cases of the structures issue, 100,000 rays each: triangles lying
 // exactly on the planes where grid cells (and Morton cells) meet, all
 // triangles in one axis plane (flat bounds), thousands of duplicates

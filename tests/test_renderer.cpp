@@ -352,6 +352,44 @@ TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
     shade_in_trace_ = true;
 }
 
+// The one-wave render of an image larger than one tile (the second starting
+// in the middle of a row): each tile's kernel makes the rays of its own
+// pixels, and the image is the wavefront render's pixel for pixel. The floor
+// fills the bottom rows and the sky the top ones, so a tile tracing another
+// tile's rays would show.
+TEST_F(RendererTest, OneWaveImageOfSeveralTilesIsTheWavefrontRenders) {
+    using glm::vec3;
+    Scene scene;
+    scene.name = "floor to the horizon";
+    scene.materials = {rough({0.7f, 0.6f, 0.5f}), rough({0.2f, 0.4f, 0.8f})};
+    add_quad(scene.soup, vec3(-100, 0, -100), vec3(-100, 0, 100), vec3(100, 0, 100), vec3(100, 0, -100), 0);
+    add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.0f, 0.5f, -2.0f)), vec3(0.8f)), 1);
+    Camera cam;
+    cam.eye = vec3(0.0f, 1.0f, 4.0f);
+    cam.forward = vec3(0.0f, -0.1f, -1.0f);
+    cam.up = vec3(0.0f, 1.0f, 0.0f);
+    cam.yfov = 0.9f;
+    scene.camera = cam;
+    Image fused, separate;
+    shade_in_trace_ = true;
+    const RenderStats a = render_stats(scene, Accel::Sah, 2100, 2100, {}, false, &fused);
+    shade_in_trace_ = false;
+    render_stats(scene, Accel::Sah, 2100, 2100, {}, false, &separate);
+    shade_in_trace_ = true;
+    EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
+    EXPECT_EQ(a.primary_rays, size_t(2100) * 2100);
+    EXPECT_GE(a.waves.size(), 2u) << "two tiles, a primary wave each";
+    ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
+    size_t differ = 0, lit = 0;
+    for (size_t i = 0; i < fused.pixels.size(); ++i) {
+        differ += fused.pixels[i] != separate.pixels[i];
+        lit += fused.pixels[i] != fused.pixels[0];
+    }
+    EXPECT_EQ(differ, 0u);
+    EXPECT_GT(lit, fused.pixels.size() / 10) << "the image should not be one colour";
+    EXPECT_NE(fused.pixels.back(), fused.pixels[0]) << "the floor at the bottom, the sky at the top";
+}
+
 // 1a''. The one-wave render's fallback: rays that lavapipe cuts short (its
 // loops end after 65,535 iterations per SIMD packet) are finished on the CPU,
 // and then their tile is shaded by the shade pass, created for it on the way.

@@ -28,6 +28,13 @@ gl::CameraParams camera_params(const Camera& cam, int width, int height) {
                             0,              0,                           0,              0};
 }
 
+// The camera's tile of `count` pixels from pixel `first` on (CameraParams).
+void set_tile(gl::CameraParams& cam, size_t first, size_t count) {
+    cam.first_row = static_cast<uint32_t>(first / cam.width);
+    cam.first_col = static_cast<uint32_t>(first % cam.width);
+    cam.count = static_cast<uint32_t>(count);
+}
+
 // Pixels per tile: as many as the largest per-pixel buffer (the rays, 32
 // bytes each) can hold within the device's limits for it
 // (Context::max_ray_buffer_bytes) and one dispatch can cover within
@@ -211,8 +218,7 @@ std::vector<Ray> download_camera_rays(gpu::Context& ctx, gpu::ComputePipeline& k
     gl::CameraParams cam = camera_params(camera, width, height);
     std::vector<Ray> out(n);
     for (size_t first = 0; first < n; first += tile) {
-        cam.first_pixel = static_cast<uint32_t>(first);
-        cam.count = static_cast<uint32_t>(std::min(tile, n - first));
+        set_tile(cam, first, std::min(tile, n - first));
         ctx.submit_and_wait([&](VkCommandBuffer cmd) {
             kernel.dispatch(cmd, &cam, groups(cam.count, gl::kCameraGroupSize));
             gpu::stage_barrier(cmd);  // rays before the host reads them
@@ -476,8 +482,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
     for (size_t first = 0; first < n; first += tile) {
         const size_t tile_index = first / tile;
         const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
-        cam.first_pixel = static_cast<uint32_t>(first);
-        cam.count = count;
+        set_tile(cam, first, count);
         // The one wave, where the trace kernel shades it, makes its own rays
         // from the camera (kShadeHits, shaders/layout.h): no camera kernel,
         // no ray buffer. Where it leaves rays to the host (cut short by the

@@ -30,7 +30,7 @@ void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool 
 // renderer's materials (GpuMaterial, indexed by the structure's
 // GpuTriangle::material), the image its pixels go to (one uint per ray) and
 // the camera (one CameraParams) it makes its rays from: ray i of the trace is
-// the primary ray of pixel camera.first_pixel + i, and the ray buffer is not
+// the primary ray of the camera tile's i-th pixel, and the ray buffer is not
 // read.
 struct HitShading {
     const gpu::Buffer* materials = nullptr;
