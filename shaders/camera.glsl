@@ -6,24 +6,13 @@
 // (and the one-wave pixels stay the shade pass's).
 
 // The column and row of the tile's i-th pixel, the tile starting at
-// (first_col, first_row) of an image `width` pixels wide. Without an integer
-// division, which llvmpipe does one lane at a time (about 1 ms of the camera
-// kernel's 6 for 800x600 rays): first_col + i is below 2^23 (layout.h), so it
-// is exact as a float and the float quotient is within a row or two of the
-// true one, which the loops then reach.
+// (first_col, first_row) of an image `width` pixels wide. (A float quotient
+// corrected by a step, instead of the integer division llvmpipe does lane by
+// lane, saved about 0.2 of the camera kernel's 5.5 ms for 800x600 rays: not
+// kept.)
 uvec2 tile_pixel(uint first_row, uint first_col, uint width, uint i) {
     uint p = first_col + i;
-    uint q = uint(float(p) / float(width));
-    int r = int(p) - int(q * width);
-    while (r < 0) {
-        q -= 1u;
-        r += int(width);
-    }
-    while (r >= int(width)) {
-        q += 1u;
-        r -= int(width);
-    }
-    return uvec2(uint(r), first_row + q);
+    return uvec2(p % width, first_row + p / width);
 }
 
 vec3 camera_dir(vec3 forward, vec3 right, vec3 up, float aspect, float tan_half_fov, uint width, uint height,

@@ -245,7 +245,7 @@ CANOPY_CONST(uint, kOriginByOffset, 1u);
 // Push constants of camera.comp. The kernel writes the rays of the `count`
 // pixels from (first_col, first_row) on (row-major, row 0 at the top) to ray
 // buffer entries [0, count): images larger than one buffer go in tiles (of at
-// most 2^22 pixels, so first_col + count is below 2^23).
+// most 2^22 pixels).
 CANOPY_GPU_STRUCT(CameraParams) {
     vec3 eye;     float tan_half_fov;
     vec3 forward; float aspect;

@@ -455,8 +455,8 @@ TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
 // The camera kernel's rays, in the tiles of an image larger than one (the
 // second starting in the middle of a row), against the pinhole model in
 // double precision for every pixel: a ray one pixel off is 20 times the
-// tolerance away (camera.glsl finds each pixel's column and row without an
-// integer division).
+// tolerance away (camera.glsl finds each pixel's column and row from the
+// tile's first).
 class CameraKernelTest : public test::VulkanTest<> {};
 
 TEST_F(CameraKernelTest, RaysOfEveryPixelOfSeveralTilesFollowThePinholeModel) {
