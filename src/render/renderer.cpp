@@ -483,6 +483,10 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
         const size_t tile_index = first / tile;
         const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
         set_tile(cam, first, count);
+        const auto tile_done = [&] {
+            image.download(out.pixels.data() + first, count * sizeof(uint32_t));
+            if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
+        };
         // The one wave, where the trace kernel shades it, makes its own rays
         // from the camera (kShadeHits, shaders/layout.h): no camera kernel,
         // no ray buffer. Where it leaves rays to the host (cut short by the
@@ -500,8 +504,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 st.primary_ms += one_wave_ms;
                 st.primary_rays += count;
                 st.waves.push_back(WaveStats{Kind::Primary, 0, count, one_wave_ms});
-                image.download(out.pixels.data() + first, count * sizeof(uint32_t));
-                if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
+                tile_done();
                 continue;
             }
         }
@@ -618,8 +621,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const gl::RangeParams params = range_params(0, count);
             st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish->dispatch(cmd, &params, groups(count)); });
         }
-        image.download(out.pixels.data() + first, count * sizeof(uint32_t));
-        if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
+        tile_done();
     }
     st.finished_on_cpu = tracer.finished_on_cpu() - finished_before;
     st.kernels = kernels;  // after the waves: the shade kernel may have been created on the way

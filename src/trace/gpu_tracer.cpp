@@ -174,6 +174,8 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
                        bool still_rays, const gpu::Buffer* order) {
     if (shading && (work || query != Query::Closest))
         throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
+    if (shading && !(shading->materials && shading->image && shading->camera))
+        throw std::logic_error("GpuTracer::record: the shading kernel needs the materials, the image and the camera");
     gpu::ComputePipeline& kernel =
         pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain, still_rays, order != nullptr);
     kernel.bind(gl::kTraceBindingRays, rays);
