@@ -225,6 +225,12 @@ CANOPY_CONST(uint, kSortStageScatter, 2u);  // each ray's index to its slot of t
 // order[offset + g]; its hit still goes to the ray's own index, so nothing
 // after the trace sees the order.
 CANOPY_CONST(uint, kSpecRayOrder, 15u);
+// bool, trace kernels (closest hit; always with kShadeHits): the kernel makes
+// ray i as the camera kernel would (camera.glsl, from the CameraParams at
+// kTraceBindingCamera) instead of reading it. Without kStillRays (always so
+// for the BVHs), a ray it makes that does not move along an axis is left
+// untraced as kIncomplete, for the host to make and trace again.
+CANOPY_CONST(uint, kSpecCameraRays, 16u);
 #ifdef __cplusplus
 // The axes along which a ray with direction d does not move, and whether it
 // has one (src/accel/ray.h: the same for a host Ray).
@@ -349,7 +355,7 @@ CANOPY_CONST(uint, kTraceBindingImage, 7u);
 // kRayOrder only (always bound, a dummy otherwise): the permutation, four
 // ray indices a texel.
 CANOPY_CONST(uint, kTraceBindingOrder, 8u);
-// kShadeHits only (always bound, a dummy otherwise): the CameraParams the
+// kCameraRays only (always bound, a dummy otherwise): the CameraParams the
 // kernel makes its rays from (camera.glsl), ray i of the range being the
 // tile's i-th pixel, as the camera kernel's.
 CANOPY_CONST(uint, kTraceBindingCamera, 9u);
@@ -369,7 +375,11 @@ CANOPY_CONST(uint, kShadeBindingNextRays, 10u);     // the next wave's reflectio
 CANOPY_CONST(uint, kShadeBindingNextPaths, 11u);
 CANOPY_CONST(uint, kShadeBindingCounters, 12u);     // GpuWaveCounters
 CANOPY_CONST(uint, kShadeBindingImage, 13u);        // RGBA8 per pixel of the tile (kWritePixels)
-CANOPY_CONST(uint, kShadeBindingCount, 14u);
+// The tile's CameraParams: a primary wave's ray directions are made again
+// from it (camera.glsl), as the rays may never have been written (the trace
+// kernel made them, kSpecCameraRays).
+CANOPY_CONST(uint, kShadeBindingCamera, 14u);
+CANOPY_CONST(uint, kShadeBindingCount, 15u);
 
 // resolve.comp: adds each wave ray's unoccluded shadow-ray contributions.
 CANOPY_CONST(uint, kResolveBindingRanges, 0u);

@@ -52,6 +52,7 @@ layout(std430, set = 0, binding = kShadeBindingNextRays) writeonly buffer NextRa
 layout(std430, set = 0, binding = kShadeBindingNextPaths) writeonly buffer NextPaths { uvec4 next_path_words[]; };
 layout(std430, set = 0, binding = kShadeBindingCounters) buffer Counters { GpuWaveCounters counters; };
 layout(std430, set = 0, binding = kShadeBindingImage) writeonly buffer Image { uint pixels[]; };
+layout(std430, set = 0, binding = kShadeBindingCamera) readonly buffer Camera { CameraParams cam; };
 layout(push_constant) uniform Push { RangeParams range; };
 
 #define CANOPY_SHADE
@@ -64,8 +65,14 @@ layout(push_constant) uniform Push { RangeParams range; };
 #include "headlight.glsl"
 #include "srgb.glsl"
 #include "ray_order.glsl"
+#include "camera.glsl"
 
 void main() {
+    // The camera's fields, read while every lane still runs (llvmpipe then
+    // loads them once for all lanes; trace_kernel.glsl).
+    vec3 cam_forward = cam.forward, cam_right = cam.right, cam_up = cam.up;
+    float cam_aspect = cam.aspect, cam_tan = cam.tan_half_fov;
+    uint cam_width = cam.width, cam_height = cam.height, cam_row = cam.first_row, cam_col = cam.first_col;
     uint g = gl_GlobalInvocationID.x;
     if (g >= range.count) return;
     // Primary waves (range.image_width set): the rays of an image taken in
@@ -78,7 +85,10 @@ void main() {
         pixel = paths[i].pixel;
         weight = paths[i].weight;
     }
-    vec3 d = normalize(rays[i].dir);
+    // A primary ray is the camera's (the camera kernel's bit for bit).
+    vec3 d = normalize(range.depth == 0u ? camera_dir(cam_forward, cam_right, cam_up, cam_aspect, cam_tan, cam_width,
+                                                      cam_height, tile_pixel(cam_row, cam_col, cam_width, i))
+                                         : rays[i].dir);
     vec3 color;
     uint shadow_first = 0u, shadow_count = 0u;
     uint id = hits[i].triangle;

@@ -13,6 +13,7 @@ layout(constant_id = kSpecCountWork) const bool kCountWork = false;
 layout(constant_id = kSpecShadeHits) const bool kShadeHits = false;
 layout(constant_id = kSpecStillRays) const bool kStillRays = true;
 layout(constant_id = kSpecRayOrder) const bool kRayOrder = false;
+layout(constant_id = kSpecCameraRays) const bool kCameraRays = false;
 #ifdef CANOPY_TRACE_BVH
 layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
 #endif
@@ -32,7 +33,7 @@ layout(set = 0, binding = kTraceBindingMaterials) uniform usamplerBuffer materia
 layout(std430, set = 0, binding = kTraceBindingImage) writeonly buffer Image { uint pixels[]; };
 // kRayOrder: lane g takes ray order[offset + g] (four indices a texel).
 layout(set = 0, binding = kTraceBindingOrder) uniform usamplerBuffer order_texels;
-// kShadeHits: the camera the kernel makes its rays from.
+// kCameraRays: the camera the kernel makes its rays from.
 layout(std430, set = 0, binding = kTraceBindingCamera) readonly buffer Camera { CameraParams cam; };
 layout(push_constant) uniform Push { RangeParams range; GpuGridHeader grid; };  // TraceParams
 
@@ -87,7 +88,7 @@ void main() {
     vec3 cam_eye, cam_forward, cam_right, cam_up;
     float cam_aspect, cam_tan;
     uint cam_width, cam_height, cam_row, cam_col;
-    if (kShadeHits) {
+    if (kCameraRays) {
         cam_eye = cam.eye;
         cam_forward = cam.forward;
         cam_right = cam.right;
@@ -106,7 +107,7 @@ void main() {
                        : range.offset + coherent_ray(g, range.count, range.image_width);
     vec3 origin, dir;
     float tmin, tmax;
-    if (kShadeHits) {  // the pixel's primary ray, as camera.comp makes it
+    if (kCameraRays) {  // the pixel's primary ray, as camera.comp makes it
         origin = cam_eye;
         dir = camera_dir(cam_forward, cam_right, cam_up, cam_aspect, cam_tan, cam_width, cam_height,
                          tile_pixel(cam_row, cam_col, cam_width, i));
@@ -125,7 +126,7 @@ void main() {
     uvec2 counted;
     // Made here, a ray that does not move along an axis reaches a kernel
     // compiled without the code for it: it is left to the host (layout.h).
-    if (kShadeHits && !kStillRays && still_axis(dir)) {
+    if (kCameraRays && !kStillRays && still_axis(dir)) {
         id = kIncomplete;
         atomicAdd(incomplete, 1u);
     } else {

@@ -429,51 +429,59 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     }
 }
 
-// 1a''''. The one-wave kernel makes its rays itself (no camera kernel runs)
-// and is built without the code for rays that do not move along an axis: of
-// an axis-aligned view it leaves the centre row's and column's rays to the
-// host, which makes the tile's rays with the camera kernel and traces them
-// with the kernel that has that code. Tilted, nothing is left. The pixels are
-// the wavefront render's either way.
-TEST_F(RendererTest, OneWaveKernelMakesItsRaysAndLeavesStillOnesToTheHost) {
+// 1a''''. The trace kernel makes each tile's primary rays itself (no camera
+// kernel runs), shading them too in a one-wave render, and is built without
+// the code for rays that do not move along an axis: of an axis-aligned view
+// it leaves the centre row's and column's rays to the host, which makes the
+// tile's rays with the camera kernel and traces them with the kernel that has
+// that code. Tilted, nothing is left. The pixels are those of the same render
+// with its rays captured (made by the camera kernel, traced from the buffer)
+// either way, lit by a light or by the headlight.
+TEST_F(RendererTest, TraceKernelMakesPrimaryRaysAndLeavesStillOnesToTheHost) {
     using glm::vec3;
-    for (bool level : {true, false}) {
-        Scene scene;
-        scene.name = level ? "floor seen straight down" : "floor seen at a tilt";
-        scene.materials = {rough({0.2f, 0.4f, 0.8f}), rough({0.7f, 0.6f, 0.5f})};
-        add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
-        add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.7f, 0.0f, 0.3f)), vec3(0.8f)), 1);
-        Camera cam;
-        cam.eye = vec3(0.0f, 4.0f, 0.0f);
-        cam.forward = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.05f));
-        cam.up = vec3(0.0f, 0.0f, -1.0f);
-        cam.yfov = 1.0f;
-        scene.camera = cam;
-        for (Accel accel : kGpuAccels) {
-            SCOPED_TRACE(scene.name + " " + accel_name(accel));
-            Image fused, separate;
-            shade_in_trace_ = true;
-            // 33 x 25: a pixel column and row through the image's centre.
-            const RenderStats a = render_stats(scene, accel, 33, 25, {}, false, &fused);
-            shade_in_trace_ = false;
-            const RenderStats b = render_stats(scene, accel, 33, 25, {}, false, &separate);
-            shade_in_trace_ = true;
-            std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel_name(accel), all_kernels(a).c_str());
-            EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
-            // The grid's walk has no such code to leave out: it traces them itself.
-            const bool left = level && accel != Accel::Grid;
-            EXPECT_EQ(has_kernel(a, "closest-hit still-rays"), left) << all_kernels(a);
-            EXPECT_EQ(has_kernel(a, "shade "), left) << "the fallback's shade kernel: " << all_kernels(a);
-            if (a.gpu_timed) {
-                EXPECT_EQ(a.camera_ms > 0.0, left) << "the camera kernel ran only for the fallback";
+    for (bool lit : {false, true}) {
+        for (bool level : {true, false}) {
+            Scene scene;
+            scene.name = std::string(level ? "floor seen straight down" : "floor seen at a tilt") +
+                         (lit ? ", a lamp" : ", the headlight");
+            scene.materials = {rough({0.2f, 0.4f, 0.8f}), rough({0.7f, 0.6f, 0.5f})};
+            add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
+            add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.7f, 0.0f, 0.3f)), vec3(0.8f)), 1);
+            if (lit) scene.lights.push_back(point_light(vec3(-1.0f, 3.0f, 1.0f), 20.0f));
+            Camera cam;
+            cam.eye = vec3(0.0f, 4.0f, 0.0f);
+            cam.forward = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.05f));
+            cam.up = vec3(0.0f, 0.0f, -1.0f);
+            cam.yfov = 1.0f;
+            scene.camera = cam;
+            for (Accel accel : kGpuAccels) {
+                SCOPED_TRACE(scene.name + " " + accel_name(accel));
+                Image made, captured;
+                // 33 x 25: a pixel column and row through the image's centre.
+                const RenderStats a = render_stats(scene, accel, 33, 25, {}, false, &made);
+                const RenderStats b = render_stats(scene, accel, 33, 25, {}, true, &captured);
+                std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel_name(accel), all_kernels(a).c_str());
+                EXPECT_TRUE(has_kernel(a, lit ? "closest-hit camera-rays" : "closest-hit shade_hits")) << all_kernels(a);
+                EXPECT_FALSE(has_kernel(b, "camera-rays") || has_kernel(b, "shade_hits")) << all_kernels(b);
+                // The grid's walk has no such code to leave out: it traces them itself.
+                const bool left = level && accel != Accel::Grid;
+                EXPECT_EQ(has_kernel(a, "closest-hit still-rays"), left) << all_kernels(a);
+                if (!lit) {
+                    EXPECT_EQ(has_kernel(a, "shade "), left) << "the fallback's shade kernel: " << all_kernels(a);
+                }
+                if (a.gpu_timed) {
+                    EXPECT_EQ(a.camera_ms > 0.0, left) << "the camera kernel ran only for the fallback";
+                }
+                EXPECT_EQ(a.finished_on_cpu, 0u);
+                EXPECT_EQ(a.primary_rays, size_t(33) * 25);
+                EXPECT_EQ(a.primary_rays, b.primary_rays);
+                EXPECT_EQ(a.shadow_rays, b.shadow_rays);
+                EXPECT_EQ(a.waves.size(), b.waves.size());
+                ASSERT_EQ(made.pixels.size(), captured.pixels.size());
+                size_t differ = 0;
+                for (size_t i = 0; i < made.pixels.size(); ++i) differ += made.pixels[i] != captured.pixels[i];
+                EXPECT_EQ(differ, 0u);
             }
-            EXPECT_EQ(a.finished_on_cpu, 0u);
-            EXPECT_EQ(a.primary_rays, size_t(33) * 25);
-            EXPECT_EQ(a.waves.size(), 1u);
-            ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
-            size_t differ = 0;
-            for (size_t i = 0; i < fused.pixels.size(); ++i) differ += fused.pixels[i] != separate.pixels[i];
-            EXPECT_EQ(differ, 0u);
         }
     }
 }

@@ -4,17 +4,16 @@
 // two renderers of the same image are timed in alternation, repeat by repeat:
 // - "render": the one-wave render as `canopy render` runs it, one trace
 //   kernel that makes its pixel's primary ray, traces it and shades its hit
-//   (RenderOptions::shade_in_trace, kSpecShadeHits): no camera kernel, no ray
-//   or hit buffer;
-// - "wavefront": the camera kernel, the plain closest-hit kernel, then the
-//   shade pass.
-// "Primary rays alone" is the wavefront renderer's camera kernel plus its
-// plain trace kernel: the same rays made and traced, as every render with more
-// than one wave does, without any shading. "Trace alone" is that trace kernel
-// by itself (the rays already in their buffer, as the bench traces its ray
-// sets). Every time is GPU timestamps; a ratio is the median of the
-// per-repeat ratios (each from one pair of renders, so the machine's drift
-// falls on both). The two renderers' pixels are compared too.
+//   (RenderOptions::shade_in_trace, kSpecShadeHits): no ray or hit buffer;
+// - "wavefront": the closest-hit kernel making and tracing the same rays and
+//   writing their hits (kSpecCameraRays), as every render with more than one
+//   wave traces its primary rays, then the shade pass.
+// "Primary rays alone" is the wavefront renderer's primary wave: the same
+// rays made and traced by the same walk, without any shading (where a tile
+// left rays to the host, its camera kernel and second trace are in both).
+// Every time is GPU timestamps; a ratio is the median of the per-repeat
+// ratios (each from one pair of renders, so the machine's drift falls on
+// both). The two renderers' pixels are compared too.
 #pragma once
 
 #include <functional>
@@ -28,12 +27,10 @@ namespace canopy {
 struct OneWaveRow {
     std::string scene, accel;
     size_t triangles = 0, pixels = 0;
-    Timing alone;          // camera + plain trace (of the wavefront renderer)
-    Timing trace;          // plain trace (of the wavefront renderer)
-    Timing render;         // the shading trace (and the camera, where a tile fell back to the wavefront)
-    Timing wavefront;      // camera + plain trace + shade pass
+    Timing alone;          // the wavefront renderer's primary wave (camera kernel, if any, + trace)
+    Timing render;         // the shading trace (+ camera kernel and trace, where a tile left rays to the host)
+    Timing wavefront;      // primary wave + shade pass
     double render_ratio = 0.0, wavefront_ratio = 0.0;  // over `alone`, medians of the per-repeat ratios
-    double render_trace_ratio = 0.0;                    // render over `trace`, the median of the per-repeat ratios
     bool same_pixels = true;                            // render's image equals wavefront's
 };
 

@@ -105,18 +105,18 @@ public:
     size_t finished_on_cpu() const { return finished_on_cpu_; }
 
     // Traces rays [0, n) of `rays` into `hits`; returns the trace time in ms.
-    // With `shading` (our structures only), the kernel makes the rays from
-    // shading->camera (`rays` is not read) and shades their hits into
-    // shading->image instead of writing them; `shaded` says whether every
-    // pixel got written (not when the kernel left some rays to the host: the
-    // caller then makes the rays and traces them again without `shading`).
+    // With `camera` (our structures only), the kernel makes the rays from it
+    // (`rays` is not read); `made` says whether it traced them all (not when
+    // it left some to the host: the caller then makes the rays and traces
+    // them again without `camera`). With `shading` too, it shades their hits
+    // into shading->image instead of writing them.
     // `image_width`: GpuTracer::record's (primary rays in pixel order).
     // `still_rays`: GpuTracer::record's (whether some ray does not move along an axis).
     // `order`: GpuTracer::record's (the order the lanes take the rays in; Embree ignores it).
-    double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query,
-                 const HitShading* shading = nullptr, bool* shaded = nullptr, uint32_t image_width = 0,
-                 bool still_rays = true, const gpu::Buffer* order = nullptr) {
-        if (shaded) *shaded = false;
+    double trace(const gpu::Buffer& rays, gpu::Buffer& hits, uint32_t n, Query query, uint32_t image_width = 0,
+                 bool still_rays = true, const gpu::Buffer* order = nullptr, const gpu::Buffer* camera = nullptr,
+                 const HitShading* shading = nullptr, bool* made = nullptr) {
+        if (made) *made = false;
         if (n == 0) return 0.0;
         if (embree_) {
             const std::vector<Ray> host_rays = rays.download<Ray>(n);
@@ -126,17 +126,17 @@ public:
         const auto run = [&](const HitShading* with) {
             ctx_.submit_and_wait([&](VkCommandBuffer cmd) {
                 time_.begin(cmd);
-                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width, still_rays, order);
+                gpu_->record(cmd, rays, hits, n, query, nullptr, with, image_width, still_rays, order, camera);
                 time_.end(cmd);
                 gpu::stage_barrier(cmd);  // the hits before the shade kernel or the host reads them
             });
             return gpu_timed() ? time_.ms() : 0.0;
         };
         const double ms = run(shading);
-        // The shading kernel writes no hits but the marks of the rays it left
-        // (and reads no rays): the caller makes the rays and traces them again.
-        if (shading) {
-            if (shaded) *shaded = gpu_->unfinished() == 0;
+        // A kernel that made its rays left some (marked, untraced): there are
+        // no rays in `rays` to finish here, the caller makes and traces them.
+        if (camera) {
+            if (made) *made = gpu_->unfinished() == 0;
             return ms;
         }
         if (gpu_->unfinished() > 0) {
@@ -248,10 +248,11 @@ struct Renderer::Impl {
     bool shade_by_address;
     gpu::Buffer shade_tris, materials, lights;
     bool write_pixels;
-    bool shade_hits;  // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
+    bool shade_hits;   // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
+    bool makes_rays;   // the trace kernel makes each tile's primary rays (our structures, no capture)
     gpu::ComputePipeline camera;
     gpu::Buffer camera_status;  // non-zero once the camera kernel made a ray that does not move along an axis
-    gpu::Buffer camera_buffer;  // the tile's CameraParams, for the trace kernel that makes its own rays (shade_hits)
+    gpu::Buffer camera_buffer;  // the tile's CameraParams: the trace kernel makes its rays from it, the shade kernel their directions
     std::unique_ptr<gpu::ComputePipeline> shade, resolve, finish;
     bool sorting;  // reflection waves traced in a sorted order (sorts_reflections, and the scene has mirrors)
     std::unique_ptr<gpu::ComputePipeline> sort_stages[3];  // sort_rays.comp's keys, scan, scatter
@@ -304,6 +305,7 @@ struct Renderer::Impl {
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
+          makes_rays(!o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
           camera_status(c, 16, "the camera kernel's status"),
           camera_buffer(c, sizeof(gl::CameraParams), "the camera parameters"),
@@ -391,6 +393,7 @@ struct Renderer::Impl {
         if (!shade_by_address) shade->bind(gl::kShadeBindingTriangles, shade_tris);
         shade->bind(gl::kShadeBindingMaterials, materials);
         shade->bind(gl::kShadeBindingLights, lights);
+        shade->bind(gl::kShadeBindingCamera, camera_buffer);
         shade->bind(gl::kShadeBindingAccum, b.accum);
         shade->bind(gl::kShadeBindingShadowRays, b.shadow_rays);
         shade->bind(gl::kShadeBindingShadowLight, b.shadow_light);
@@ -487,39 +490,44 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             image.download(out.pixels.data() + first, count * sizeof(uint32_t));
             if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
         };
-        // The one wave, where the trace kernel shades it, makes its own rays
-        // from the camera (kShadeHits, shaders/layout.h): no camera kernel,
-        // no ray buffer. Where it leaves rays to the host (cut short by the
-        // driver, or not moving along an axis), the tile is made and traced
-        // again below, the wavefront way; the time it took stays in the
-        // primary wave's.
-        double one_wave_ms = 0.0;
-        if (shade_hits) {
-            camera_buffer.upload(&cam, sizeof cam);
-            const HitShading shading{&materials, &image, &camera_buffer};
-            bool shaded = false;
-            one_wave_ms = tracer.trace(waves[0].rays, waves[0].hits, count, Query::Closest, &shading, &shaded,
-                                       uint32_t(width), false);
-            if (shaded) {
-                st.primary_ms += one_wave_ms;
+        // The camera for the tile: the shade kernel makes the primary rays'
+        // directions from it, and so may the trace kernel the rays.
+        camera_buffer.upload(&cam, sizeof cam);
+        // The trace kernel makes the tile's primary rays itself (kCameraRays,
+        // shaders/layout.h): no camera kernel, no ray buffer; where it also
+        // shades them (one wave), the tile is done. Where it leaves rays to
+        // the host (cut short by the driver, or not moving along an axis),
+        // the tile's rays are made and traced again below; the time it took
+        // stays in the primary wave's.
+        double made_ms = 0.0;
+        bool primary_made = false;
+        if (makes_rays) {
+            const HitShading shading{&materials, &image};
+            made_ms = tracer.trace(waves[0].rays, waves[0].hits, count, Query::Closest, uint32_t(width), false, nullptr,
+                                   &camera_buffer, shade_hits ? &shading : nullptr, &primary_made);
+            if (primary_made && shade_hits) {
+                st.primary_ms += made_ms;
                 st.primary_rays += count;
-                st.waves.push_back(WaveStats{Kind::Primary, 0, count, one_wave_ms});
+                st.waves.push_back(WaveStats{Kind::Primary, 0, count, made_ms});
                 tile_done();
                 continue;
             }
         }
-        camera.bind(gl::kCameraBindingRays, waves[0].rays);
-        camera.bind(gl::kCameraBindingStatus, camera_status);
-        st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
-            vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
-            gpu::stage_barrier(cmd);
-            camera.dispatch(cmd, &cam, groups(count, gl::kCameraGroupSize));
-        });
-        // Whether the wave's rays include one that does not move along an
-        // axis: only then do the trace kernels need their code for it
-        // (kSpecStillRays in shaders/layout.h); the shade kernel says the same
-        // of the rays it writes.
-        bool wave_still = camera_status.download<uint32_t>(1)[0] != 0;
+        bool wave_still = false;
+        if (!primary_made) {
+            camera.bind(gl::kCameraBindingRays, waves[0].rays);
+            camera.bind(gl::kCameraBindingStatus, camera_status);
+            st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
+                vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
+                gpu::stage_barrier(cmd);
+                camera.dispatch(cmd, &cam, groups(count, gl::kCameraGroupSize));
+            });
+            // Whether the wave's rays include one that does not move along an
+            // axis: only then do the trace kernels need their code for it
+            // (kSpecStillRays in shaders/layout.h); the shade kernel says the
+            // same of the rays it writes.
+            wave_still = camera_status.download<uint32_t>(1)[0] != 0;
+        }
         if (options.capture) triangle_at.assign(count, gl::kNoHit);
 
         uint32_t wave_rays = count;
@@ -530,9 +538,11 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
             // Primary rays: in pixel order, traced in bands of rows.
             const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
-            const double trace_ms = tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, nullptr, nullptr, image_width,
-                                                 wave_still, wave_sorted ? &b.order : nullptr) +
-                                    (depth == 0 ? one_wave_ms : 0.0);
+            const double trace_ms =
+                depth == 0 && primary_made ? made_ms
+                                   : tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, image_width, wave_still,
+                                                  wave_sorted ? &b.order : nullptr) +
+                                         (depth == 0 ? made_ms : 0.0);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;
@@ -585,7 +595,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 const uint32_t shadows = made.shadow;
                 if (shadows == 0) continue;
                 const double shadow_ms =
-                    tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, nullptr, nullptr, 0, made.shadow_still != 0);
+                    tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
                 st.shadow_ms += shadow_ms;
                 st.shadow_rays += shadows;
                 st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});

@@ -95,9 +95,9 @@ bool GpuTracer::speculates(Query query, Variant variant) const {
 }
 
 std::vector<std::string> GpuTracer::pipelines(bool with_kernel) const {
-    static const char* const kVariants[3] = {"", " counting", " shade_hits"};
+    static const char* const kVariants[4] = {"", " counting", " shade_hits", " camera-rays"};
     std::vector<std::string> names;
-    for (int v = 0; v < 3; ++v)
+    for (int v = 0; v < 4; ++v)
         for (int q = 0; q < 2; ++q)
             for (int still = 0; still < 2; ++still)
                 for (int ordered = 0; ordered < 2; ++ordered) {
@@ -117,11 +117,13 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
         pipelines_[int(variant)][query == Query::Any ? 1 : 0][still_rays ? 1 : 0][ordered ? 1 : 0];
     if (!p) {
         const bool counting = variant == Variant::Counting, shading = variant == Variant::Shading;
+        const bool camera = shading || variant == Variant::Camera;
         std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
         spec.push_back({gl::kSpecStillRays, still_rays ? 1u : 0u});
         spec.push_back({gl::kSpecRayOrder, ordered ? 1u : 0u});
+        spec.push_back({gl::kSpecCameraRays, camera ? 1u : 0u});
         // Packed wherever it fits: measured on lavapipe (dragon, fastest of 8
         // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
         // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
@@ -163,29 +165,32 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
         if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
             p->bind(gl::kTraceBindingMaterials, *no_texels_);
             p->bind(gl::kTraceBindingImage, *no_work_);
-            p->bind(gl::kTraceBindingCamera, *no_work_);
         }
+        if (!camera) p->bind(gl::kTraceBindingCamera, *no_work_);
     }
     return *p;
 }
 
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                        Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width,
-                       bool still_rays, const gpu::Buffer* order) {
+                       bool still_rays, const gpu::Buffer* order, const gpu::Buffer* camera) {
     if (shading && (work || query != Query::Closest))
         throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
-    if (shading && !(shading->materials && shading->image && shading->camera))
+    if (shading && !(shading->materials && shading->image && camera))
         throw std::logic_error("GpuTracer::record: the shading kernel needs the materials, the image and the camera");
-    gpu::ComputePipeline& kernel =
-        pipeline(query, shading ? Variant::Shading : work ? Variant::Counting : Variant::Plain, still_rays, order != nullptr);
+    if (camera && (work || order || query != Query::Closest))
+        throw std::logic_error("GpuTracer::record: a kernel making its rays traces closest hits, in order, uncounted");
+    const Variant variant = shading ? Variant::Shading : work ? Variant::Counting : camera ? Variant::Camera : Variant::Plain;
+    // The kernels that make their rays have no code for still ones (they leave them).
+    gpu::ComputePipeline& kernel = pipeline(query, variant, camera ? false : still_rays, order != nullptr);
     kernel.bind(gl::kTraceBindingRays, rays);
     if (order) kernel.bind(gl::kTraceBindingOrder, *order);
     if (work) kernel.bind(gl::kTraceBindingWork, *work);
     if (shading) {
         kernel.bind(gl::kTraceBindingMaterials, *shading->materials);
         kernel.bind(gl::kTraceBindingImage, *shading->image);
-        kernel.bind(gl::kTraceBindingCamera, *shading->camera);
     }
+    if (camera) kernel.bind(gl::kTraceBindingCamera, *camera);
     kernel.bind(gl::kTraceBindingHits, hits);
     if (!by_address_) {
         kernel.bind(gl::kTraceBindingNodes, *nodes_);

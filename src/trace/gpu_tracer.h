@@ -29,17 +29,17 @@ void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool 
 // shaders/layout.h: the one-wave render of a scene without lights): the
 // renderer's materials (GpuMaterial, indexed by the structure's
 // GpuTriangle::material), the image its pixels go to (one uint per ray) and
-// the camera (one CameraParams) it makes its rays from: ray i of the trace is
-// the primary ray of the camera tile's i-th pixel, and the ray buffer is not
-// read.
+// and the image its pixels go to (one uint per ray). It makes its rays from a
+// camera (record()'s `camera`).
 struct HitShading {
     const gpu::Buffer* materials = nullptr;
     const gpu::Buffer* image = nullptr;
-    const gpu::Buffer* camera = nullptr;
 };
 
 class GpuTracer : public Tracer {
-    enum class Variant { Plain = 0, Counting = 1, Shading = 2 };  // of the trace pipelines (pipelines_)
+    // Of the trace pipelines (pipelines_): Camera is the plain closest-hit
+    // kernel making its rays from a camera; Shading makes them so too.
+    enum class Variant { Plain = 0, Counting = 1, Shading = 2, Camera = 3 };
 
 public:
     // `accuracy`: the box and triangle tests the kernels are specialised for.
@@ -91,9 +91,17 @@ public:
     // kernel's lanes take the rays in that order (kSpecRayOrder; the
     // renderer's sorted reflection waves); each hit is still written at its
     // ray's index.
+    // `camera` (one gl::CameraParams; closest hits, no `work` or `order`;
+    // required with `shading`): the kernel makes its rays instead of reading
+    // `rays`, ray i being the primary ray of the camera tile's i-th pixel
+    // (kSpecCameraRays). Built without the code for rays that do not move
+    // along an axis (`still_rays` is ignored), it leaves such rays
+    // unfinished (kIncomplete), untraced; so are the rays the driver cuts
+    // short, and with no ray in `rays` the caller must make and trace them.
     void record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                 Query query = Query::Closest, const gpu::Buffer* work = nullptr, const HitShading* shading = nullptr,
-                uint32_t image_width = 0, bool still_rays = true, const gpu::Buffer* order = nullptr);
+                uint32_t image_width = 0, bool still_rays = true, const gpu::Buffer* order = nullptr,
+                const gpu::Buffer* camera = nullptr);
 
     // Rays the last recorded trace could not finish (written as kIncomplete):
     // lavapipe ends all loops of a packet of 8 rays after 65,535 iterations.
@@ -138,7 +146,8 @@ public:
         return p[0][0] || p[0][1] || p[1][0] || p[1][1];
     }
     // The pipelines created so far, in words: "closest-hit", "any-hit",
-    // "closest-hit shade_hits" (record() with `shading`), "... counting", each
+    // "closest-hit shade_hits" (record() with `shading`), "closest-hit
+    // camera-rays" (with `camera` alone), "... counting", each
     // followed by " still-rays" where it has the code for rays that do not
     // move along an axis (always for the grid, whose walk has no such code)
     // and by " ordered" where its lanes take the rays in a given order;
@@ -161,7 +170,7 @@ private:
     bool packed_stack_ = false;
     bool speculate_ = true;
     gpu::ComputePipeline& pipeline(Query query, Variant variant, bool still_rays, bool ordered);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[3][2][2][2];  // by Variant, Query, still rays, ordered
+    std::unique_ptr<gpu::ComputePipeline> pipelines_[4][2][2][2];  // by Variant, Query, still rays, ordered
 };
 
 }  // namespace canopy
