@@ -427,6 +427,26 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
         for (size_t i = 0; i < fused.pixels.size(); ++i) differ += fused.pixels[i] != separate.pixels[i];
         EXPECT_EQ(differ, 0u);
     }
+    // Lit, the primary rays the trace kernel made and left are made again by
+    // the camera kernel, traced from the buffer and finished on the CPU: the
+    // image is that of the render whose rays are captured (made by the camera
+    // kernel from the start).
+    scene.lights.push_back(point_light(vec3(0.5f, 3.0f, 2.0f), 20.0f));
+    for (Accel accel : {Accel::Sah, Accel::Grid}) {
+        SCOPED_TRACE(std::string("lit ") + accel_name(accel));
+        Image made, captured;
+        const RenderStats a = render_stats(scene, accel, 64, 48, {}, false, &made);
+        const RenderStats b = render_stats(scene, accel, 64, 48, {}, true, &captured);
+        ASSERT_GT(a.finished_on_cpu, 0u) << "the scene should exceed lavapipe's loop limit";
+        EXPECT_TRUE(has_kernel(a, "closest-hit camera-rays")) << all_kernels(a);
+        if (a.gpu_timed) {
+            EXPECT_GT(a.camera_ms, 0.0) << "the camera kernel made the rays left to the host";
+        }
+        EXPECT_EQ(a.shadow_rays, b.shadow_rays);
+        size_t differ = 0;
+        for (size_t i = 0; i < made.pixels.size(); ++i) differ += made.pixels[i] != captured.pixels[i];
+        EXPECT_EQ(differ, 0u);
+    }
 }
 
 // 1a''''. The trace kernel makes each tile's primary rays itself (no camera
