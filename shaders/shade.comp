@@ -85,10 +85,11 @@ void main() {
         pixel = paths[i].pixel;
         weight = paths[i].weight;
     }
-    // A primary ray is the camera's (the camera kernel's bit for bit).
-    vec3 d = normalize(range.depth == 0u ? camera_dir(cam_forward, cam_right, cam_up, cam_aspect, cam_tan, cam_width,
-                                                      cam_height, tile_pixel(cam_row, cam_col, cam_width, i))
-                                         : rays[i].dir);
+    // A primary ray is the camera's (the camera kernel's bit for bit, unit
+    // already, as the one-wave kernel takes it).
+    vec3 d = range.depth == 0u ? camera_dir(cam_forward, cam_right, cam_up, cam_aspect, cam_tan, cam_width, cam_height,
+                                            tile_pixel(cam_row, cam_col, cam_width, i))
+                               : normalize(rays[i].dir);
     vec3 color;
     uint shadow_first = 0u, shadow_count = 0u;
     uint id = hits[i].triangle;

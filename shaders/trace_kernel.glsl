@@ -149,7 +149,7 @@ void main() {
         vec3 color = kBackground;
         if (id != kNoHit) {
             Material m = material(hs.material);
-            color = headlit_normal(m.emissive.rgb, m.albedo.rgb, hs.n, normalize(dir));
+            color = headlit_normal(m.emissive.rgb, m.albedo.rgb, hs.n, dir);  // unit already (camera.glsl)
         }
         pixels[i] = srgb_pixel(color);
     }
