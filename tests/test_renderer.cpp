@@ -197,6 +197,28 @@ Material mirror_material() {
     return m;
 }
 
+// From 4 above the origin, looking straight down (`level`: an axis-aligned
+// view, whose centre row and column of rays do not move along an axis) or a
+// little tilted.
+Camera overhead_camera(bool level) {
+    Camera cam;
+    cam.eye = glm::vec3(0.0f, 4.0f, 0.0f);
+    cam.forward = level ? glm::vec3(0, -1, 0) : glm::normalize(glm::vec3(0.1f, -1.0f, 0.05f));
+    cam.up = glm::vec3(0.0f, 0.0f, -1.0f);
+    cam.yfov = 1.0f;
+    return cam;
+}
+
+// From (0, 1, 4), looking along -z and a little down.
+Camera eye_level_camera() {
+    Camera cam;
+    cam.eye = glm::vec3(0.0f, 1.0f, 4.0f);
+    cam.forward = glm::vec3(0.0f, -0.1f, -1.0f);
+    cam.up = glm::vec3(0.0f, 1.0f, 0.0f);
+    cam.yfov = 0.9f;
+    return cam;
+}
+
 Light point_light(const glm::vec3& position, float intensity) {
     Light l;
     l.type = Light::Type::Point;
@@ -284,6 +306,15 @@ protected:
         return st;
     }
 
+    // `a` and `b` are the same image, pixel for pixel, and not one colour.
+    static void expect_same_varied_image(const Image& a, const Image& b) {
+        ASSERT_EQ(a.pixels.size(), b.pixels.size());
+        EXPECT_EQ(test::differing_pixels(a, b, 0), 0u);
+        size_t varied = 0;
+        for (uint32_t p : a.pixels) varied += p != a.pixels[0];
+        EXPECT_GT(varied, a.pixels.size() / 10) << "the image should not be one colour";
+    }
+
 };
 
 // 1a. No lights, no mirrors: one wave of W*H primary rays and nothing else;
@@ -339,14 +370,7 @@ TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
                 EXPECT_GT(b.shade_ms, 0.0);
             }
             EXPECT_EQ(a.primary_rays, b.primary_rays);
-            ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
-            size_t differ = 0, lit = 0;
-            for (size_t i = 0; i < fused.pixels.size(); ++i) {
-                differ += fused.pixels[i] != separate.pixels[i];
-                lit += fused.pixels[i] != fused.pixels[0];
-            }
-            EXPECT_EQ(differ, 0u);
-            EXPECT_GT(lit, fused.pixels.size() / 10) << "the image should not be one colour";
+            expect_same_varied_image(fused, separate);
         }
     }
     shade_in_trace_ = true;
@@ -364,12 +388,7 @@ TEST_F(RendererTest, OneWaveImageOfSeveralTilesIsTheWavefrontRenders) {
     scene.materials = {rough({0.7f, 0.6f, 0.5f}), rough({0.2f, 0.4f, 0.8f})};
     add_quad(scene.soup, vec3(-100, 0, -100), vec3(-100, 0, 100), vec3(100, 0, 100), vec3(100, 0, -100), 0);
     add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.0f, 0.5f, -2.0f)), vec3(0.8f)), 1);
-    Camera cam;
-    cam.eye = vec3(0.0f, 1.0f, 4.0f);
-    cam.forward = vec3(0.0f, -0.1f, -1.0f);
-    cam.up = vec3(0.0f, 1.0f, 0.0f);
-    cam.yfov = 0.9f;
-    scene.camera = cam;
+    scene.camera = eye_level_camera();
     Image fused, separate;
     shade_in_trace_ = true;
     const RenderStats a = render_stats(scene, Accel::Sah, 2100, 2100, {}, false, &fused);
@@ -379,14 +398,7 @@ TEST_F(RendererTest, OneWaveImageOfSeveralTilesIsTheWavefrontRenders) {
     EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
     EXPECT_EQ(a.primary_rays, size_t(2100) * 2100);
     EXPECT_GE(a.waves.size(), 2u) << "two tiles, a primary wave each";
-    ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
-    size_t differ = 0, lit = 0;
-    for (size_t i = 0; i < fused.pixels.size(); ++i) {
-        differ += fused.pixels[i] != separate.pixels[i];
-        lit += fused.pixels[i] != fused.pixels[0];
-    }
-    EXPECT_EQ(differ, 0u);
-    EXPECT_GT(lit, fused.pixels.size() / 10) << "the image should not be one colour";
+    expect_same_varied_image(fused, separate);
     EXPECT_NE(fused.pixels.back(), fused.pixels[0]) << "the floor at the bottom, the sky at the top";
 }
 
@@ -404,12 +416,7 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     using glm::vec3;
     add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
     test::add_loop_limit_obstacles(scene.soup, 1);
-    Camera cam;
-    cam.eye = vec3(0.0f, 1.0f, 4.0f);
-    cam.forward = vec3(0.0f, -0.1f, -1.0f);
-    cam.up = vec3(0.0f, 1.0f, 0.0f);
-    cam.yfov = 0.9f;
-    scene.camera = cam;
+    scene.camera = eye_level_camera();
     for (Accel accel : {Accel::Sah, Accel::Grid}) {
         SCOPED_TRACE(accel_name(accel));
         Image fused, separate;
@@ -443,9 +450,8 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
             EXPECT_GT(a.camera_ms, 0.0) << "the camera kernel made the rays left to the host";
         }
         EXPECT_EQ(a.shadow_rays, b.shadow_rays);
-        size_t differ = 0;
-        for (size_t i = 0; i < made.pixels.size(); ++i) differ += made.pixels[i] != captured.pixels[i];
-        EXPECT_EQ(differ, 0u);
+        ASSERT_EQ(made.pixels.size(), captured.pixels.size());
+        EXPECT_EQ(test::differing_pixels(made, captured, 0), 0u);
     }
 }
 
@@ -468,12 +474,7 @@ TEST_F(RendererTest, TraceKernelMakesPrimaryRaysAndLeavesStillOnesToTheHost) {
             add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
             add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.7f, 0.0f, 0.3f)), vec3(0.8f)), 1);
             if (lit) scene.lights.push_back(point_light(vec3(-1.0f, 3.0f, 1.0f), 20.0f));
-            Camera cam;
-            cam.eye = vec3(0.0f, 4.0f, 0.0f);
-            cam.forward = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.05f));
-            cam.up = vec3(0.0f, 0.0f, -1.0f);
-            cam.yfov = 1.0f;
-            scene.camera = cam;
+            scene.camera = overhead_camera(level);
             for (Accel accel : kGpuAccels) {
                 SCOPED_TRACE(scene.name + " " + accel_name(accel));
                 Image made, captured;
@@ -498,9 +499,7 @@ TEST_F(RendererTest, TraceKernelMakesPrimaryRaysAndLeavesStillOnesToTheHost) {
                 EXPECT_EQ(a.shadow_rays, b.shadow_rays);
                 EXPECT_EQ(a.waves.size(), b.waves.size());
                 ASSERT_EQ(made.pixels.size(), captured.pixels.size());
-                size_t differ = 0;
-                for (size_t i = 0; i < made.pixels.size(); ++i) differ += made.pixels[i] != captured.pixels[i];
-                EXPECT_EQ(differ, 0u);
+                EXPECT_EQ(test::differing_pixels(made, captured, 0), 0u);
             }
         }
     }
@@ -525,12 +524,7 @@ TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
         sun.direction = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.2f));
         sun.intensity = 3.0f;
         scene.lights.push_back(sun);
-        Camera cam;
-        cam.eye = vec3(0.0f, 4.0f, 0.0f);
-        cam.forward = level ? vec3(0, -1, 0) : glm::normalize(vec3(0.1f, -1.0f, 0.05f));
-        cam.up = vec3(0.0f, 0.0f, -1.0f);
-        cam.yfov = 1.0f;
-        scene.camera = cam;
+        scene.camera = overhead_camera(level);
         for (Accel accel : {Accel::Sah, Accel::Lbvh}) {
             SCOPED_TRACE(scene.name + " " + accel_name(accel));
             // 33 x 25: a pixel column and row through the image's centre.
