@@ -217,7 +217,11 @@ void add_render_command(CLI::App& app) {
             std::printf(" %s%s %zu (%.2f ms)", kind_name(w.kind),
                         w.kind == CapturedWave::Kind::Primary ? "" : ("@" + std::to_string(w.depth)).c_str(), w.rays,
                         w.trace_ms);
-        std::printf("\ncamera kernel: %.2f ms; shading kernels: %.2f ms", st.camera_ms, st.shade_ms);
+        // The trace kernel makes the primary rays; the camera kernel runs
+        // where rays are wanted on the host or a tile left some.
+        if (st.camera_ms > 0) std::printf("\ncamera kernel: %.2f ms;", st.camera_ms);
+        else std::printf("\nprimary rays made by the trace kernel;");
+        std::printf(" shading kernels: %.2f ms", st.shade_ms);
         if (st.sort_ms > 0) std::printf("; reflection reordering: %.2f ms", st.sort_ms);
         std::printf("; total: %.2f ms\n", st.total_ms);
         if (st.finished_on_cpu > 0)
