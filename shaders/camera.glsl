@@ -1,9 +1,9 @@
 // The primary ray of an image's pixel: from the eye through the pixel's
 // centre, row 0 at the top (CameraParams, layout.h; the ray's origin is the
 // eye, tmin 0 and tmax +inf). camera.comp writes it to the ray buffer; the
-// one-wave trace kernel (kShadeHits) makes its own rays with this function
-// instead, `precise` in both, so that the two trace the same rays bit for bit
-// (and the one-wave pixels stay the shade pass's).
+// trace kernels with kCameraRays make their own rays with this function
+// instead, and shade.comp a primary wave's directions, `precise` in all, so
+// that every path traces and shades the same rays bit for bit.
 
 // The column and row of the tile's i-th pixel, the tile starting at
 // (first_col, first_row) of an image `width` pixels wide. (A float quotient

@@ -199,8 +199,8 @@ CANOPY_CONST(uint, kSpecCountWork, 11u);
 // from the same vertices and material)
 // and writes the sRGB pixel to kTraceBindingImage, so no shade pass runs and
 // no kernel reads the rays and hits back. Nor are the rays read: the kernel
-// makes its pixel's primary ray itself (camera.glsl, kTraceBindingCamera), so
-// no camera kernel runs either. Nor are the hits written, but for the
+// makes its pixel's primary ray itself (with kSpecCameraRays, always set with
+// it), so no camera kernel runs either. Nor are the hits written, but for the
 // kIncomplete mark of a ray the driver cut short, or (without kStillRays) of
 // a ray that does not move along an axis, left untraced: the host then runs
 // the camera kernel for that tile, traces it with the plain kernel and shades
@@ -449,7 +449,8 @@ static_assert(sizeof(GpuShadowRange) == 16 && offsetof(GpuShadowRange, first) ==
 static_assert(sizeof(GpuWaveCounters) == 16 && offsetof(GpuWaveCounters, shadow_still) == 4 &&
               offsetof(GpuWaveCounters, reflection) == 8 && offsetof(GpuWaveCounters, reflection_still) == 12);
 static_assert(sizeof(CameraParams) == 80 && offsetof(CameraParams, first_row) == 64 &&
-              offsetof(CameraParams, first_col) == 68 && offsetof(CameraParams, count) == 72 && offsetof(CameraParams, tan_half_fov) == 12 &&
+              offsetof(CameraParams, first_col) == 68 && offsetof(CameraParams, count) == 72 &&
+              offsetof(CameraParams, tan_half_fov) == 12 &&
               offsetof(CameraParams, forward) == 16 && offsetof(CameraParams, aspect) == 28 &&
               offsetof(CameraParams, right) == 32 && offsetof(CameraParams, width) == 44 &&
               offsetof(CameraParams, up) == 48 && offsetof(CameraParams, height) == 60);
