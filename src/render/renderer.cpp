@@ -538,11 +538,10 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
             // Primary rays: in pixel order, traced in bands of rows.
             const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
-            const double trace_ms =
-                depth == 0 && primary_made ? made_ms
-                                   : tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, image_width, wave_still,
-                                                  wave_sorted ? &b.order : nullptr) +
-                                         (depth == 0 ? made_ms : 0.0);
+            double trace_ms = depth == 0 ? made_ms : 0.0;  // the rays the trace kernel made, or tried to
+            if (depth > 0 || !primary_made)
+                trace_ms += tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, image_width, wave_still,
+                                         wave_sorted ? &b.order : nullptr);
             (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
             if (depth == 0) st.primary_rays += wave_rays;
             else st.reflection_by_depth[depth - 1] += wave_rays;

@@ -28,9 +28,8 @@ void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool 
 // What the closest-hit kernel needs to shade its own hits (kSpecShadeHits in
 // shaders/layout.h: the one-wave render of a scene without lights): the
 // renderer's materials (GpuMaterial, indexed by the structure's
-// GpuTriangle::material), the image its pixels go to (one uint per ray) and
-// and the image its pixels go to (one uint per ray). It makes its rays from a
-// camera (record()'s `camera`).
+// GpuTriangle::material) and the image its pixels go to (one uint per ray).
+// It makes its rays from a camera (record()'s `camera`).
 struct HitShading {
     const gpu::Buffer* materials = nullptr;
     const gpu::Buffer* image = nullptr;
