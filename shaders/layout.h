@@ -386,7 +386,11 @@ CANOPY_CONST(uint, kResolveBindingRanges, 0u);
 CANOPY_CONST(uint, kResolveBindingOcclusion, 1u);  // the any-hit results of the shadow rays
 CANOPY_CONST(uint, kResolveBindingLight, 2u);
 CANOPY_CONST(uint, kResolveBindingAccum, 3u);
-CANOPY_CONST(uint, kResolveBindingCount, 4u);
+// With kSpecWritePixels (a render with shadow rays and no reflection waves):
+// the tile's RGBA8 image, written with each pixel's final colour instead of
+// its radiance being added to, so no finish_image pass runs.
+CANOPY_CONST(uint, kResolveBindingImage, 4u);
+CANOPY_CONST(uint, kResolveBindingCount, 5u);
 
 // sort_rays.comp: the order in which the trace kernel's lanes take a
 // reflection wave's rays (kSpecRayOrder), sorted by a coarse key, the

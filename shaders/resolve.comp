@@ -11,16 +11,23 @@ layout(std430, set = 0, binding = kResolveBindingRanges) readonly buffer ShadowR
 layout(std430, set = 0, binding = kResolveBindingOcclusion) readonly buffer Occlusion { GpuHit occlusion[]; };
 layout(std430, set = 0, binding = kResolveBindingLight) readonly buffer ShadowLight { vec4 shadow_light[]; };
 layout(std430, set = 0, binding = kResolveBindingAccum) buffer Accum { vec4 accum[]; };
+layout(std430, set = 0, binding = kResolveBindingImage) writeonly buffer Image { uint pixels[]; };
+layout(constant_id = kSpecWritePixels) const bool kWritePixels = false;
 layout(push_constant) uniform Push { RangeParams range; };
+
+#include "srgb.glsl"
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= range.count) return;
     i += range.offset;
-    uint first = ranges[i].first, count = ranges[i].count;
-    if (count == 0u) return;
+    uint first = ranges[i].first, count = ranges[i].count, pixel = ranges[i].pixel;
+    if (count == 0u && !kWritePixels) return;
     vec3 sum = vec3(0.0);
     for (uint j = first; j < first + count; ++j)
         if (occlusion[j].triangle == kNoHit) sum += shadow_light[j].rgb;
-    accum[ranges[i].pixel].rgb += sum;
+    // The last wave (no reflections follow): the pixel, as finish_image
+    // would write it from the sum.
+    if (kWritePixels) pixels[pixel] = srgb_pixel(accum[pixel].rgb + sum);
+    else accum[pixel].rgb += sum;
 }

@@ -285,6 +285,7 @@ Scene gap_scene(float s, float gap) {
 class RendererTest : public test::VulkanTest<> {
 protected:
     bool shade_in_trace_ = true;  // RenderOptions::shade_in_trace of render_stats()
+    bool resolve_writes_pixels_ = true;  // and its resolve_writes_pixels
     ReflectionOrder reflection_order_ = ReflectionOrder::Auto;  // and its reflection_order
 
     RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
@@ -298,6 +299,7 @@ protected:
         o.effects = effects;
         o.capture = capture;
         o.shade_in_trace = shade_in_trace_;
+        o.resolve_writes_pixels = resolve_writes_pixels_;
         o.reflection_order = reflection_order_;
         RenderStats st;
         Image img = render(*ctx_, scene, o, &st);
@@ -595,6 +597,35 @@ TEST_F(RendererTest, LitSceneWithoutMirrorsTracesShadowRaysOnly) {
         }
         EXPECT_EQ(shade_spec(st)["reflections"], "0") << all_kernels(st);
         std::printf("[ spot_and_point %s ] %zu shadow rays\n", accel_name(accel), st.shadow_rays);
+    }
+}
+
+// 1c'. Lit, no mirror, so one wave: the resolve kernel writes the final
+// pixels (RenderOptions::resolve_writes_pixels) and no finish_image pass
+// runs; the image is the one the resolve-then-finish passes make, pixel for
+// pixel, every pixel written. lights_behind casts no shadow ray at all: its
+// chunks are resolved all the same.
+TEST_F(RendererTest, ResolveWritesTheLastWavesPixels) {
+    for (const char* name : {"spot_and_point.gltf", "lights_behind.gltf"}) {
+        const Scene scene = small_scene(name);
+        for (Accel accel : kAllAccels) {
+            SCOPED_TRACE(std::string(name) + " " + accel_name(accel));
+            Image fused, separate;
+            resolve_writes_pixels_ = true;
+            const RenderStats a = render_stats(scene, accel, kWidth, kHeight, {}, false, &fused);
+            resolve_writes_pixels_ = false;
+            const RenderStats b = render_stats(scene, accel, kWidth, kHeight, {}, false, &separate);
+            resolve_writes_pixels_ = true;
+            EXPECT_TRUE(has_kernel(a, "resolve write_pixels=1")) << all_kernels(a);
+            EXPECT_FALSE(has_kernel(a, "finish_image")) << all_kernels(a);
+            EXPECT_TRUE(has_kernel(b, "finish_image")) << all_kernels(b);
+            EXPECT_EQ(a.shadow_rays, b.shadow_rays);
+            size_t unwritten = 0;
+            for (uint32_t p : fused.pixels) unwritten += (p >> 24) != 255u;
+            EXPECT_EQ(unwritten, 0u);
+            ASSERT_EQ(fused.pixels.size(), separate.pixels.size());
+            EXPECT_EQ(test::differing_pixels(fused, separate, 0), 0u);
+        }
     }
 }
 

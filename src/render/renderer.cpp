@@ -248,6 +248,7 @@ struct Renderer::Impl {
     bool shade_by_address;
     gpu::Buffer shade_tris, materials, lights;
     bool write_pixels;
+    bool resolve_pixels;  // the resolve kernel writes the final pixels (RenderOptions::resolve_writes_pixels)
     bool shade_hits;   // the trace kernel shades the one wave (RenderOptions::shade_in_trace)
     bool makes_rays;   // the trace kernel makes each tile's primary rays (our structures, no capture)
     gpu::ComputePipeline camera;
@@ -304,6 +305,7 @@ struct Renderer::Impl {
                  gpu::Buffer::Access::Texels),
           // One wave is the whole render: shade writes the pixels, no radiance buffer pass.
           write_pixels(!fx.shadows && !fx.reflections),
+          resolve_pixels(fx.shadows && !fx.reflections && o.resolve_writes_pixels),
           shade_hits(write_pixels && !fx.lighting && o.shade_in_trace && !o.capture && tracer.gpu()),
           makes_rays(!o.capture && tracer.gpu()),
           camera(c, shaders::camera(), 2, sizeof(gl::CameraParams)),
@@ -331,12 +333,14 @@ struct Renderer::Impl {
         // Where the trace kernel shades the one wave, the shade kernel is only
         // the fallback for rays finished on the CPU: created when first needed.
         if (!shade_hits) shade_pipeline();
-        if (fx.shadows) kernels.push_back("resolve");
-        if (!write_pixels) kernels.push_back("finish_image");
+        if (fx.shadows) kernels.push_back(resolve_pixels ? "resolve write_pixels=1" : "resolve");
+        const bool finishes = !write_pixels && !resolve_pixels;
+        if (finishes) kernels.push_back("finish_image");
         if (fx.shadows)
-            resolve = std::make_unique<gpu::ComputePipeline>(ctx, shaders::resolve(), gl::kResolveBindingCount,
-                                                             sizeof(gl::RangeParams));
-        if (!write_pixels)
+            resolve = std::make_unique<gpu::ComputePipeline>(
+                ctx, shaders::resolve(), gl::kResolveBindingCount, sizeof(gl::RangeParams),
+                std::vector<gpu::SpecConstant>{{gl::kSpecWritePixels, resolve_pixels ? 1u : 0u}});
+        if (finishes)
             finish = std::make_unique<gpu::ComputePipeline>(ctx, shaders::finish_image(), gl::kFinishBindingCount,
                                                             sizeof(gl::RangeParams));
         if (sorting) {
@@ -422,6 +426,7 @@ struct Renderer::Impl {
             resolve->bind(gl::kResolveBindingOcclusion, b.shadow_hits);
             resolve->bind(gl::kResolveBindingLight, b.shadow_light);
             resolve->bind(gl::kResolveBindingAccum, b.accum);
+            resolve->bind(gl::kResolveBindingImage, b.image);
         }
         if (finish) {
             finish->bind(gl::kFinishBindingAccum, b.accum);
@@ -592,13 +597,15 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 if (!fx.shadows) continue;
                 const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
                 const uint32_t shadows = made.shadow;
-                if (shadows == 0) continue;
+                // With no shadow ray there is nothing to resolve, but where
+                // the resolve kernel writes the pixels it must still run.
+                if (shadows == 0 && !resolve_pixels) continue;
                 const double shadow_ms =
-                    tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
+                    shadows == 0 ? 0.0 : tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
                 st.shadow_ms += shadow_ms;
                 st.shadow_rays += shadows;
-                st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
-                if (options.capture) {
+                if (shadows > 0) st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
+                if (options.capture && shadows > 0) {
                     CapturedWave c{Kind::Shadow, int(depth), shadow_rays.download<Ray>(shadows),
                                    shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
                                    std::vector<uint32_t>(shadows)};
@@ -626,7 +633,7 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
             if (options.progress)
                 options.progress((double(tile_index) + double(depth + 1) / double(fx.max_depth + 1)) / double(tiles));
         }
-        if (!write_pixels) {
+        if (finish) {
             const gl::RangeParams params = range_params(0, count);
             st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish->dispatch(cmd, &params, groups(count)); });
         }

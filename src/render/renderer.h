@@ -55,6 +55,10 @@ struct RenderOptions {
     // pass reading rays and hits back. Same pixels either way (tests compare).
     // Not with `capture`: that kernel writes no hits to keep.
     bool shade_in_trace = true;
+    // A render with shadow rays and no reflection waves: the resolve kernel
+    // writes each pixel's final colour (kSpecWritePixels), so no finish_image
+    // pass runs. Same pixels either way (tests compare).
+    bool resolve_writes_pixels = true;
     // Each reflection wave's rays taken by the trace kernel in an order sorted
     // on the device (shaders/sort_rays.comp: by the direction's octant, then
     // the origin's cell), so the lanes of a SIMD packet trace similar rays;
