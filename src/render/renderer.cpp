@@ -600,22 +600,25 @@ Image Renderer::Impl::render(const Camera& view, int width, int height, RenderSt
                 // With no shadow ray there is nothing to resolve, but where
                 // the resolve kernel writes the pixels it must still run.
                 if (shadows == 0 && !resolve_pixels) continue;
-                const double shadow_ms =
-                    shadows == 0 ? 0.0 : tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
-                st.shadow_ms += shadow_ms;
-                st.shadow_rays += shadows;
-                if (shadows > 0) st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
-                if (options.capture && shadows > 0) {
-                    CapturedWave c{Kind::Shadow, int(depth), shadow_rays.download<Ray>(shadows),
-                                   shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
-                                   std::vector<uint32_t>(shadows)};
-                    const std::vector<gl::GpuShadowRange> rs = ranges.download<gl::GpuShadowRange>(offset + params.count);
-                    for (uint32_t i = offset; i < offset + params.count; ++i)
-                        for (uint32_t j = rs[i].first; j < rs[i].first + rs[i].count; ++j) {
-                            c.pixels[j] = uint32_t(first) + rs[i].pixel;
-                            c.parents[j] = wave_hits[i].triangle;
-                        }
-                    st.captured.push_back(std::move(c));
+                if (shadows > 0) {
+                    const double shadow_ms =
+                        tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
+                    st.shadow_ms += shadow_ms;
+                    st.shadow_rays += shadows;
+                    st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
+                    if (options.capture) {
+                        CapturedWave c{Kind::Shadow, int(depth), shadow_rays.download<Ray>(shadows),
+                                       shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
+                                       std::vector<uint32_t>(shadows)};
+                        const std::vector<gl::GpuShadowRange> rs =
+                            ranges.download<gl::GpuShadowRange>(offset + params.count);
+                        for (uint32_t i = offset; i < offset + params.count; ++i)
+                            for (uint32_t j = rs[i].first; j < rs[i].first + rs[i].count; ++j) {
+                                c.pixels[j] = uint32_t(first) + rs[i].pixel;
+                                c.parents[j] = wave_hits[i].triangle;
+                            }
+                        st.captured.push_back(std::move(c));
+                    }
                 }
                 st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
                     resolve->dispatch(cmd, &params, groups(params.count));
