@@ -41,7 +41,7 @@ endif()
 
 # --- Shaders: compiled at build time, validated by spirv-val, embedded. ---
 set(SHADER_DIR ${CMAKE_SOURCE_DIR}/shaders)
-file(GLOB SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
+file(GLOB_RECURSE SHADER_SOURCES CONFIGURE_DEPENDS ${SHADER_DIR}/*.glsl ${SHADER_DIR}/*.h)
 # Each entry is NAME[:SOURCE:DEFINE[,DEFINE...]]: kernel NAME compiled from
 # SOURCE.comp with -DDEFINE each (the by-address variants, shaders/layout.h
 # says why; the contracted ones, without `precise`, src/accel/accuracy.h; the
@@ -98,12 +98,12 @@ add_library(canopy_lib STATIC
   src/scene/gltf_loader.cpp
   src/scene/builtin_scenes.cpp
   src/scene/generators.cpp
-  src/accel/sah_builder.cpp
-  src/accel/lbvh_builder.cpp
-  src/accel/grid_builder.cpp
-  src/accel/grid_traversal.cpp
-  src/accel/flatten.cpp
-  src/accel/cpu_traversal.cpp
+  src/accel/sah/sah_builder.cpp
+  src/accel/lbvh/lbvh_builder.cpp
+  src/accel/grid/grid_builder.cpp
+  src/accel/grid/grid_traversal.cpp
+  src/accel/bvh/flat_bvh.cpp
+  src/accel/bvh/bvh_traversal.cpp
   src/accel/stats.cpp
   src/accel/structure.cpp
   src/accel/accuracy.cpp

@@ -74,10 +74,10 @@ bool intersect_slot(RayPrep r, uint i, float tmax, out float t, out float u, out
 
 #ifdef CANOPY_TRACE_BVH
 #include "intersect_box.glsl"
-#include "traverse_bvh.glsl"
+#include "bvh/traverse_bvh.glsl"
 #define CANOPY_TRACE trace_bvh
 #else
-#include "traverse_grid.glsl"
+#include "grid/traverse_grid.glsl"
 #define CANOPY_TRACE trace_grid
 #endif
 

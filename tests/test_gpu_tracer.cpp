@@ -6,7 +6,7 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "accel/cpu_traversal.h"
+#include "accel/bvh/bvh_traversal.h"
 #include "accel/intersect.h"
 #include "render/renderer.h"
 #include "scene/generators.h"

@@ -12,9 +12,9 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "accel/cpu_traversal.h"
-#include "accel/grid_builder.h"
-#include "accel/sah_builder.h"
+#include "accel/bvh/bvh_traversal.h"
+#include "accel/grid/grid_builder.h"
+#include "accel/sah/sah_builder.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"

@@ -13,9 +13,9 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "accel/cpu_traversal.h"
-#include "accel/lbvh_builder.h"
-#include "accel/sah_builder.h"
+#include "accel/bvh/bvh_traversal.h"
+#include "accel/lbvh/lbvh_builder.h"
+#include "accel/sah/sah_builder.h"
 #include "accel/stats.h"
 #include "scene/generators.h"
 #include "scene/scene.h"

@@ -5,8 +5,8 @@
 
 #include <tbb/parallel_for.h>
 
-#include "accel/cpu_traversal.h"
-#include "accel/sah_builder.h"
+#include "accel/bvh/bvh_traversal.h"
+#include "accel/sah/sah_builder.h"
 #include "accel/stats.h"
 #include <glm/gtc/matrix_transform.hpp>
 

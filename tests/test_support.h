@@ -25,8 +25,8 @@
 
 #include <tbb/parallel_for.h>
 
-#include "accel/bvh.h"
-#include "accel/cpu_traversal.h"
+#include "accel/bvh/bvh.h"
+#include "accel/bvh/bvh_traversal.h"
 #include "accel/ray.h"
 #include "gpu/context.h"
 #include "render/image_io.h"

@@ -18,10 +18,10 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/flatten.h"
-#include "accel/grid_builder.h"
-#include "accel/lbvh_builder.h"
-#include "accel/sah_builder.h"
+#include "accel/bvh/flat_bvh.h"
+#include "accel/grid/grid_builder.h"
+#include "accel/lbvh/lbvh_builder.h"
+#include "accel/sah/sah_builder.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "view/camera_control.h"

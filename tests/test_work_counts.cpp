@@ -8,7 +8,7 @@
 #include <numeric>
 #include <random>
 
-#include "accel/cpu_traversal.h"
+#include "accel/bvh/bvh_traversal.h"
 #include "render/renderer.h"
 #include "scene/generators.h"
 #include "scene/scene.h"

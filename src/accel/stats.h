@@ -4,9 +4,9 @@
 #include <optional>
 #include <string>
 
-#include "accel/bvh.h"
-#include "accel/flatten.h"
-#include "accel/grid_builder.h"
+#include "accel/bvh/bvh.h"
+#include "accel/bvh/flat_bvh.h"
+#include "accel/grid/grid_builder.h"
 
 namespace canopy {
 

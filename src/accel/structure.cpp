@@ -9,7 +9,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
-#include "accel/cpu_traversal.h"
+#include "accel/bvh/bvh_traversal.h"
 
 namespace canopy {
 namespace {

@@ -5,10 +5,10 @@
 #include <string>
 #include <variant>
 
-#include "accel/flatten.h"
-#include "accel/grid_builder.h"
-#include "accel/lbvh_builder.h"
-#include "accel/sah_builder.h"
+#include "accel/bvh/flat_bvh.h"
+#include "accel/grid/grid_builder.h"
+#include "accel/lbvh/lbvh_builder.h"
+#include "accel/sah/sah_builder.h"
 #include "accel/stats.h"
 
 namespace canopy {

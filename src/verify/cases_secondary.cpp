@@ -18,7 +18,7 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/grid_builder.h"
+#include "accel/grid/grid_builder.h"
 #include "render/ray_offset.h"
 #include "verify/case_support.h"
 #include "verify/oracle.h"

@@ -13,8 +13,8 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/flatten.h"
-#include "accel/grid_builder.h"
+#include "accel/bvh/flat_bvh.h"
+#include "accel/grid/grid_builder.h"
 #include "scene/scene.h"
 
 namespace canopy {

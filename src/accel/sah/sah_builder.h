@@ -2,7 +2,7 @@
 // Bounding Volume Hierarchies", IEEE Symposium on Interactive Ray Tracing 2007.
 #pragma once
 
-#include "accel/bvh.h"
+#include "accel/bvh/bvh.h"
 
 namespace canopy {
 

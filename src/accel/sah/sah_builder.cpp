@@ -16,7 +16,7 @@
 //
 // The hot loops use SSE2 (the x86-64 baseline) directly: a box is two
 // four-wide registers, and one centroid gives its three bin indices at once.
-#include "accel/sah_builder.h"
+#include "accel/sah/sah_builder.h"
 
 #include <algorithm>
 #include <atomic>

@@ -1,4 +1,4 @@
-#include "accel/cpu_traversal.h"
+#include "accel/bvh/bvh_traversal.h"
 
 #include "accel/intersect.h"
 

@@ -1,4 +1,4 @@
-#include "accel/flatten.h"
+#include "accel/bvh/flat_bvh.h"
 
 #include <algorithm>
 #include <stdexcept>

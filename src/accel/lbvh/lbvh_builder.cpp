@@ -68,7 +68,7 @@
 // GPU layout directly (each interior node's GPU node written where the
 // canonical one would be, numbered as flatten_child_bounds numbers them), so
 // build_structure needs neither the canonical tree nor a flattening pass.
-#include "accel/lbvh_builder.h"
+#include "accel/lbvh/lbvh_builder.h"
 
 #include "accel/large_alloc.h"
 #include "accel/ray.h"

@@ -4,7 +4,7 @@
 #pragma once
 
 #include "accel/accuracy.h"
-#include "accel/flatten.h"
+#include "accel/bvh/flat_bvh.h"
 #include "accel/ray.h"
 
 namespace canopy {

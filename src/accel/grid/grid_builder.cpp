@@ -30,7 +30,7 @@
 // Most triangles need no full test: one whose box spans a single cell in two
 // axes overlaps every cell of its range, a cell holding a vertex overlaps, and
 // where one axis spans a single cell the test is 2D (3 edge axes).
-#include "accel/grid_builder.h"
+#include "accel/grid/grid_builder.h"
 
 #include "accel/large_alloc.h"
 

@@ -3,7 +3,7 @@
 
 #include <vector>
 
-#include "accel/bvh.h"
+#include "accel/bvh/bvh.h"
 #include "layout.h"
 
 namespace canopy {

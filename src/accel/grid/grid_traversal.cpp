@@ -4,7 +4,7 @@
 // operation; see there for the algorithm's comments.
 #include <cmath>
 
-#include "accel/grid_builder.h"
+#include "accel/grid/grid_builder.h"
 #include "accel/intersect.h"
 
 namespace canopy {

@@ -4,8 +4,8 @@
 // sorted codes in parallel, bounds bottom-up, and leaves collapsed by the SAH.
 #pragma once
 
-#include "accel/bvh.h"
-#include "accel/flatten.h"
+#include "accel/bvh/bvh.h"
+#include "accel/bvh/flat_bvh.h"
 
 namespace canopy {
 
