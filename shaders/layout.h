@@ -16,7 +16,8 @@ namespace canopy::gl {
 using uint = uint32_t;
 struct vec3 { float x, y, z; };
 struct vec4 { float x, y, z, w; };
-struct uvec2 { uint x, y; };  // a 64-bit device address as GLSL's GL_EXT_buffer_reference_uvec2 takes it: low, high
+struct uvec2 { uint x, y; };
+struct uvec4 { uint x, y, z, w; };  // a 64-bit device address as GLSL's GL_EXT_buffer_reference_uvec2 takes it: low, high
 inline uvec2 address(uint64_t a) { return uvec2{uint(a), uint(a >> 32)}; }
 #define CANOPY_GPU_STRUCT(name) struct alignas(16) name
 #define CANOPY_CONST(type, name, value) constexpr type name = value
@@ -57,36 +58,6 @@ uvec4 record_word(vec3 v, float w) { return uvec4(floatBitsToUint(v), floatBitsT
 // convention): p = (1-u-v)*v0 + u*v1 + v*v2.
 CANOPY_GPU_STRUCT(GpuHit) {
     float t; uint triangle; float u; float v;
-};
-
-// Binary BVH node in the child-bounds layout of Aila and Laine (2009), 64 bytes.
-// Chosen over pbrt's 32-byte own-box node because one fetch gives both
-// children's boxes, so the kernel orders them by real entry distance and never
-// visits (or pushes) a child whose box the ray misses; as only interior nodes
-// are stored, the total size is the same as the 32-byte layout.
-// A child with count == 0 is an interior node (index into the node array); with
-// count > 0 it is a leaf of `count` triangles starting at `index` in the
-// triangle array.
-// traverse_bvh.glsl reads a node as four uvec4 words in this field order (the
-// static_assert at the end holds it).
-CANOPY_GPU_STRUCT(GpuBvhNode) {
-    vec3 left_lo;  uint left_index;
-    vec3 left_hi;  uint left_count;
-    vec3 right_lo; uint right_index;
-    vec3 right_hi; uint right_count;
-};
-
-// Uniform grid (src/accel/grid_builder.h): its header, which the trace kernel
-// takes in its push constants (TraceParams). The grid buffer holds
-// `cell_count + 1` uint offsets (cell c lists refs [offset[c], offset[c+1])),
-// then the triangle ids those ranges index ("refs"). Cells are numbered x
-// fastest: c = x + res_x * (y + res_y * z). The triangle buffer holds the
-// triangles in id order.
-CANOPY_GPU_STRUCT(GpuGridHeader) {
-    vec3 lo;        uint res_x;
-    vec3 hi;        uint res_y;
-    vec3 cell_size; uint res_z;
-    vec3 inv_cell;  uint cell_count;
 };
 
 // A triangle as the trace kernels read it (as its three 16-byte words), in
@@ -307,13 +278,22 @@ CANOPY_GPU_STRUCT(RangeParams) {
     uvec2 shade_triangles; uvec2 pad3;
 };
 
-// The trace kernels' push constants: the range, and for trace_grid the grid's
-// header (uniform for every ray, so it costs no loads). 128 bytes, the least
-// maxPushConstantsSize Vulkan allows.
+// The trace kernels' push constants: the range, then the structure's header
+// block (uniform for every ray, so it costs no loads), whose words each
+// structure's layout header gives a meaning (the grid's: GpuGridHeader; the
+// BVH's: unused). 128 bytes, the least maxPushConstantsSize Vulkan allows.
+CANOPY_GPU_STRUCT(StructureHeader) {
+    uvec4 w[4];
+};
 CANOPY_GPU_STRUCT(TraceParams) {
     RangeParams range;
-    GpuGridHeader grid;  // trace_grid only
+    StructureHeader header;
 };
+
+// Each structure family's own layouts (shaders/<family>/<family>_layout.h,
+// which may use everything above), listed by the build: CMakeLists.txt
+// generates structure_layouts.h from the family folders.
+#include "structure_layouts.h"
 
 // pbrt's conservative slab test scales each slab's far distance by
 // 1 + 2*gamma(3), gamma(n) = n*eps/(1 - n*eps), eps = 2^-24: that covers the
@@ -426,15 +406,8 @@ static_assert(sizeof(GpuRay) == 32 && offsetof(GpuRay, tmin) == 12 && offsetof(G
               offsetof(GpuRay, tmax) == 28);
 static_assert(sizeof(GpuHit) == 16 && offsetof(GpuHit, triangle) == 4 && offsetof(GpuHit, u) == 8 &&
               offsetof(GpuHit, v) == 12);
-static_assert(sizeof(GpuBvhNode) == 64 && offsetof(GpuBvhNode, left_index) == 12 &&
-              offsetof(GpuBvhNode, left_hi) == 16 && offsetof(GpuBvhNode, left_count) == 28 &&
-              offsetof(GpuBvhNode, right_lo) == 32 && offsetof(GpuBvhNode, right_index) == 44 &&
-              offsetof(GpuBvhNode, right_hi) == 48 && offsetof(GpuBvhNode, right_count) == 60);
-static_assert(sizeof(TraceParams) == 128 && offsetof(TraceParams, grid) == sizeof(RangeParams));
-static_assert(sizeof(GpuGridHeader) == 64 && offsetof(GpuGridHeader, res_x) == 12 &&
-              offsetof(GpuGridHeader, hi) == 16 && offsetof(GpuGridHeader, res_y) == 28 &&
-              offsetof(GpuGridHeader, cell_size) == 32 && offsetof(GpuGridHeader, res_z) == 44 &&
-              offsetof(GpuGridHeader, inv_cell) == 48 && offsetof(GpuGridHeader, cell_count) == 60);
+static_assert(sizeof(TraceParams) == 128 && offsetof(TraceParams, header) == sizeof(RangeParams));
+static_assert(sizeof(StructureHeader) == 64);
 static_assert(sizeof(GpuTriangle) == 48 && offsetof(GpuTriangle, id) == 12 && offsetof(GpuTriangle, v1) == 16 &&
               offsetof(GpuTriangle, v2) == 32);
 static_assert(sizeof(GpuShadeTriangle) == 64 && offsetof(GpuShadeTriangle, material) == 12 &&

@@ -1,8 +1,8 @@
-// Stack-based closest-hit traversal of the child-bounds BVH (layout.h), nearer
-// child first; with kAnyHit, farther child first, ending at the first hit
-// found; the includer
-// includes scene_buffers.glsl (NODE_WORD, TRIANGLE_WORD) and declares kAnyHit, kPackedStack, kBoxTest, kTriangleTest
-// and kCountWork. Mirrors trace_cpu in src/accel/cpu_traversal.cpp, and with
+// Stack-based closest-hit traversal of the child-bounds BVH (bvh_layout.h),
+// nearer child first; with kAnyHit, farther child first, ending at the first
+// hit found: the BVH family's `traverse` for trace_head.glsl, whose
+// bindings, specialisation constants and test_slot it uses. Mirrors trace_cpu
+// in src/accel/bvh/bvh_traversal.cpp, and with
 // kCountWork counts as it does: `counted` = (interior nodes visited, triangles
 // tested); without, the counts are 0 and fold away.
 
@@ -26,6 +26,18 @@
 // a leaf waited, the plain walk would not have pushed: it does not speculate.
 // The extra nodes make a ray's work depend on its subgroup, so the counting
 // kernel, whose counts are the CPU twin's, never speculates.
+// The node array as 16-byte words, four per node in GpuBvhNode's field
+// order: texels, or by address (scene_buffers.glsl says why).
+#ifdef CANOPY_BY_ADDRESS
+#define NODE_WORD(i) Words(range.nodes).w[i]
+#else
+layout(set = 0, binding = kTraceBindingNodes) uniform usamplerBuffer node_texels;
+#define NODE_WORD(i) texelFetch(node_texels, int(i))
+#endif
+// A stack entry as one uint, index << kPackedCountBits | count, where the
+// host found every reference fits (layout.h).
+layout(constant_id = kSpecPackedStack) const bool kPackedStack = false;
+
 #ifdef CANOPY_SPECULATIVE
 const bool kSpeculative = kAnyHit && !kCountWork;
 #else
@@ -53,10 +65,7 @@ const bool kSpeculative = false;
 // of a shader once one SIMD packet's loops have iterated 65,535 times in all
 // (LP_MAX_TGSI_LOOP_ITERATIONS), and the caller must finish such a ray
 // elsewhere (`counted` is then partial).
-bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out HitShading hit_shading,
-               out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_shading = HitShading(vec3(0.0), 0u);
-    counted = uvec2(0u);
+bool traverse(RayPrep r, inout TraceHit hit, inout uvec2 counted) {
     float best = r.tmax;
     uint stack_index[kStackSize];
     uint stack_count[kStackSize];
@@ -132,14 +141,7 @@ bool trace_bvh(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out
         for (; k < total; ++k) {
             if (kCountWork) ++counted.y;
             uint i = kSpeculative && k < first ? leaf_index + k : cur_index + (k - first);
-            float t, u, v;
-            uint id;
-            HitShading hs;
-            if (intersect_slot(r, i, best, t, u, v, id, hs)) {
-                best = t;
-                hit_t = t; hit_id = id; hit_u = u; hit_v = v; hit_shading = hs;
-                if (kAnyHit) return true;
-            }
+            if (test_slot(r, i, best, hit) && kAnyHit) return true;
         }
         // Leaves cut short by llvmpipe's loop limit: the walk is unfinished,
         // even where nothing is left on the stack.

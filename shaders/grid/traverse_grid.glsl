@@ -1,11 +1,10 @@
 // 3D-DDA closest-hit traversal of the uniform grid (J. Amanatides and A. Woo,
 // "A Fast Voxel Traversal Algorithm for Ray Tracing", Eurographics 1987),
-// ending at the first hit found when kAnyHit; the includer declares `grid`
-// (GpuGridHeader, push constants), includes scene_buffers.glsl (GRID_WORD,
-// TRIANGLE_WORD) and intersect_slot, and declares kAnyHit, kBoxTest,
-// kTriangleTest and kCountWork. Mirrors
+// ending at the first hit found when kAnyHit: the grid's `traverse` for
+// trace_head.glsl, whose bindings, specialisation constants and test_slot it
+// uses; the grid's header is the push constants' structure block. Mirrors
 // trace_cpu(const FlatGrid&, const Ray&, Query, TraversalCounts*) in
-// src/accel/grid_traversal.cpp operation by operation, and with kCountWork
+// src/accel/grid/grid_traversal.cpp operation by operation, and with kCountWork
 // counts as it does: `counted` = (cells visited, triangles tested, mailbox
 // repeats not included); without, the counts are 0 and fold away.
 //
@@ -40,6 +39,15 @@
 // membership counts), and the walk reports whether it ended by itself: false
 // means the driver cut it short, and the caller finishes the ray elsewhere.
 
+// The grid's uints (cell offsets, then refs): a storage buffer, or by address
+// (scene_buffers.glsl says why).
+#ifdef CANOPY_BY_ADDRESS
+#define GRID_WORD(i) Uints(range.nodes).u[i]
+#else
+layout(std430, set = 0, binding = kTraceBindingNodes) readonly buffer GridData { uint grid_data[]; };
+#define GRID_WORD(i) grid_data[i]
+#endif
+
 // The distance along the ray to each axis' cell plane `plane` (the builder's
 // cell bounds: lo + i * cell_size, hi for the last plane).
 vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, vec3 inv) {
@@ -70,14 +78,13 @@ vec3 grid_plane_t(RayPrep r, ivec3 plane, ivec3 res, vec3 lo, vec3 hi, vec3 cs, 
         }                                                                                               \
     }
 
-bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, out float hit_v, out HitShading hit_shading,
-                out uvec2 counted) {
-    hit_t = kInfinity; hit_id = kNoHit; hit_u = 0.0; hit_v = 0.0; hit_shading = HitShading(vec3(0.0), 0u);
-    counted = uvec2(0u);
+bool traverse(RayPrep r, inout TraceHit hit, inout uvec2 counted) {
     float best = r.tmax;
-    vec3 lo = grid.lo, hi = grid.hi, cs = grid.cell_size, inv_cell = grid.inv_cell;
-    ivec3 res = ivec3(grid.res_x, grid.res_y, grid.res_z);
-    uint ref_base = grid.cell_count + 1u;
+    // GpuGridHeader's four words (grid_layout.h).
+    vec3 lo = uintBitsToFloat(header.w[0].xyz), hi = uintBitsToFloat(header.w[1].xyz);
+    vec3 cs = uintBitsToFloat(header.w[2].xyz), inv_cell = uintBitsToFloat(header.w[3].xyz);
+    ivec3 res = ivec3(header.w[0].w, header.w[1].w, header.w[2].w);
+    uint ref_base = header.w[3].w + 1u;
 
     // Clip to the grid box. An axis the ray does not move along (|dir| at most
     // 1e-20 of its largest component) bounds nothing if the origin lies in its
@@ -154,14 +161,7 @@ bool trace_grid(RayPrep r, out float hit_t, out uint hit_id, out float hit_u, ou
                 mail_b = uvec4(mail_a.w, mail_b.xyz);
                 mail_a = uvec4(id, mail_a.xyz);
                 if (kCountWork) ++counted.y;
-                float t, u, v;
-                uint scene_id;
-                HitShading hs;
-                if (intersect_slot(r, id, best, t, u, v, scene_id, hs)) {
-                    best = t;
-                    hit_t = t; hit_id = scene_id; hit_u = u; hit_v = v; hit_shading = hs;
-                    if (kAnyHit) return true;
-                }
+                if (test_slot(r, id, best, hit) && kAnyHit) return true;
             }
         }
         // A cell cut short by llvmpipe's loop limit: the walk is unfinished,

@@ -161,4 +161,15 @@ inline bool intersect_triangle(const RayPrep& r, const glm::vec3& v0, const glm:
                         : intersect_triangle_mt(r, v0, v1, v2, tmax, t_out, u_out, v_out);
 }
 
+// The body of every structure's leaf loop, the twin of test_slot in
+// shaders/trace_head.glsl: tests `tri` within the best hit so far, and a hit
+// becomes the best. The caller stops at it for an any-hit query.
+inline bool test_triangle(const RayPrep& r, const gl::GpuTriangle& tri, float& best, Hit& hit) {
+    float t, u, v;
+    if (!intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) return false;
+    best = t;
+    hit = Hit{t, tri.id, u, v};
+    return true;
+}
+
 }  // namespace canopy

@@ -4,9 +4,6 @@
 #include <optional>
 #include <string>
 
-#include "accel/bvh/bvh.h"
-#include "accel/bvh/flat_bvh.h"
-#include "accel/grid/grid_builder.h"
 
 namespace canopy {
 
@@ -22,16 +19,5 @@ struct StructureStats {
     std::optional<double> sah_cost;  // BVHs only
     size_t zero_area = 0;        // zero-area triangles left out of the structure (build_structure)
 };
-
-// SAH cost of a binary BVH: (C_trav * sum of interior areas + C_tri * sum of
-// leaf area * triangles) / root area; with C_trav = C_tri = 1 by default.
-double sah_cost(const Bvh& bvh, double traversal_cost = 1.0, double triangle_cost = 1.0);
-
-// A BVH's figures read from its GPU layout, which holds the whole tree (so a
-// builder that emits that layout directly needs no canonical tree for them):
-// nodes and leaves of the binary tree, depth, references, bytes, SAH cost.
-StructureStats bvh_stats(const std::string& name, const FlatBvh& flat, double build_ms, double traversal_cost = 1.0,
-                         double triangle_cost = 1.0);
-StructureStats grid_stats(const std::string& name, const FlatGrid& flat, double build_ms);
 
 }  // namespace canopy

@@ -1,7 +1,5 @@
 #include "accel/structure.h"
 
-#include <algorithm>
-#include <cctype>
 #include <chrono>
 #include <functional>
 #include <stdexcept>
@@ -33,27 +31,8 @@ bool zero_area(const Triangle& t) {
 
 }  // namespace
 
-const char* accel_name(Accel a) {
-    switch (a) {
-        case Accel::Sah: return "sah";
-        case Accel::Lbvh: return "lbvh";
-        case Accel::Grid: return "grid";
-        case Accel::Embree: return "embree";
-    }
-    return "?";
-}
-
-Accel parse_accel(const std::string& name) {
-    std::string n = name;
-    std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return std::tolower(c); });
-    for (Accel a : {Accel::Sah, Accel::Lbvh, Accel::Grid, Accel::Embree})
-        if (n == accel_name(a)) return a;
-    throw std::invalid_argument("unknown structure '" + name + "' (sah, lbvh, grid or embree)");
-}
-
-Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOptions& options) {
+Structure build_structure(const TriangleSoup& input, const StructureType& type, const Params& params) {
     Structure s;
-    s.accel = accel;
     const auto start = std::chrono::steady_clock::now();
     // Zero-area triangles are left out (see zero_area); the rest keep their
     // ids. A soup of nothing else is built as it is.
@@ -81,43 +60,25 @@ Structure build_structure(const TriangleSoup& input, Accel accel, const BuildOpt
             for (uint32_t i : ids) kept.material.push_back(input.material[i]);
     }
     const TriangleSoup& soup = filtered ? kept : input;
-    auto restore_ids = [&](auto& triangles) {
-        if (filtered)
-            for (gl::GpuTriangle& t : triangles) t.id = ids[t.id];
-    };
-    switch (accel) {
-        case Accel::Sah:
-        case Accel::Lbvh: {
-            FlatBvh flat;
-            if (accel == Accel::Sah) {
-                flat = flatten_child_bounds(SahBuilder::build(soup, options.sah), soup);
-            } else {
-                flat = LbvhBuilder::build_flat(soup, options.lbvh);  // no canonical tree in between
-            }
-            restore_ids(flat.triangles);
-            const double ms = ms_between(start, std::chrono::steady_clock::now());
-            s.stats = bvh_stats(accel_name(accel), flat, ms);
-            s.flat = std::move(flat);
-            break;
-        }
-        case Accel::Grid: {
-            FlatGrid flat = flatten_grid(GridBuilder::build(soup, options.grid), soup);
-            restore_ids(flat.triangles);
-            const double ms = ms_between(start, std::chrono::steady_clock::now());
-            s.stats = grid_stats("grid", flat, ms);
-            s.flat = std::move(flat);
-            break;
-        }
-        case Accel::Embree:
-            throw std::invalid_argument("build_structure: Embree builds its own structure (use EmbreeTracer)");
-    }
+    s = type.build(soup, params);
+    s.type = &type;
+    // Just built, so not shared yet: the ids go back to the input's.
+    if (filtered)
+        for (const gl::GpuTriangle& t : s.gpu.triangles) const_cast<gl::GpuTriangle&>(t).id = ids[t.id];
+    const double ms = ms_between(start, std::chrono::steady_clock::now());
+    s.stats = type.stats(s, params);
+    s.stats.name = type.name;
+    s.stats.build_ms = ms;
     s.stats.zero_area = filtered ? input.size() - ids.size() : 0;
     return s;
 }
 
+Structure build_structure(const TriangleSoup& soup, const std::string& name, const Params& params) {
+    return build_structure(soup, structure_type(name), params);
+}
+
 Hit trace_cpu(const Structure& s, const Ray& ray, Query query, TraversalCounts* counts, const Accuracy& accuracy) {
-    if (const FlatBvh* b = s.bvh()) return trace_cpu(*b, ray, query, counts, accuracy);
-    return trace_cpu(*s.grid(), ray, query, counts, accuracy);
+    return s.type->trace_cpu(s, ray, query, counts, accuracy);
 }
 
 }  // namespace canopy

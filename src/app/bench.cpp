@@ -25,6 +25,13 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// Every structure's name, comma-separated: the default --accel list.
+std::string join_names() {
+    std::string s;
+    for (const std::string& n : structure_names()) s += (s.empty() ? "" : ",") + n;
+    return s;
+}
+
 std::vector<std::string> split_list(const std::string& s) {
     std::vector<std::string> out;
     std::stringstream in(s);
@@ -173,7 +180,7 @@ void run_one_wave(gpu::Context& ctx, const std::string& device, const std::vecto
 void add_bench_command(CLI::App& app) {
     struct Args {
         std::vector<std::string> scenes;
-        std::string accels = "sah,lbvh,grid", rays = "primary,shadow,reflection,random";
+        std::string accels = join_names(), rays = "primary,shadow,reflection,random";
         std::string json, markdown, plot;
         bool quick = false, sweep = false, one_wave = false;
         int repeat = 0, width = 0, height = 0;
@@ -186,7 +193,7 @@ void add_bench_command(CLI::App& app) {
         "bench", "Rays per second per structure and ray kind, beside Embree on the same rays (GPU timestamps)");
     cmd->add_option("scene", args->scenes,
                     "glTF files, or 'builtin'; default: the models in ../shared/scenes, else the built-in scene");
-    cmd->add_option("--accel", args->accels, "Comma-separated structures of ours: sah, lbvh, grid")->capture_default_str();
+    cmd->add_option("--accel", args->accels, "Comma-separated structures of ours: " + structure_list("and"))->capture_default_str();
     cmd->add_option("--rays", args->rays, "Comma-separated ray kinds: primary, shadow, reflection, random")
         ->capture_default_str();
     cmd->add_option("--json", args->json, "Write the results as JSON to this file");
@@ -220,10 +227,10 @@ void add_bench_command(CLI::App& app) {
         o.accuracy = args->accuracy.accuracy();
         o.accels.clear();
         for (const std::string& a : split_list(args->accels)) {
-            const Accel accel = parse_accel(a);
-            if (accel == Accel::Embree)
-                throw InputError("--accel embree: Embree is measured in every run; list only sah, lbvh, grid");
-            o.accels.push_back(accel);
+            const Backend b = parse_backend(a);
+            if (b.is_embree())
+                throw InputError("--accel embree: Embree is measured in every run; list only " + structure_list());
+            o.accels.push_back(b.structure);
         }
         o.kinds.clear();
         for (const std::string& k : split_list(args->rays)) o.kinds.push_back(parse_ray_kind(k));

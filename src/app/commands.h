@@ -2,10 +2,15 @@
 // the library; no algorithm lives in app/.
 #pragma once
 
+#include <map>
+#include <string>
+#include <vector>
+
 #include <CLI/CLI.hpp>
 
 #include "accel/accuracy.h"
 #include "accel/structure.h"
+#include "trace/backend.h"
 #include "gpu/context.h"
 #include "scene/scene.h"
 #include "util/json.h"
@@ -20,17 +25,15 @@ struct GpuOptions {
     gpu::ContextOptions context() const { return {device, validate}; }
 };
 
-// Which structure traces the rays, and the builders' knobs.
+// Which structure traces the rays, and every registered structure's knobs
+// (accel/registry.h), each an option with its default, range and help.
 struct StructureOptions {
-    std::string accel = "sah";
-    float grid_density = GridBuilder::Config{}.density;
-    int leaf_size = SahBuilder::Config{}.max_leaf_size;
-    int lbvh_sah_top = LbvhBuilder::Config{}.sah_top_cluster;
-    float traversal_cost = SahBuilder::Config{}.traversal_cost;
-    // Without `with_accel` only the builders' knobs (the command has its own --accel list).
+    std::string accel = default_structure().name;
+    std::map<std::string, double> knobs;  // by option name, as given (the defaults otherwise)
+    // Without `with_accel` only the knobs (the command has its own --accel list).
     void add_to(CLI::App& cmd, bool with_accel = true);
-    Accel accel_enum() const { return parse_accel(accel); }
-    BuildOptions build() const;
+    Backend backend() const { return parse_backend(accel); }
+    Params build() const;
 };
 
 // The accuracy knobs (accel/accuracy.h): a preset, then each knob given.
@@ -43,6 +46,8 @@ struct AccuracyOptions {
     Accuracy accuracy() const;
 };
 
+// "--accel" choices for a help text: "sah (binned SAH BVH ...), ..., embree (...)".
+std::string accel_help();
 // Fails the command (exit 4) when the validation layer reported anything.
 int finish(const gpu::Context& ctx);
 
@@ -56,5 +61,6 @@ void add_stats_command(CLI::App& app);
 void add_bench_command(CLI::App& app);
 void add_verify_command(CLI::App& app);
 void add_view_command(CLI::App& app);
+void add_structures_command(CLI::App& app);
 
 }  // namespace canopy::app

@@ -1,6 +1,7 @@
 // canopy: a ray tracer on Vulkan compute that compares spatial structures
 // against Embree. Exit codes: 0 success, 2 bad input or usage, 3 GPU failure,
 // 4 validation messages under --validate, 5 a bench kernel's hits differ from Embree's, 6 a verify case failed.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -25,41 +26,38 @@ void GpuOptions::add_to(CLI::App& cmd) {
                  "Also enabled by CANOPY_VALIDATION=1");
 }
 
-void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
-    if (with_accel)
-        cmd.add_option("--accel", accel,
-                       "Structure that traces the rays: sah (binned SAH BVH), lbvh (Karras LBVH), grid (uniform grid), "
-                       "embree (Embree 3 on the CPU, same rays)")
-            ->transform(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
-            ->capture_default_str();
-    cmd.add_option("--grid-density", grid_density,
-                   "Grid cells along the longest axis = density * N^(1/3) for N triangles")
-        ->check(CLI::Range(0.01f, 100.0f))
-        ->capture_default_str();
-    cmd.add_option("--leaf-size", leaf_size, "Most triangles in a BVH leaf (sah, lbvh)")
-        ->check(CLI::Range(1, 32))
-        ->capture_default_str();
-    cmd.add_option("--traversal-cost", traversal_cost,
-                   "C_trav of the BVH builders' SAH, relative to one triangle test: their split and leaf-collapse "
-                   "decisions (sah, lbvh); the reported SAH cost still counts both as 1")
-        ->check(CLI::Range(0.1f, 10.0f))
-        ->capture_default_str();
-    cmd.add_option("--lbvh-sah-top", lbvh_sah_top,
-                   "LBVH: rebuild the levels above the Morton subtrees of at most N triangles by binned SAH over "
-                   "their boxes (HLBVH-style; 0: off)")
-        ->check(CLI::Range(0, 1 << 20))
-        ->capture_default_str();
+std::string accel_help() {
+    std::string help = "Structure that traces the rays: ";
+    for (const StructureType* t : structures()) help += t->name + " (" + t->summary + "), ";
+    return help + kEmbreeName + " (Embree 3 on the CPU, same rays; the reference, not a structure)";
 }
 
-BuildOptions StructureOptions::build() const {
-    BuildOptions b;
-    b.grid.density = grid_density;
-    b.sah.max_leaf_size = leaf_size;
-    b.lbvh.max_leaf_size = leaf_size;
-    b.lbvh.sah_top_cluster = lbvh_sah_top;
-    b.sah.traversal_cost = traversal_cost;
-    b.lbvh.traversal_cost = traversal_cost;
-    return b;
+void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
+    if (with_accel) {
+        std::vector<std::string> choices = structure_names();
+        choices.push_back(kEmbreeName);
+        cmd.add_option("--accel", accel, accel_help())
+            ->transform(CLI::IsMember(choices, CLI::ignore_case))
+            ->capture_default_str();
+    }
+    for (const Knob& k : registered_knobs()) {
+        double& value = knobs[k.name] = k.value;
+        CLI::Option* o = cmd.add_option(k.name, value, k.help)->check(CLI::Range(k.min, k.max))->capture_default_str();
+        if (k.integer)
+            o->check(CLI::Validator(
+                [](std::string& text) {
+                    double v = 0.0;
+                    return CLI::detail::lexical_cast(text, v) && v == std::floor(v) ? std::string()
+                                                                                   : text + " is not an integer";
+                },
+                "INT"));
+    }
+}
+
+Params StructureOptions::build() const {
+    Params p;
+    for (const auto& [name, value] : knobs) p.set(name, value);
+    return p;
 }
 
 void AccuracyOptions::add_to(CLI::App& cmd, bool secondary) {
@@ -97,7 +95,7 @@ int finish(const gpu::Context& ctx) {
 }  // namespace canopy::app
 
 int main(int argc, char** argv) {
-    CLI::App app{"canopy: SAH BVH, LBVH and uniform grid traced in Vulkan compute shaders, checked against Embree"};
+    CLI::App app{"canopy: spatial structures (canopy structures lists them) traced in Vulkan compute shaders, checked against Embree"};
     app.require_subcommand(1);
     app.set_version_flag("--version", "canopy 0.1");
     canopy::app::add_render_command(app);
@@ -106,6 +104,7 @@ int main(int argc, char** argv) {
     canopy::app::add_bench_command(app);
     canopy::app::add_verify_command(app);
     canopy::app::add_view_command(app);
+    canopy::app::add_structures_command(app);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

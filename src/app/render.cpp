@@ -45,7 +45,7 @@ private:
 std::string to_json(const std::string& scene, const RenderOptions& o, const RenderStats& st) {
     std::ostringstream j;
     j.precision(9);
-    j << "{\"scene\": " << json_string(scene) << ", \"accel\": " << json_string(accel_name(o.accel))
+    j << "{\"scene\": " << json_string(scene) << ", \"accel\": " << json_string(o.backend.name())
       << ", \"width\": " << o.width << ", \"height\": " << o.height
       << ", \"accuracy\": {\"triangle\": " << json_string(triangle_test_name(o.accuracy.triangle))
       << ", \"box\": " << json_string(box_test_name(o.accuracy.box))
@@ -166,7 +166,7 @@ void add_render_command(CLI::App& app) {
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         RenderOptions& ro = args->render;
-        ro.accel = args->structure.accel_enum();
+        ro.backend = args->structure.backend();
         ro.accuracy = args->accuracy.accuracy();
         ro.build = args->structure.build();
         ro.effects.shadows = !args->no_shadows;
@@ -191,8 +191,9 @@ void add_render_command(CLI::App& app) {
             image = render(ctx, scene, ro, &st);
         }
         write_png(args->out, image);
-        const char* accel = accel_name(ro.accel);
-        const char* clock = st.gpu_timed ? "GPU timestamps" : ro.accel == Accel::Embree ? "CPU wall clock, all cores" : "host clock";
+        const std::string accel_text = ro.backend.name();
+        const char* accel = accel_text.c_str();
+        const char* clock = st.gpu_timed ? "GPU timestamps" : ro.backend.is_embree() ? "CPU wall clock, all cores" : "host clock";
         std::printf("effects: %s\n", st.effects.describe().c_str());
         std::printf("accuracy: %s\n", ro.accuracy.name().c_str());
         std::printf("kernels:");

@@ -64,8 +64,8 @@ void add_stats_command(CLI::App& app) {
     args->structure.add_to(*cmd);
     accel = cmd->get_option("--accel");
     accel->default_str("all");
-    accel->description("Only this structure (sah, lbvh, grid) beside Embree's rows; embree: only Embree's rows. "
-                       "Default: all");
+    accel->description("Only this structure (" + structure_list() + ") beside Embree's rows; " + kEmbreeName +
+                       ": only Embree's rows. Default: all");
     cmd->add_option("--json", args->json, "Also write the table as JSON to this file");
     cmd->add_option("--repeat", args->repeat, "Builds per structure; the fastest is reported")
         ->check(CLI::Range(1, 100))
@@ -74,18 +74,18 @@ void add_stats_command(CLI::App& app) {
         if (!args->json.empty()) check_output_path(args->json, "JSON");
         const Scene scene = load_scene_and_warn(args->scene);
         const TriangleSoup& soup = scene.soup;
-        const BuildOptions options = args->structure.build();
-        std::vector<Accel> ours{Accel::Sah, Accel::Lbvh, Accel::Grid};
+        const Params options = args->structure.build();
+        std::vector<const StructureType*> ours = structures();
         if (accel->count() > 0) {
-            const Accel a = args->structure.accel_enum();
-            ours = a == Accel::Embree ? std::vector<Accel>{} : std::vector<Accel>{a};
+            const Backend b = args->structure.backend();
+            ours = b.is_embree() ? std::vector<const StructureType*>{} : std::vector<const StructureType*>{b.structure};
         }
         std::vector<std::function<StructureStats()>> builds;
-        for (Accel a : ours) builds.push_back([&, a] { return build_structure(soup, a, options).stats; });
+        for (const StructureType* t : ours) builds.push_back([&, t] { return build_structure(soup, *t, options).stats; });
         for (auto [q, name] : {std::pair{RTC_BUILD_QUALITY_LOW, "embree-low"}, std::pair{RTC_BUILD_QUALITY_MEDIUM, "embree-medium"},
                                std::pair{RTC_BUILD_QUALITY_HIGH, "embree-high"}})
             builds.push_back([&, q, name] { return embree_scene_stats(soup, q, name); });
-        builds.push_back([&] { return embree_bvh2_stats(soup, RTC_BUILD_QUALITY_MEDIUM, options.sah.max_leaf_size); });
+        builds.push_back([&] { return embree_bvh2_stats(soup, RTC_BUILD_QUALITY_MEDIUM, options.integer("--leaf-size")); });
         const std::vector<StructureStats> rows = best_of_interleaved(args->repeat, builds);
         const StructureStats* medium = nullptr;
         const StructureStats* bvh2 = nullptr;

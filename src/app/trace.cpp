@@ -43,9 +43,9 @@ void add_trace_command(CLI::App& app) {
     args->accuracy.add_to(*cmd, false);
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
-        const Accel accel = args->structure.accel_enum();
+        const Backend backend = args->structure.backend();
         const Accuracy accuracy = args->accuracy.accuracy();
-        if (args->cpu && accel == Accel::Embree) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
+        if (args->cpu && backend.is_embree()) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
         const Query query = args->any_hit ? Query::Any : Query::Closest;
         check_output_path(args->out, "hit");
         const Scene scene = load_scene_and_warn(args->scene);
@@ -64,17 +64,17 @@ void add_trace_command(CLI::App& app) {
             if (args->repeat > 1) std::fprintf(stderr, "; median of %d, fastest %.2f ms", args->repeat, ms[0]);
             std::fprintf(stderr, ")\n");
         };
-        if (accel == Accel::Embree) {
+        if (backend.is_embree()) {
             EmbreeTracer tracer(scene.soup, RTC_BUILD_QUALITY_MEDIUM, accuracy.embree_robust());
             run(tracer, "all cores");
         } else if (args->cpu) {
-            const Structure structure = build_structure(scene.soup, accel, args->structure.build());
+            const Structure structure = build_structure(scene.soup, *backend.structure, args->structure.build());
             CpuTracer tracer(structure, accuracy);
             run(tracer, "CPU reference, all cores");
         } else {
             gpu::Context ctx(args->gpu.context());
             std::fprintf(stderr, "device: %s\n", ctx.description().c_str());
-            GpuTracer tracer(ctx, scene.soup, accel, args->structure.build(), accuracy);
+            GpuTracer tracer(ctx, scene.soup, *backend.structure, args->structure.build(), accuracy);
             run(tracer, "GPU timestamps");
             if (tracer.finished_on_cpu() > 0)
                 std::fprintf(stderr, "note: %zu rays exceeded the driver's loop budget and were traced by the CPU reference\n",

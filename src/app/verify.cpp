@@ -26,11 +26,18 @@ std::string to_json(const Accuracy& accuracy, const std::vector<verify::SuiteRow
     return j.str();
 }
 
+// Every structure's name, then embree: the default --accel list.
+std::vector<std::string> every_backend() {
+    std::vector<std::string> names;
+    for (const Backend& b : backends()) names.push_back(b.name());
+    return names;
+}
+
 }  // namespace
 
 void add_verify_command(CLI::App& app) {
     struct Args {
-        std::vector<std::string> accels{"lbvh", "sah", "grid", "embree"};
+        std::vector<std::string> accels = every_backend();
         std::vector<std::string> cases;
         std::string backend = "gpu", json;
         size_t rays = verify::Options{}.rays;
@@ -46,10 +53,10 @@ void add_verify_command(CLI::App& app) {
                   "inactive rays, self-intersection, leaks, degenerate triangles, huge extents, grid boundaries) on each "
                   "structure; exit 6 if any case fails");
     cmd->add_option("--accel", args->accels,
-                    "Structures to verify (comma-separated): lbvh, sah, grid; embree adds Embree ROBUST and its default "
-                    "mode as reference rows (shown, not judged)")
+                    "Structures to verify (comma-separated): " + structure_list() + "; " + kEmbreeName +
+                        " adds Embree ROBUST and its default mode as reference rows (shown, not judged)")
         ->delimiter(',')
-        ->check(CLI::IsMember({"sah", "lbvh", "grid", "embree"}, CLI::ignore_case))
+        ->check(CLI::IsMember(every_backend(), CLI::ignore_case))
         ->capture_default_str();
     cmd->add_option("--backend", args->backend,
                     "Trace our structures on the gpu (Vulkan), on the cpu (the kernels' CPU reference), or both")
@@ -82,11 +89,12 @@ void add_verify_command(CLI::App& app) {
         std::vector<verify::TracerFactory*> tracers, references;
         bool embree = false;
         for (const std::string& name : args->accels) {
-            const Accel a = parse_accel(name);
-            if (a == Accel::Embree) {
+            const Backend b = parse_backend(name);
+            if (b.is_embree()) {
                 embree = true;
                 continue;
             }
+            const StructureType& a = *b.structure;
             if (gpu) {
                 if (!ctx) {
                     ctx = std::make_unique<gpu::Context>(args->gpu.context());
@@ -107,7 +115,7 @@ void add_verify_command(CLI::App& app) {
                 owned.push_back(verify::embree_tracers(accuracy, robust));
                 references.push_back(owned.back().get());
             }
-        if (tracers.empty()) throw CLI::ValidationError("--accel", "nothing to verify: name at least one of lbvh, sah, grid");
+        if (tracers.empty()) throw CLI::ValidationError("--accel", "nothing to verify: name at least one of " + structure_list());
         std::printf("accuracy: %s\n", accuracy.name().c_str());
         const verify::HardCase* current = nullptr;
         size_t failed = 0;

@@ -44,7 +44,7 @@ void add_view_command(CLI::App& app) {
     args->gpu.add_to(*cmd);
     cmd->callback([args] {
         ViewOptions& v = args->view;
-        v.accel = args->structure.accel_enum();
+        v.backend = args->structure.backend();
         v.mode = parse_view_mode(args->mode);
         v.render.build = args->structure.build();
         v.render.accuracy = args->accuracy.accuracy();

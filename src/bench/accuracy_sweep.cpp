@@ -88,8 +88,8 @@ AccuracySweep accuracy_sweep(gpu::Context& ctx, const Scene& scene, const SweepO
     }
     auto set_for = [&](const Accuracy& a, size_t k) -> const RaySet& { return sets.at(a.origin)[k]; };
 
-    for (Accel accel : options.bench.accels) {
-        const Structure structure = build_structure(scene.soup, accel, options.bench.build);
+    for (const StructureType* type : options.bench.accels) {
+        const Structure structure = build_structure(scene.soup, *type, options.bench.build);
         std::vector<std::unique_ptr<GpuTracer>> tracers;
         for (const SweepMode& m : modes) tracers.push_back(std::make_unique<GpuTracer>(ctx, structure, m.accuracy));
         for (size_t k = 0; k < kinds.size(); ++k) {
@@ -106,7 +106,7 @@ AccuracySweep accuracy_sweep(gpu::Context& ctx, const Scene& scene, const SweepO
             const Timing fast = summarize(ms[0]);
             for (size_t i = 0; i < modes.size(); ++i) {
                 SweepSpeed s;
-                s.accel = accel_name(accel);
+                s.accel = type->name;
                 s.mode = modes[i].name;
                 s.kind = kinds[k];
                 s.rays = set_for(modes[i].accuracy, k).rays.size();
@@ -120,9 +120,9 @@ AccuracySweep accuracy_sweep(gpu::Context& ctx, const Scene& scene, const SweepO
             }
         }
         for (const SweepMode& m : modes) {
-            auto f = verify::gpu_tracers(ctx, accel, m.accuracy, options.bench.build);
-            out.errors.push_back(count_errors(*f, accel_name(accel), m.name, options.verify_rays));
-            say(std::string(accel_name(accel)) + " " + m.name + ": " + describe(out.errors.back()));
+            auto f = verify::gpu_tracers(ctx, *type, m.accuracy, options.bench.build);
+            out.errors.push_back(count_errors(*f, type->name, m.name, options.verify_rays));
+            say(type->name + " " + m.name + ": " + describe(out.errors.back()));
         }
     }
 

@@ -79,7 +79,7 @@ std::vector<Ray> captured(gpu::Context& ctx, const Scene& scene, const BenchOpti
     RenderOptions o;
     o.width = options.width;
     o.height = options.height;
-    o.accel = Accel::Embree;  // the rays do not depend on who traces them, within the tolerance
+    o.backend = Backend::embree();  // the rays do not depend on who traces them, within the tolerance
     o.accuracy = options.accuracy;
     o.capture = true;
     o.effects.max_depth = max_depth;
@@ -240,14 +240,14 @@ SceneBench bench_scene(gpu::Context& ctx, const Scene& scene, const BenchOptions
 
     // Bit equality with the CPU twin only for the robust tests (validate_hits).
     const bool exact_twin = options.accuracy.watertight() && options.accuracy.robust_box();
-    for (Accel accel : options.accels) {
-        GpuTracer gpu(ctx, scene.soup, accel, options.build, options.accuracy);
+    for (const StructureType* type : options.accels) {
+        GpuTracer gpu(ctx, scene.soup, *type, options.build, options.accuracy);
         const StructureStats& stats = gpu.structure().stats;
         for (size_t s = 0; s < out.sets.size(); ++s) {
             const RaySet& set = out.sets[s];
             BenchRow row;
             row.scene = scene.name;
-            row.accel = accel_name(accel);
+            row.accel = type->name;
             row.kind = set.kind;
             row.rays = set.rays.size();
             row.build_ms = stats.build_ms;

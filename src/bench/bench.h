@@ -43,14 +43,14 @@ RayKind parse_ray_kind(const std::string& name);  // throws InputError
 constexpr int kReflectionDepth = 3;
 
 struct BenchOptions {
-    std::vector<Accel> accels{Accel::Sah, Accel::Lbvh, Accel::Grid};
+    std::vector<const StructureType*> accels = structures();
     std::vector<RayKind> kinds{RayKind::Primary, RayKind::Shadow, RayKind::Reflection, RayKind::Random};
     int width = 800, height = 600;   // the renders (primary rays: width * height)
     size_t random_rays = size_t(1) << 18;
     int repeats = 5;
     size_t count_sample = 20000;     // rays per set whose nodes and triangles are counted on the CPU
     bool sorted = true;              // also trace secondary and random rays in Morton order
-    BuildOptions build;
+    Params build;
     // Our kernels' box and triangle tests, and the renders' secondary-ray
     // origins (so the shadow and reflection sets are what that mode spawns).
     Accuracy accuracy;

@@ -18,16 +18,16 @@ std::vector<OneWaveRow> one_wave_bench(gpu::Context& ctx, const Scene& scene, co
         return rows;
     }
     const Camera camera = render_camera(scene);
-    for (Accel accel : options.accels) {
+    for (const StructureType* type : options.accels) {
         RenderOptions fused, wavefront;
-        fused.accel = wavefront.accel = accel;
+        fused.backend = wavefront.backend = Backend{type};
         fused.build = wavefront.build = options.build;
         fused.accuracy = wavefront.accuracy = options.accuracy;
         wavefront.shade_in_trace = false;
         Renderer a(ctx, scene, fused), b(ctx, scene, wavefront);
         OneWaveRow row;
         row.scene = scene.name;
-        row.accel = accel_name(accel);
+        row.accel = type->name;
         row.triangles = scene.soup.size();
         row.pixels = size_t(options.width) * size_t(options.height);
         {  // untimed: the first frames, and the pixel comparison

@@ -89,11 +89,11 @@ ShadeInputs shade_inputs(const Scene& scene) {
 class WaveTracer {
 public:
     WaveTracer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) : ctx_(ctx), time_(ctx) {
-        if (options.accel == Accel::Embree) {
+        if (options.backend.is_embree()) {
             embree_ = std::make_unique<EmbreeTracer>(scene.soup, RTC_BUILD_QUALITY_MEDIUM, options.accuracy.embree_robust());
             build_ms_ = embree_->build_ms();
         } else {
-            gpu_ = std::make_unique<GpuTracer>(ctx, scene.soup, options.accel, options.build, options.accuracy);
+            gpu_ = std::make_unique<GpuTracer>(ctx, scene.soup, *options.backend.structure, options.build, options.accuracy);
             build_ms_ = gpu_->build_ms();
         }
     }
@@ -183,7 +183,8 @@ struct WaveBuffers {
 
 bool sorts_reflections(const RenderOptions& options) {
     return options.reflection_order == ReflectionOrder::Sorted ||
-           (options.reflection_order == ReflectionOrder::Auto && options.accel == Accel::Grid);
+           (options.reflection_order == ReflectionOrder::Auto && !options.backend.is_embree() &&
+            options.backend.structure->traits.sorted_reflections);
 }
 
 const char* reflection_order_name(ReflectionOrder order) {
@@ -288,7 +289,7 @@ struct Renderer::Impl {
 
     static const Scene& checked(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) {
         // Before the build: the triangles alone must fit in device memory.
-        check_triangles_fit(ctx, scene.soup.size(), options.accel != Accel::Embree, true);
+        check_triangles_fit(ctx, scene.soup.size(), !options.backend.is_embree(), true);
         return scene;
     }
 

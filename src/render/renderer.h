@@ -15,6 +15,7 @@
 #include "accel/accuracy.h"
 #include "accel/ray.h"
 #include "accel/structure.h"
+#include "trace/backend.h"
 #include "gpu/context.h"
 #include "render/effects.h"
 #include "render/image_io.h"
@@ -43,8 +44,8 @@ enum class ReflectionOrder { Auto, Sorted, AsShaded };
 struct RenderOptions {
     int width = 800;
     int height = 600;
-    Accel accel = Accel::Sah;  // Embree: traced on the CPU, shaded by the same kernels
-    BuildOptions build;
+    Backend backend;  // Embree: traced on the CPU, shaded by the same kernels
+    Params build;     // the structures' knobs
     EffectOptions effects;
     // The trace kernels' box and triangle tests and the shade kernel's
     // secondary-ray origins (Embree: ROBUST or not, accel/accuracy.h).

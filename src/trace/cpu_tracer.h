@@ -13,7 +13,7 @@ public:
         : structure_(structure), accuracy_(accuracy) {
         build_ms_ = structure.stats.build_ms;
     }
-    std::string name() const override { return std::string("cpu-") + accel_name(structure_.accel); }
+    std::string name() const override { return "cpu-" + structure_.name(); }
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
 private:

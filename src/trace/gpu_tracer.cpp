@@ -27,16 +27,16 @@ namespace {
 
 // The structure, built only once the device is known to have room for the
 // triangles (the build of a scene that cannot fit would be wasted time).
-Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options) {
+Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, const StructureType& type, const Params& params) {
     check_triangles_fit(ctx, soup.size(), true, false);
-    return build_structure(soup, accel, options);
+    return build_structure(soup, type, params);
 }
 
 }  // namespace
 
-GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options,
+GpuTracer::GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, const StructureType& type, const Params& params,
                      const Accuracy& accuracy)
-    : GpuTracer(ctx, build_if_it_fits(ctx, soup, accel, options), accuracy) {}
+    : GpuTracer(ctx, build_if_it_fits(ctx, soup, type, params), accuracy) {}
 
 GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& accuracy)
     : ctx_(ctx), structure_(std::move(structure)), accuracy_(accuracy) {
@@ -46,47 +46,36 @@ GpuTracer::GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& acc
     no_work_ = std::make_unique<gpu::Buffer>(ctx, sizeof(gl::CameraParams), "the trace kernels' unused work buffer");
     no_texels_ = std::make_unique<gpu::Buffer>(ctx, 16, "the trace kernels' unused material buffer",
                                                gpu::Buffer::Access::Texels);
-    const FlatBvh* bvh = structure_.bvh();
-    const FlatGrid* grid = structure_.grid();
-    const size_t grid_data_bytes = grid ? grid->data.size() * sizeof(uint32_t) : 0;
-    const size_t node_bytes = bvh ? bvh->nodes.size() * sizeof(gl::GpuBvhNode) : grid_data_bytes;
-    const size_t triangle_bytes = (bvh ? bvh->triangles.size() : grid->triangles.size()) * sizeof(gl::GpuTriangle);
+    const GpuView& view = structure_.gpu;
+    const size_t data_bytes = view.data.size();
+    const size_t triangle_bytes = view.triangles.size_bytes();
     // Descriptors where the device's limits hold the buffers, by address
-    // otherwise (shaders/scene_buffers.glsl): BVH nodes and triangles as texel
-    // buffers, the grid's data (single words) as a storage buffer.
-    by_address_ = (bvh ? !ctx.texels_hold(node_bytes) : ctx.by_address(node_bytes)) || !ctx.texels_hold(triangle_bytes);
-    if (bvh) {  // the packed stack where every reference fits it (layout.h)
-        const size_t index_limit = size_t(1) << (32 - gl::kPackedCountBits);
-        uint32_t max_count = 0;
-        for (const gl::GpuBvhNode& n : bvh->nodes) max_count = std::max({max_count, n.left_count, n.right_count});
-        packed_stack_ = bvh->nodes.size() < index_limit && bvh->triangles.size() < index_limit &&
-                        max_count < (1u << gl::kPackedCountBits);
-    }
+    // otherwise (shaders/scene_buffers.glsl): 16-byte words and the triangles
+    // as texel buffers, single words as a storage buffer.
+    by_address_ = (view.texels ? !ctx.texels_hold(data_bytes) : ctx.by_address(data_bytes)) || !ctx.texels_hold(triangle_bytes);
     using Access = gpu::Buffer::Access;
-    const Access node_access = by_address_ ? Access::Address : bvh ? Access::Texels : Access::Descriptor;
+    const Access data_access = by_address_ ? Access::Address : view.texels ? Access::Texels : Access::Descriptor;
     const Access triangle_access = by_address_ ? Access::Address : Access::Texels;
-    nodes_ = std::make_unique<gpu::Buffer>(ctx, node_bytes, bvh ? "the BVH node buffer" : "the grid buffer", node_access);
+    nodes_ = std::make_unique<gpu::Buffer>(ctx, data_bytes, ("the " + structure_.name() + " structure's buffer").c_str(), data_access);
     triangles_ = std::make_unique<gpu::Buffer>(ctx, triangle_bytes, "the triangle buffer", triangle_access);
-    if (bvh) {
-        nodes_->upload(bvh->nodes);
-        triangles_->upload(bvh->triangles);
-    } else {
-        nodes_->upload(grid->data.data(), grid_data_bytes);
-        triangles_->upload(grid->triangles);
-    }
+    nodes_->upload(view.data.data(), data_bytes);
+    triangles_->upload(view.triangles.data(), triangle_bytes);
 }
 
 void GpuTracer::set_speculative(bool on) {
     if (on == speculate_) return;
     speculate_ = on;
-    for (auto& by_query : pipelines_)
-        for (auto& by_still : by_query)
-            for (auto& by_order : by_still)
-                for (auto& p : by_order) p.reset();
+    pipelines_.clear();
+}
+
+bool GpuTracer::packed_stack() const {
+    for (const auto& [id, value] : structure_.gpu.spec)
+        if (id == gl::kSpecPackedStack) return value != 0;
+    return false;
 }
 
 std::string GpuTracer::kernel_name() const {
-    return std::string(structure_.bvh() ? "trace_bvh" : "trace_grid") + (accuracy_.watertight() ? "" : "_contracted") +
+    return "trace_" + structure_.type->family + (accuracy_.watertight() ? "" : "_contracted") +
            (by_address_ ? "_by_address" : "");
 }
 
@@ -94,66 +83,66 @@ bool GpuTracer::speculates(Query query, Variant variant) const {
     return speculative() && variant != Variant::Counting && query == Query::Any;
 }
 
+bool GpuTracer::has_pipeline(Query query, bool counting) const {
+    const Variant variant = counting ? Variant::Counting : Variant::Plain;
+    for (const auto& [key, p] : pipelines_)
+        if (key.variant == variant && key.query == query) return true;
+    return false;
+}
+
 std::vector<std::string> GpuTracer::pipelines(bool with_kernel) const {
     static const char* const kVariants[4] = {"", " counting", " shade_hits", " camera-rays"};
     std::vector<std::string> names;
-    for (int v = 0; v < 4; ++v)
-        for (int q = 0; q < 2; ++q)
-            for (int still = 0; still < 2; ++still)
-                for (int ordered = 0; ordered < 2; ++ordered) {
-                    if (!pipelines_[v][q][still][ordered]) continue;
-                    const std::string kernel =
-                        kernel_name() + (speculates(q ? Query::Any : Query::Closest, Variant(v)) ? "_speculative " : " ");
-                    names.push_back((with_kernel ? kernel : "") + (q ? "any-hit" : "closest-hit") + kVariants[v] +
-                                    (still ? " still-rays" : "") + (ordered ? " ordered" : ""));
-                }
+    for (const auto& [key, p] : pipelines_) {
+        const bool any = key.query == Query::Any;
+        const std::string kernel = kernel_name() + (speculates(key.query, key.variant) ? "_speculative " : " ");
+        names.push_back((with_kernel ? kernel : "") + (any ? "any-hit" : "closest-hit") + kVariants[int(key.variant)] +
+                        (key.still_rays ? " still-rays" : "") + (key.ordered ? " ordered" : ""));
+    }
     return names;
 }
 
-gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool still_rays, bool ordered) {
-    // The grid's walk has no code for such rays to leave out: one variant.
-    if (!structure_.bvh()) still_rays = true;
-    std::unique_ptr<gpu::ComputePipeline>& p =
-        pipelines_[int(variant)][query == Query::Any ? 1 : 0][still_rays ? 1 : 0][ordered ? 1 : 0];
+GpuTracer::PipelineKey GpuTracer::pipeline_key(Variant variant, Query query, bool still_rays, bool ordered) const {
+    const bool camera = variant == Variant::Shading || variant == Variant::Camera;
+    if (variant == Variant::Shading && query != Query::Closest)
+        throw std::logic_error("GpuTracer: the shading kernel traces closest hits and counts no work");
+    if (camera && (ordered || query != Query::Closest))
+        throw std::logic_error("GpuTracer: a kernel making its rays traces closest hits, in order, uncounted");
+    // The kernels that make their rays have no code for still ones (they
+    // leave them to the host); a walk with no such code to leave out has
+    // the one variant.
+    if (camera) still_rays = false;
+    if (!structure_.type->traits.still_ray_code) still_rays = true;
+    return PipelineKey{variant, query, still_rays, ordered};
+}
+
+gpu::ComputePipeline& GpuTracer::pipeline(const PipelineKey& key) {
+    std::unique_ptr<gpu::ComputePipeline>& p = pipelines_[key];
     if (!p) {
-        const bool counting = variant == Variant::Counting, shading = variant == Variant::Shading;
-        const bool camera = shading || variant == Variant::Camera;
-        std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, query == Query::Any ? 1u : 0u}};
+        const bool counting = key.variant == Variant::Counting, shading = key.variant == Variant::Shading;
+        const bool camera = shading || key.variant == Variant::Camera;
+        std::vector<gpu::SpecConstant> spec{{gl::kSpecAnyHit, key.query == Query::Any ? 1u : 0u}};
         spec.push_back({gl::kSpecCountWork, counting ? 1u : 0u});
         spec.push_back({gl::kSpecShadeHits, shading ? 1u : 0u});
-        spec.push_back({gl::kSpecStillRays, still_rays ? 1u : 0u});
-        spec.push_back({gl::kSpecRayOrder, ordered ? 1u : 0u});
+        spec.push_back({gl::kSpecStillRays, key.still_rays ? 1u : 0u});
+        spec.push_back({gl::kSpecRayOrder, key.ordered ? 1u : 0u});
         spec.push_back({gl::kSpecCameraRays, camera ? 1u : 0u});
-        // Packed wherever it fits: measured on lavapipe (dragon, fastest of 8
-        // alternating runs) -7% primary, -8% random, -6% LBVH primary; any-hit
-        // shadow rays +3-4% while storage-buffer loads were the cost, -3% (4
-        // alternating runs, medians) since the scene is read as texels.
-        if (structure_.bvh()) spec.push_back({gl::kSpecPackedStack, packed_stack_ ? 1u : 0u});
+        for (const auto& [id, value] : structure_.gpu.spec) spec.push_back({id, value});
         spec.push_back({gl::kSpecTriangleTest, uint32_t(accuracy_.triangle)});
         spec.push_back({gl::kSpecBoxTest, uint32_t(accuracy_.box)});
         // The watertight test needs `precise` arithmetic; Moller-Trumbore runs
-        // as a compiler likes it (contracted).
-        using Kernel = std::span<const uint32_t> (*)();
-        static constexpr Kernel kGrid[2][2] = {  // [contracted][by address]
-            {shaders::trace_grid, shaders::trace_grid_by_address},
-            {shaders::trace_grid_contracted, shaders::trace_grid_contracted_by_address}};
-        static constexpr Kernel kBvh[2][2][2] = {  // [speculative][contracted][by address]
-            {{shaders::trace_bvh, shaders::trace_bvh_by_address},
-             {shaders::trace_bvh_contracted, shaders::trace_bvh_contracted_by_address}},
-            {{shaders::trace_bvh_speculative, shaders::trace_bvh_by_address_speculative},
-             {shaders::trace_bvh_contracted_speculative, shaders::trace_bvh_contracted_by_address_speculative}}};
-        const int contracted = accuracy_.watertight() ? 0 : 1, address = by_address_ ? 1 : 0;
+        // as a compiler likes it (contracted): kernel_name() picks which.
         // Speculative any-hit walks where the device votes in compute shaders,
         // except the counting kernel: measured on lavapipe (dragon, SAH)
         // shadow rays +12% (best of 5 alternating runs), +7-8% since they come
-        // in 2x4 pixel blocks (README's tuning table).
-        // Closest-hit walks do not speculate (shaders/traverse_bvh.glsl).
-        const bool speculate = speculates(query, variant);
-        const std::span<const uint32_t> spirv = structure_.bvh() ? kBvh[speculate ? 1 : 0][contracted][address]()
-                                                                 : kGrid[contracted][address]();
+        // in 2x4 pixel blocks (docs/tuning.md).
+        // Closest-hit walks do not speculate (shaders/bvh/traverse_bvh.glsl).
+        const std::span<const uint32_t> spirv =
+            shaders::find(kernel_name() + (speculates(key.query, key.variant) ? "_speculative" : ""));
         // Rays and materials always (tiled to fit, tiny); the scene's buffers
         // unless by address.
-        const uint32_t scene_texels = (structure_.bvh() ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
+        const uint32_t scene_texels =
+            (structure_.gpu.texels ? 1u << gl::kTraceBindingNodes : 0u) | 1u << gl::kTraceBindingTriangles;
         const uint32_t texels = 1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingMaterials |
                                 1u << gl::kTraceBindingOrder | (by_address_ ? 0u : scene_texels);
         p = std::make_unique<gpu::ComputePipeline>(ctx_, spirv, gl::kTraceBindingCount, sizeof(gl::TraceParams), spec,
@@ -161,7 +150,7 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
         // The work buffer is statically used, so it must be bound even where
         // kCountWork folds its one store away: once, to the dummy.
         if (!counting) p->bind(gl::kTraceBindingWork, *no_work_);
-        if (!ordered) p->bind(gl::kTraceBindingOrder, *no_texels_);
+        if (!key.ordered) p->bind(gl::kTraceBindingOrder, *no_texels_);
         if (!shading) {  // and the shading buffers, where kShadeHits folds their use away
             p->bind(gl::kTraceBindingMaterials, *no_texels_);
             p->bind(gl::kTraceBindingImage, *no_work_);
@@ -174,15 +163,12 @@ gpu::ComputePipeline& GpuTracer::pipeline(Query query, Variant variant, bool sti
 void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::Buffer& hits, uint32_t count,
                        Query query, const gpu::Buffer* work, const HitShading* shading, uint32_t image_width,
                        bool still_rays, const gpu::Buffer* order, const gpu::Buffer* camera) {
-    if (shading && (work || query != Query::Closest))
-        throw std::logic_error("GpuTracer::record: the shading kernel traces closest hits and counts no work");
+    if ((shading || camera) && work)
+        throw std::logic_error("GpuTracer::record: the kernels that make or shade their rays count no work");
     if (shading && !(shading->materials && shading->image && camera))
         throw std::logic_error("GpuTracer::record: the shading kernel needs the materials, the image and the camera");
-    if (camera && (work || order || query != Query::Closest))
-        throw std::logic_error("GpuTracer::record: a kernel making its rays traces closest hits, in order, uncounted");
     const Variant variant = shading ? Variant::Shading : work ? Variant::Counting : camera ? Variant::Camera : Variant::Plain;
-    // The kernels that make their rays have no code for still ones (they leave them).
-    gpu::ComputePipeline& kernel = pipeline(query, variant, camera ? false : still_rays, order != nullptr);
+    gpu::ComputePipeline& kernel = pipeline(pipeline_key(variant, query, still_rays, order != nullptr));
     kernel.bind(gl::kTraceBindingRays, rays);
     if (order) kernel.bind(gl::kTraceBindingOrder, *order);
     if (work) kernel.bind(gl::kTraceBindingWork, *work);
@@ -203,7 +189,7 @@ void GpuTracer::record(VkCommandBuffer cmd, const gpu::Buffer& rays, const gpu::
     const uint32_t max_groups = ctx_.properties().limits.maxComputeWorkGroupCount[0];
     const uint32_t per_dispatch = static_cast<uint32_t>(std::min<uint64_t>(uint64_t(max_groups) * gl::kGroupSize, 1u << 30));
     gl::TraceParams params{};
-    if (const FlatGrid* grid = structure_.grid()) params.grid = grid->header;
+    params.header = structure_.gpu.header;
     gl::RangeParams& range = params.range;
     if (by_address_) {
         range.nodes = gl::address(nodes_->address());

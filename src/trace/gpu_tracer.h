@@ -1,8 +1,8 @@
-// Any of our structures traced on the GPU: the child-bounds BVH (SAH or LBVH)
-// by shaders/trace_bvh.comp, the grid by shaders/trace_grid.comp. Both
-// kernels share one interface (layout.h: rays, hits, structure, triangles;
-// RangeParams; the kSpecAnyHit specialisation constant), so this class only
-// picks the SPIR-V and uploads the buffers. The any-hit pipeline is created on
+// Any registered structure traced on the GPU by its family's trace kernel
+// (trace_<family>, shaders/trace_head.glsl). Every family's kernel has one
+// interface (layout.h: rays, hits, structure, triangles; TraceParams with the
+// structure's header block; the specialisation constants), so this class
+// only picks the SPIR-V variant and uploads the structure's GpuView. The any-hit pipeline is created on
 // first use, so a render without shadow rays never compiles it; so are the
 // counting pipelines (kSpecCountWork: per-ray traversal work, for heat maps),
 // which only trace_counted() and a record() given a work buffer use.
@@ -10,6 +10,7 @@
 // rays from the host (tests, `canopy trace`).
 #pragma once
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -43,18 +44,18 @@ class GpuTracer : public Tracer {
 public:
     // `accuracy`: the box and triangle tests the kernels are specialised for.
     GpuTracer(gpu::Context& ctx, Structure structure, const Accuracy& accuracy = {});
-    // Builds `accel` (not Embree) from the soup first.
-    GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, Accel accel, const BuildOptions& options = {},
+    // Builds `type` from the soup first.
+    GpuTracer(gpu::Context& ctx, const TriangleSoup& soup, const StructureType& type, const Params& params = {},
               const Accuracy& accuracy = {});
 
-    std::string name() const override { return accel_name(structure_.accel); }
+    std::string name() const override { return structure_.name(); }
     // Uploads the rays in chunks that fit the device's limits; trace_ms() is
     // the sum of the kernels' GPU timestamps.
     std::vector<Hit> trace(std::span<const Ray> rays, Query query = Query::Closest) override;
 
     // trace(), and each ray's traversal work in `counts` (one entry per ray,
     // not a sum): interior nodes visited (grid: cells visited) and triangles
-    // tested, exactly what the CPU reference (trace_cpu with counts) counts
+    // tested (the structure's work unit: nodes, cells), exactly what the CPU reference (trace_cpu with counts) counts
     // for that ray. Runs the counting kernel (kSpecCountWork); its hits are
     // the plain kernel's. Rays finished on the CPU take their counts from it.
     // `image_width`: as record()'s (an image's primary rays, traced in bands of rows).
@@ -116,45 +117,59 @@ public:
     const Structure& structure() const { return structure_; }
     const Accuracy& accuracy() const { return accuracy_; }
     // Whether the structure's buffers exceed what a descriptor holds (texel
-    // buffers for the BVH and the triangles, a storage buffer for the grid's
-    // data), so the kernel reaches them by device address (shaders/layout.h),
-    // and its name:
-    // trace_bvh or trace_grid, then "_contracted" for the Moller-Trumbore
-    // test (the variant without `precise`), then "_by_address", then
-    // "_speculative" for the any-hit pipelines where speculative() (see
-    // pipelines()).
+    // buffers for 16-byte words and the triangles, a storage buffer for
+    // single words: GpuView::texels), so the kernel reaches them by device
+    // address (shaders/layout.h), and its name: trace_<family>, then
+    // "_contracted" for the Moller-Trumbore test (the variant without
+    // `precise`), then "_by_address", then "_speculative" for the any-hit
+    // pipelines where speculative() (see pipelines()).
     bool by_address() const { return by_address_; }
-    // Whether the BVH kernels' stack entries are packed into one uint (every
-    // index below 2^26 and every leaf below 64 triangles; shaders/layout.h).
-    bool packed_stack() const { return packed_stack_; }
+    // Whether the kernels' stack entries are packed into one uint (the
+    // structure's build decided it: kSpecPackedStack in shaders/layout.h).
+    bool packed_stack() const;
     std::string kernel_name() const;
-    // Whether the BVH's any-hit kernels (not the counting ones) traverse
-    // speculatively (the *_speculative SPIR-V, shaders/traverse_bvh.glsl;
-    // closest-hit walks never do): by default wherever the device has
-    // subgroup votes in compute shaders.
+    // Whether the any-hit kernels (not the counting ones) of a family with
+    // speculative walks (StructureTraits::speculative_any_hit) traverse
+    // speculatively (the *_speculative SPIR-V; closest-hit walks never do):
+    // by default wherever the device has subgroup votes in compute shaders.
     // set_speculative(false) makes them walk as the CPU twin does (A/B
     // measurements and tests); the pipelines are created again on their next
     // use. The hits are the same either way.
-    bool speculative() const { return speculate_ && structure_.bvh() && ctx_.compute_votes(); }
+    bool speculative() const {
+        return speculate_ && structure_.type->traits.speculative_any_hit && ctx_.compute_votes();
+    }
     void set_speculative(bool on);
     // Whether the pipeline for `query` has been created (by a trace of that kind),
     // the plain one or (`counting`) the one that counts work, with or without
     // the code for rays that do not move along an axis.
-    bool has_pipeline(Query query, bool counting = false) const {
-        const auto& p = pipelines_[int(counting ? Variant::Counting : Variant::Plain)][query == Query::Any ? 1 : 0];
-        return p[0][0] || p[0][1] || p[1][0] || p[1][1];
-    }
+    bool has_pipeline(Query query, bool counting = false) const;
     // The pipelines created so far, in words: "closest-hit", "any-hit",
     // "closest-hit shade_hits" (record() with `shading`), "closest-hit
     // camera-rays" (with `camera` alone), "... counting", each
     // followed by " still-rays" where it has the code for rays that do not
-    // move along an axis (always for the grid, whose walk has no such code)
+    // move along an axis (always for a structure whose walk has no such code
+    // to leave out: StructureTraits::still_ray_code)
     // and by " ordered" where its lanes take the rays in a given order;
     // `with_kernel`: each after its SPIR-V's name, e.g.
     // "trace_bvh_speculative any-hit" (what a render lists as its kernels).
     std::vector<std::string> pipelines(bool with_kernel = false) const;
 
 private:
+    // A trace pipeline: which kernel variant, for which query, with the code
+    // for rays that do not move along an axis or without, and whether its
+    // lanes take the rays in a given order. Ordered as the names list them.
+    struct PipelineKey {
+        Variant variant;
+        Query query;
+        bool still_rays;
+        bool ordered;
+        auto operator<=>(const PipelineKey&) const = default;
+    };
+    // The one statement of which combinations exist: the pipeline that
+    // serves a request (a structure without still-ray code always gets the
+    // one variant it has), or std::logic_error for a combination no kernel
+    // supports.
+    PipelineKey pipeline_key(Variant variant, Query query, bool still_rays, bool ordered) const;
     bool speculates(Query query, Variant variant) const;
     gpu::Context& ctx_;
     Structure structure_;
@@ -166,10 +181,9 @@ private:
     std::unique_ptr<gpu::Buffer> no_work_, no_texels_;
     size_t finished_on_cpu_ = 0;
     bool by_address_ = false;
-    bool packed_stack_ = false;
     bool speculate_ = true;
-    gpu::ComputePipeline& pipeline(Query query, Variant variant, bool still_rays, bool ordered);
-    std::unique_ptr<gpu::ComputePipeline> pipelines_[4][2][2][2];  // by Variant, Query, still rays, ordered
+    gpu::ComputePipeline& pipeline(const PipelineKey& key);
+    std::map<PipelineKey, std::unique_ptr<gpu::ComputePipeline>> pipelines_;
 };
 
 }  // namespace canopy

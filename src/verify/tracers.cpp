@@ -28,44 +28,41 @@ private:
 
 class CpuFactory : public TracerFactory {
 public:
-    CpuFactory(Accel accel, const Accuracy& accuracy, const BuildOptions& build)
-        : accel_(accel), accuracy_(accuracy), build_(build) {}
-    std::string name() const override { return std::string(accel_name(accel_)) + " (cpu)"; }
-    Accel accel() const override { return accel_; }
+    CpuFactory(const StructureType& type, const Accuracy& accuracy, const Params& build)
+        : type_(type), accuracy_(accuracy), build_(build) {}
+    std::string name() const override { return type_.name + " (cpu)"; }
     const Accuracy& accuracy() const override { return accuracy_; }
     std::unique_ptr<Tracer> make(const TriangleSoup& soup) override {
-        return std::make_unique<OwningCpuTracer>(build_structure(soup, accel_, build_), accuracy_);
+        return std::make_unique<OwningCpuTracer>(build_structure(soup, type_, build_), accuracy_);
     }
 
 private:
-    Accel accel_;
+    const StructureType& type_;
     Accuracy accuracy_;
-    BuildOptions build_;
+    Params build_;
 };
 
 class GpuFactory : public TracerFactory {
 public:
-    GpuFactory(gpu::Context& ctx, Accel accel, const Accuracy& accuracy, const BuildOptions& build)
-        : ctx_(ctx), accel_(accel), accuracy_(accuracy), build_(build) {}
-    std::string name() const override { return std::string(accel_name(accel_)) + " (gpu)"; }
-    Accel accel() const override { return accel_; }
+    GpuFactory(gpu::Context& ctx, const StructureType& type, const Accuracy& accuracy, const Params& build)
+        : ctx_(ctx), type_(type), accuracy_(accuracy), build_(build) {}
+    std::string name() const override { return type_.name + " (gpu)"; }
     const Accuracy& accuracy() const override { return accuracy_; }
     std::unique_ptr<Tracer> make(const TriangleSoup& soup) override {
-        return std::make_unique<GpuTracer>(ctx_, soup, accel_, build_, accuracy_);
+        return std::make_unique<GpuTracer>(ctx_, soup, type_, build_, accuracy_);
     }
 
 private:
     gpu::Context& ctx_;
-    Accel accel_;
+    const StructureType& type_;
     Accuracy accuracy_;
-    BuildOptions build_;
+    Params build_;
 };
 
 class EmbreeFactory : public TracerFactory {
 public:
     EmbreeFactory(const Accuracy& accuracy, bool robust) : accuracy_(accuracy), robust_(robust) {}
     std::string name() const override { return robust_ ? "embree (robust)" : "embree (default mode)"; }
-    Accel accel() const override { return Accel::Embree; }
     const Accuracy& accuracy() const override { return accuracy_; }
     std::unique_ptr<Tracer> make(const TriangleSoup& soup) override {
         return std::make_unique<EmbreeTracer>(soup, RTC_BUILD_QUALITY_MEDIUM, robust_);
@@ -78,12 +75,12 @@ private:
 
 }  // namespace
 
-std::unique_ptr<TracerFactory> cpu_tracers(Accel accel, const Accuracy& accuracy, const BuildOptions& build) {
-    return std::make_unique<CpuFactory>(accel, accuracy, build);
+std::unique_ptr<TracerFactory> cpu_tracers(const StructureType& type, const Accuracy& accuracy, const Params& build) {
+    return std::make_unique<CpuFactory>(type, accuracy, build);
 }
-std::unique_ptr<TracerFactory> gpu_tracers(gpu::Context& ctx, Accel accel, const Accuracy& accuracy,
-                                           const BuildOptions& build) {
-    return std::make_unique<GpuFactory>(ctx, accel, accuracy, build);
+std::unique_ptr<TracerFactory> gpu_tracers(gpu::Context& ctx, const StructureType& type, const Accuracy& accuracy,
+                                           const Params& build) {
+    return std::make_unique<GpuFactory>(ctx, type, accuracy, build);
 }
 std::unique_ptr<TracerFactory> embree_tracers(const Accuracy& accuracy, bool robust) {
     return std::make_unique<EmbreeFactory>(accuracy, robust);

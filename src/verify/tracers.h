@@ -12,9 +12,9 @@
 
 namespace canopy::verify {
 
-std::unique_ptr<TracerFactory> cpu_tracers(Accel accel, const Accuracy& accuracy, const BuildOptions& build = {});
-std::unique_ptr<TracerFactory> gpu_tracers(gpu::Context& ctx, Accel accel, const Accuracy& accuracy,
-                                           const BuildOptions& build = {});
+std::unique_ptr<TracerFactory> cpu_tracers(const StructureType& type, const Accuracy& accuracy, const Params& build = {});
+std::unique_ptr<TracerFactory> gpu_tracers(gpu::Context& ctx, const StructureType& type, const Accuracy& accuracy,
+                                           const Params& build = {});
 // RTC_SCENE_FLAG_ROBUST when `robust`; `accuracy` is the mode whose origin
 // method the secondary-ray cases apply.
 std::unique_ptr<TracerFactory> embree_tracers(const Accuracy& accuracy, bool robust);

@@ -27,7 +27,6 @@ public:
     virtual ~TracerFactory() = default;
     // E.g. "sah (gpu)", "grid (cpu)", "embree (robust)".
     virtual std::string name() const = 0;
-    virtual Accel accel() const = 0;
     // The mode under test: its box and triangle tests run inside the tracer;
     // its origin method is applied by the cases that spawn secondary rays
     // (spawn_origin / spawn_tmin of render/ray_offset.h, the shade kernel's twin).

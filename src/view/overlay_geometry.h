@@ -13,8 +13,6 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/bvh/flat_bvh.h"
-#include "accel/grid/grid_builder.h"
 #include "scene/scene.h"
 
 namespace canopy {
@@ -55,25 +53,6 @@ private:
 
 // Shorthand for PixelProjection(camera, width, height).project(p).
 std::optional<glm::dvec2> project_point(const Camera& camera, int width, int height, const glm::vec3& p);
-
-// The number of levels of the tree (FlatBvh::depth: the longest root-to-leaf
-// path in nodes; 1 for a single leaf, 0 for an empty scene). Boxes exist at
-// depths 0 .. bvh_depth - 1. Computed from the nodes.
-int bvh_depth(const FlatBvh& bvh);
-
-// The boxes of the tree's nodes at `depth` (the root at 0: the union of the
-// root's two child boxes, or the single leaf's box), interior nodes and leaves
-// alike, in breadth-first order of the flattened nodes (left before right).
-// A leaf that ends above `depth` is not repeated at deeper levels: the boxes
-// at depth d are exactly the children of the interior nodes at depth d - 1,
-// so they need not cover the whole scene. Empty outside 0 .. bvh_depth - 1.
-std::vector<Aabb> bvh_boxes_at_depth(const FlatBvh& bvh, int depth);
-
-// The boxes of the grid's cells whose triangle list is not empty, in cell
-// order (x fastest, then y, then z), the builder's cell bounds exactly
-// (Grid::cell_bounds): at most `limit` of them, the first in that order;
-// `left_out`, when given, receives how many non-empty cells were not returned.
-std::vector<Aabb> grid_cells(const FlatGrid& grid, size_t limit, size_t* left_out = nullptr);
 
 // The 12 edges of each box as seen by `camera` at width x height: each edge is
 // clipped to depth >= near (so a part behind the eye is cut off, never

@@ -64,7 +64,11 @@ struct Glfw {
     ~Glfw() { glfwTerminate(); }
 };
 
-constexpr Accel kCycle[4] = {Accel::Lbvh, Accel::Sah, Accel::Grid, Accel::Embree};
+// Tab's cycle and the number keys: every registered structure, then Embree.
+const std::vector<Backend>& cycle() {
+    static const std::vector<Backend> list = backends();
+    return list;
+}
 
 // The swapchain and everything sized by it: image views, ImGui's render pass
 // framebuffers.
@@ -128,7 +132,7 @@ private:
 
     // State.
     CameraController camera_;
-    Accel accel_ = Accel::Sah;
+    Backend accel_;
     ViewMode mode_ = ViewMode::Shaded;
     int box_depth_ = 3;
     bool panel_ = true;
@@ -157,24 +161,24 @@ private:
     void init_imgui();
     void handle_input(double seconds);
     void key(int key, int action);
-    Renderer& renderer(Accel accel);
+    Renderer& renderer(const Backend& accel);
     void draw_frame(bool full);
     void draw_panel();
     void present();
     void upload_frame();
     Image read_swapchain(uint32_t index);
     void shutdown();
-    std::string renderer_key(Accel a) const;
-    RenderOptions render_options(Accel a) const;
+    std::string renderer_key(const Backend& a) const;
+    RenderOptions render_options(const Backend& a) const;
 };
 
-std::string Viewer::renderer_key(Accel a) const {
-    return std::string(accel_name(a)) + (shadows_ ? " s" : " -") + (reflections_ ? "r" : "-") + (accuracy_ ? " robust" : " fast");
+std::string Viewer::renderer_key(const Backend& a) const {
+    return a.name() + (shadows_ ? " s" : " -") + (reflections_ ? "r" : "-") + (accuracy_ ? " robust" : " fast");
 }
 
-RenderOptions Viewer::render_options(Accel a) const {
+RenderOptions Viewer::render_options(const Backend& a) const {
     RenderOptions o = options_.render;
-    o.accel = a;
+    o.backend = a;
     o.effects.shadows = options_.render.effects.shadows && shadows_;
     o.effects.reflections = options_.render.effects.reflections && reflections_;
     // The panel's preset: fast, or robust (the command's own knobs, unless
@@ -186,7 +190,7 @@ RenderOptions Viewer::render_options(Accel a) const {
     return o;
 }
 
-Renderer& Viewer::renderer(Accel accel) {
+Renderer& Viewer::renderer(const Backend& accel) {
     const std::string key = renderer_key(accel);
     auto it = renderers_.find(key);
     if (it != renderers_.end()) return *it->second;
@@ -379,19 +383,15 @@ void Viewer::init_imgui() {
 
 void Viewer::key(int key, int action) {
     if (action != GLFW_PRESS) return;
-    const Accel before = accel_;
+    const Backend before = accel_;
     const ViewMode mode_before = mode_;
     switch (key) {
         case GLFW_KEY_TAB: {
-            int i = 0;
-            while (kCycle[i] != accel_) ++i;
-            accel_ = kCycle[(i + 1) % 4];
+            size_t i = 0;
+            while (cycle()[i] != accel_) ++i;
+            accel_ = cycle()[(i + 1) % cycle().size()];
             break;
         }
-        case GLFW_KEY_1: accel_ = kCycle[0]; break;
-        case GLFW_KEY_2: accel_ = kCycle[1]; break;
-        case GLFW_KEY_3: accel_ = kCycle[2]; break;
-        case GLFW_KEY_4: accel_ = kCycle[3]; break;
         case GLFW_KEY_M: mode_ = ViewMode((int(mode_) + 1) % 4); break;
         case GLFW_KEY_LEFT_BRACKET: box_depth_ = std::max(0, box_depth_ - 1); break;
         case GLFW_KEY_RIGHT_BRACKET: ++box_depth_; break;
@@ -399,9 +399,12 @@ void Viewer::key(int key, int action) {
         case GLFW_KEY_F: camera_.frame(scene_.soup.bounds()); break;
         case GLFW_KEY_U: panel_ = !panel_; break;
         case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window_, GLFW_TRUE); break;
-        default: break;
+        default:  // 1-9: the cycle's first nine
+            if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9 && size_t(key - GLFW_KEY_1) < cycle().size())
+                accel_ = cycle()[size_t(key - GLFW_KEY_1)];
+            break;
     }
-    if (accel_ != before) std::printf("structure: %s -> %s\n", accel_name(before), accel_name(accel_));
+    if (accel_ != before) std::printf("structure: %s -> %s\n", before.name().c_str(), accel_.name().c_str());
     if (mode_ != mode_before) std::printf("mode: %s -> %s\n", view_mode_name(mode_before), view_mode_name(mode_));
     std::fflush(stdout);
 }
@@ -459,7 +462,7 @@ void Viewer::draw_frame(bool full) {
         image_ = r.render(cam, w, h, &last_stats_);
     }
     last_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    const std::string what = std::string(accel_name(accel_)) + " " + view_mode_name(mode_);
+    const std::string what = accel_.name() + " " + view_mode_name(mode_);
     if (what != last_logged_) {  // the first frame of each structure and mode: what a switch costs
         std::printf("first %s frame: %dx%d in %.1f ms\n", what.c_str(), w, h, last_ms_);
         std::fflush(stdout);
@@ -469,13 +472,11 @@ void Viewer::draw_frame(bool full) {
     boxes_left_out_ = 0;
     if (mode_ == ViewMode::Boxes && r.gpu_tracer()) {
         const Structure& s = r.gpu_tracer()->structure();
-        std::vector<Aabb> boxes;
-        if (const FlatBvh* b = s.bvh()) {
-            box_depth_ = std::min(box_depth_, std::max(0, bvh_depth(*b) - 1));
-            boxes = bvh_boxes_at_depth(*b, box_depth_);
-        } else {
-            boxes = grid_cells(*s.grid(), 20000, &boxes_left_out_);
-        }
+        // One level of the structure's boxes: the slider's, for a structure
+        // whose boxes come in levels.
+        const int levels = s.type->overlay_levels(s);
+        box_depth_ = std::min(box_depth_, std::max(0, levels - 1));
+        const std::vector<Aabb> boxes = s.type->overlay_boxes(s, box_depth_, 20000, &boxes_left_out_);
         segments_ = project_boxes(boxes, cam, int(swap_.extent.width), int(swap_.extent.height));
     } else if (mode_ == ViewMode::Boxes) {
         notice_ = "Embree's structure is not ours to draw";
@@ -542,8 +543,9 @@ void Viewer::draw_panel() {
         ImGui::SetNextWindowBgAlpha(0.7f);
         ImGui::Begin("scale", nullptr, ImGuiWindowFlags_NoDecoration | ImGuiWindowFlags_AlwaysAutoResize |
                                            ImGuiWindowFlags_NoInputs | ImGuiWindowFlags_NoSavedSettings);
-        ImGui::Text("%s per pixel: 0 .. %u", mode_ == ViewMode::HeatNodes ? (accel_ == Accel::Grid ? "cells visited" : "nodes visited")
-                                                                         : "triangle tests", heat_max_);
+        const std::string unit =
+            mode_ == ViewMode::HeatNodes ? (accel_.is_embree() ? "nodes" : accel_.structure->work_unit) + " visited" : "triangle tests";
+        ImGui::Text("%s per pixel: 0 .. %u", unit.c_str(), heat_max_);
         const ImVec2 p = ImGui::GetCursorScreenPos();
         ImDrawList* dl = ImGui::GetWindowDrawList();
         constexpr int kSteps = 64;
@@ -560,12 +562,13 @@ void Viewer::draw_panel() {
     ImGui::SetNextWindowPos(ImVec2(10, 10), ImGuiCond_FirstUseEver);
     ImGui::Begin("canopy", nullptr, ImGuiWindowFlags_AlwaysAutoResize);
     Renderer& r = renderer(accel_);
-    ImGui::Text("structure: %s  (Tab, 1-4)", accel_name(accel_));
+    ImGui::Text("structure: %s  (Tab, 1-%zu)", accel_.name().c_str(), std::min<size_t>(cycle().size(), 9));
     if (const GpuTracer* g = r.gpu_tracer()) {
         const StructureStats& st = g->structure().stats;
         ImGui::Text("build %.1f ms, %.1f MiB on the GPU", st.build_ms, double(st.bytes) / (1024.0 * 1024.0));
         if (st.sah_cost) ImGui::Text("SAH cost %.2f, %zu nodes, depth %d", *st.sah_cost, st.nodes, st.max_depth);
-        else ImGui::Text("%zu cells, %zu non-empty, %.1f triangles each", st.nodes, st.leaves, st.mean_leaf_tris);
+        else ImGui::Text("%zu %s, %zu non-empty, %.1f triangles each", st.nodes, g->structure().type->work_unit.c_str(),
+                         st.leaves, st.mean_leaf_tris);
     } else {
         ImGui::Text("Embree build %.1f ms (on the CPU, all cores)", r.build_ms());
     }
@@ -577,8 +580,9 @@ void Viewer::draw_panel() {
     int mode = int(mode_);
     ImGui::Combo("view (M)", &mode, "shaded\0heat: nodes/cells\0heat: triangle tests\0boxes\0");
     mode_ = ViewMode(mode);
-    if (mode_ == ViewMode::Boxes && r.gpu_tracer() && r.gpu_tracer()->structure().bvh()) {
-        ImGui::SliderInt("box depth ([ ])", &box_depth_, 0, std::max(0, bvh_depth(*r.gpu_tracer()->structure().bvh()) - 1));
+    if (mode_ == ViewMode::Boxes && r.gpu_tracer() && r.gpu_tracer()->structure().type->traits.depth_slider) {
+        const Structure& s = r.gpu_tracer()->structure();
+        ImGui::SliderInt("box depth ([ ])", &box_depth_, 0, std::max(0, s.type->overlay_levels(s) - 1));
     }
     if (boxes_left_out_) ImGui::Text("%zu more non-empty cells not drawn", boxes_left_out_);
     // Controls for the effects the scene has (analysed once, with every effect on).
@@ -726,7 +730,7 @@ void Viewer::shutdown() {
 }
 
 void Viewer::run() {
-    accel_ = options_.accel;
+    accel_ = options_.backend;
     mode_ = options_.mode;
     box_depth_ = options_.box_depth;
     accuracy_ = options_.render.accuracy == Accuracy::fast() ? 0 : 1;
@@ -746,7 +750,7 @@ void Viewer::run() {
         ImGui_ImplGlfw_KeyCallback(w, key, scancode, action, mods);
         static_cast<Viewer*>(glfwGetWindowUserPointer(w))->key(key, action);
     });
-    std::printf("structure: %s, mode: %s\n", accel_name(accel_), view_mode_name(mode_));
+    std::printf("structure: %s, mode: %s\n", accel_.name().c_str(), view_mode_name(mode_));
     std::fflush(stdout);
     auto last = std::chrono::steady_clock::now();
     uint64_t seen_generation = ~uint64_t(0);

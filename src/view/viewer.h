@@ -34,10 +34,10 @@ ViewMode parse_view_mode(const std::string& s);  // also "heat" = heat-nodes; th
 
 struct ViewOptions {
     int width = 960, height = 720;    // the window's size
-    Accel accel = Accel::Sah;
+    Backend backend;
     ViewMode mode = ViewMode::Shaded;
     RenderOptions render;             // effects, accuracy, builders' knobs (width/height unused)
-    int box_depth = 3;                // BVH boxes drawn at this depth in the boxes mode
+    int box_depth = 3;                // the level of boxes drawn in the boxes mode, for a structure with levels
     int frames = 0;                   // stop after this many frames (0: when the window closes)
     std::string screenshot;           // write the last frame here (PNG)
     bool panel = true;                // the ImGui panel (hidden in screenshots unless asked for)

@@ -23,13 +23,7 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* 
         if (cur.count > 0) {
             for (uint32_t i = cur.index; i < cur.index + cur.count; ++i) {
                 if (counts) ++counts->triangles;
-                const gl::GpuTriangle& tri = bvh.triangles[i];
-                float t, u, v;
-                if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
-                    best = t;
-                    hit = Hit{t, tri.id, u, v};
-                    if (query == Query::Any) return hit;
-                }
+                if (test_triangle(r, bvh.triangles[i], best, hit) && query == Query::Any) return hit;
             }
         } else {
             if (counts) ++counts->nodes;
@@ -54,21 +48,6 @@ Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query, TraversalCounts* 
         if (sp == 0) return hit;
         cur = stack[--sp];
     }
-}
-
-Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray, const Accuracy& accuracy) {
-    const RayPrep r(ray, accuracy);
-    Hit hit = miss();
-    float best = r.tmax;
-    for (uint32_t id = 0; id < soup.size(); ++id) {
-        const Triangle& tri = soup.triangles[id];
-        float t, u, v;
-        if (intersect_triangle(r, tri.v[0], tri.v[1], tri.v[2], best, t, u, v)) {
-            best = t;
-            hit = Hit{t, id, u, v};
-        }
-    }
-    return hit;
 }
 
 }  // namespace canopy

@@ -1,6 +1,5 @@
-// Reference traversals on the CPU: the flattened BVH exactly as the GPU kernel
-// walks it, and brute force over the soup. They are the ground truth that the
-// tests hold every other tracer to.
+// The BVH's reference traversal on the CPU: the flattened BVH exactly as the
+// GPU kernel walks it.
 #pragma once
 
 #include "accel/accuracy.h"
@@ -16,8 +15,5 @@ namespace canopy {
 // renderer's business).
 Hit trace_cpu(const FlatBvh& bvh, const Ray& ray, Query query = Query::Closest, TraversalCounts* counts = nullptr,
               const Accuracy& accuracy = {});
-
-// Every triangle, same triangle test: the definition of the right answer.
-Hit trace_closest_brute_force(const TriangleSoup& soup, const Ray& ray, const Accuracy& accuracy = {});
 
 }  // namespace canopy

@@ -99,13 +99,7 @@ Hit trace_cpu(const FlatGrid& grid, const Ray& ray, Query query, TraversalCounts
             mailbox[mail_head & uint32_t(kMailboxSize - 1)] = id;
             ++mail_head;
             if (counts) ++counts->triangles;
-            const gl::GpuTriangle& tri = grid.triangles[id];
-            float t, u, v;
-            if (intersect_triangle(r, to_glm(tri.v0), to_glm(tri.v1), to_glm(tri.v2), best, t, u, v)) {
-                best = t;
-                hit = Hit{t, tri.id, u, v};
-                if (query == Query::Any) return hit;
-            }
+            if (test_triangle(r, grid.triangles[id], best, hit) && query == Query::Any) return hit;
         }
         // Forwards: no later cell can hold a closer hit. Backwards: this cell
         // holds the segment's start.

@@ -1,0 +1,113 @@
+#include "accel/registry.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace canopy {
+
+#define CANOPY_STRUCTURE(name) const StructureType& name##_structure();
+#include "accel/structures.def"
+#undef CANOPY_STRUCTURE
+
+namespace {
+
+std::string lower(std::string s) {
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+    return s;
+}
+
+std::string format_value(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", v);
+    return text;
+}
+
+}  // namespace
+
+const std::vector<const StructureType*>& structures() {
+    static const std::vector<const StructureType*> list = [] {
+        std::vector<const StructureType*> l{
+#define CANOPY_STRUCTURE(name) &name##_structure(),
+#include "accel/structures.def"
+#undef CANOPY_STRUCTURE
+        };
+        // A shared knob is one option: its declarations must agree.
+        std::vector<Knob> seen;
+        for (const StructureType* t : l)
+            for (const Knob& k : t->knobs) {
+                auto same = std::find_if(seen.begin(), seen.end(), [&](const Knob& s) { return s.name == k.name; });
+                if (same == seen.end())
+                    seen.push_back(k);
+                else if (same->value != k.value || same->min != k.min || same->max != k.max || same->integer != k.integer)
+                    throw std::logic_error("knob " + k.name + " is declared differently by two structures");
+            }
+        return l;
+    }();
+    return list;
+}
+
+const StructureType& default_structure() { return *structures().front(); }
+
+const StructureType* find_structure(const std::string& name) {
+    const std::string n = lower(name);
+    for (const StructureType* t : structures())
+        if (t->name == n) return t;
+    return nullptr;
+}
+
+const StructureType& structure_type(const std::string& name) {
+    if (const StructureType* t = find_structure(name)) return *t;
+    throw std::invalid_argument("unknown structure '" + name + "' (" + structure_list() + ")");
+}
+
+std::vector<std::string> structure_names() {
+    std::vector<std::string> names;
+    for (const StructureType* t : structures()) names.push_back(t->name);
+    return names;
+}
+
+std::string structure_list(const std::string& last_word) {
+    const std::vector<std::string> names = structure_names();
+    std::string s;
+    for (size_t i = 0; i < names.size(); ++i) {
+        if (i > 0) s += i + 1 == names.size() ? " " + last_word + " " : ", ";
+        s += names[i];
+    }
+    return s;
+}
+
+std::vector<Knob> registered_knobs() {
+    std::vector<Knob> knobs;
+    for (const StructureType* t : structures())
+        for (const Knob& k : t->knobs)
+            if (std::none_of(knobs.begin(), knobs.end(), [&](const Knob& s) { return s.name == k.name; }))
+                knobs.push_back(k);
+    return knobs;
+}
+
+Params::Params() {
+    for (const Knob& k : registered_knobs()) values_[k.name] = k.value;
+}
+
+void Params::set(const std::string& knob, double value) {
+    for (const Knob& k : registered_knobs()) {
+        if (k.name != knob) continue;
+        if (!(value >= k.min && value <= k.max) || (k.integer && value != std::floor(value)))
+            throw std::invalid_argument(knob + " " + format_value(value) + ": not " + (k.integer ? "an integer " : "") +
+                                        "in [" + format_value(k.min) + ", " + format_value(k.max) + "]");
+        values_[knob] = value;
+        return;
+    }
+    throw std::invalid_argument("no structure has the knob " + knob);
+}
+
+double Params::number(const std::string& knob) const {
+    const auto it = values_.find(knob);
+    if (it == values_.end()) throw std::logic_error("no structure declares the knob " + knob);
+    return it->second;
+}
+
+}  // namespace canopy
