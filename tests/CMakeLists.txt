@@ -42,9 +42,9 @@ set(PARITY_CPP ${CMAKE_BINARY_DIR}/shaders/embedded_parity.cpp)
 add_custom_command(
   OUTPUT ${PARITY_SPV}
   COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/shaders
-  COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${SHADER_DIR} -o ${PARITY_SPV} ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp
+  COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${SHADER_DIR} -I${GENERATED_DIR} -o ${PARITY_SPV} ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp
   COMMAND ${SPIRV_VAL} --target-env vulkan1.2 ${PARITY_SPV}
-  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp ${SHADER_SOURCES}
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/parity.comp ${SHADER_SOURCES} ${GENERATED_DIR}/structure_layouts.h
   COMMENT "glslangValidator + spirv-val: parity (tests/shaders/parity.comp)"
   VERBATIM)
 add_custom_command(

@@ -81,7 +81,7 @@ TEST_F(BenchTest, ValidationCatchesAWrongKernel) {
     BenchOptions o = small();
     o.kinds = {RayKind::Primary, RayKind::Shadow};
     const std::vector<RaySet> sets = make_ray_sets(*ctx_, scene, o);
-    GpuTracer gpu(*ctx_, scene.soup, Accel::Sah);
+    GpuTracer gpu(*ctx_, scene.soup, default_structure());
     EmbreeTracer embree(scene.soup);
     for (const RaySet& set : sets) {
         const std::vector<Hit> hits = gpu.trace(set.rays, set.query);
@@ -112,7 +112,7 @@ TEST_F(BenchTest, ValidationCatchesAWrongKernel) {
 TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
     const Scene scene = builtin_cornell_box();
     BenchOptions o = small();
-    o.accels = {Accel::Sah, Accel::Grid};
+    o.accels = test::one_per_family();  // two kernel families, so two structures
     std::vector<std::string> log;
     const SceneBench sb = bench_scene(*ctx_, scene, o, [&](const std::string& l) { log.push_back(l); });
     ASSERT_EQ(sb.embree.size(), 4u);
@@ -134,7 +134,7 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
         const double ratio = mrays_per_s(r.rays, r.time.median_ms) / mrays_per_s(r.rays, r.embree_time.median_ms);
         EXPECT_NEAR(r.ratio_vs_embree, ratio, 1e-9 * ratio);
         EXPECT_GT(r.nodes_per_ray, 0.0) << r.accel << " " << ray_kind_name(r.kind);
-        EXPECT_EQ(r.sah_cost.has_value(), r.accel != "grid");
+        EXPECT_EQ(r.sah_cost.has_value(), build_structure(scene.soup, r.accel).stats.sah_cost.has_value());
         EXPECT_EQ(r.sorted_time.has_value(), r.kind != RayKind::Primary);
         EXPECT_TRUE(r.sorted_valid) << r.validation;
     }

@@ -34,12 +34,21 @@
 #include "trace/ray_io.h"
 #include "test_support.h"
 #include "cli_support.h"
+#include "accel/structure.h"
+#include "trace/backend.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
 using namespace cli_test;
+
+// Every --accel spelling: the registered structures, then embree.
+std::vector<std::string> every_accel() {
+    std::vector<std::string> names = canopy::structure_names();
+    names.push_back(canopy::kEmbreeName);
+    return names;
+}
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
@@ -70,7 +79,7 @@ TEST_F(Cli, TraceHelpListsEveryOption) {
     for (const char* opt : {"--rays", "--out", "--accel", "--cpu", "--text", "--grid-density", "--leaf-size",
                             "--traversal-cost", "--device", "--validate"})
         EXPECT_NE(r.out.find(opt), std::string::npos) << opt << " missing from\n" << r;
-    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
+    for (const std::string& accel : every_accel()) EXPECT_NE(r.out.find(accel), std::string::npos) << r;
 }
 
 TEST_F(Cli, NoSubcommandIsUsageError) {
@@ -281,7 +290,7 @@ TEST_F(Cli, TraceAnyHitAgreesWithClosestOnHitOrMiss) {
     for (const canopy::Hit& h : saved) occluded += canopy::is_hit(h);
     EXPECT_GT(occluded, 0u) << "the built-in scene's shadow rays include occluded ones";
     EXPECT_LT(occluded, saved.size());
-    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) {
+    for (const std::string& accel : every_accel()) {
         const Result c = run({"trace", "builtin", "--accel", accel, "--rays", rays, "--out", path("c.hits")});
         ASSERT_EQ(c.code, 0) << c;
         const Result a = run({"trace", "builtin", "--accel", accel, "--any-hit", "--rays", rays, "--out", path("a.hits")});
@@ -546,10 +555,14 @@ TEST_F(Cli, TraceEveryStructureAgrees) {
 
     std::vector<std::vector<canopy::Hit>> all;
     const canopy::Scene scene = canopy::builtin_cornell_box();
-    // The CPU reference of the SAH BVH first: everything else is compared with it.
-    const std::vector<std::vector<std::string>> configs{
-        {"--accel", "sah", "--cpu"}, {"--accel", "sah"},  {"--accel", "lbvh"},          {"--accel", "grid"},
-        {"--accel", "embree"},       {"--accel", "lbvh", "--cpu"}, {"--accel", "grid", "--cpu"}};
+    // The CPU reference of the default structure first: everything else is
+    // compared with it; then every structure on the GPU, Embree, and the other
+    // structures' CPU references.
+    const std::string first = canopy::default_structure().name;
+    std::vector<std::vector<std::string>> configs{{"--accel", first, "--cpu"}};
+    for (const std::string& name : every_accel()) configs.push_back({"--accel", name});
+    for (const std::string& name : canopy::structure_names())
+        if (name != first) configs.push_back({"--accel", name, "--cpu"});
     for (const std::vector<std::string>& config : configs) {
         std::string accel;
         for (const std::string& word : config) accel += word == "--accel" ? "" : (accel.empty() ? "" : " ") + word;
@@ -566,7 +579,7 @@ TEST_F(Cli, TraceEveryStructureAgrees) {
         EXPECT_NE(r.err.find(std::to_string(set.rays.size()) + " rays"), std::string::npos) << r;
 
         SCOPED_TRACE(accel);
-        EXPECT_EQ(r.err.find("GPU") != std::string::npos, accel == "sah" || accel == "lbvh" || accel == "grid") << r;
+        EXPECT_EQ(r.err.find("GPU") != std::string::npos, canopy::find_structure(accel) != nullptr) << r;
         for (size_t i : set.away) {
             EXPECT_FALSE(canopy::is_hit(hits[i])) << "ray " << i << " points away but hit " << hits[i].triangle;
             EXPECT_EQ(hits[i].triangle, 0xFFFFFFFFu) << "ray " << i;
@@ -666,23 +679,28 @@ TEST_F(Cli, StatsPrintsEveryStructureAndWritesJson) {
     const std::string json = path("s.json");
     const Result r = run({"stats", "builtin", "--json", json, "--repeat", "1"});
     ASSERT_EQ(r.code, 0) << r;
-    for (const char* row : {"sah", "lbvh", "grid", "embree-low", "embree-medium", "embree-high", "embree-bvh2"})
-        EXPECT_NE(r.out.find(std::string("\n") + row + " "), std::string::npos) << row << " row missing\n" << r;
+    std::vector<std::string> rows = canopy::structure_names();
+    for (const char* embree : {"embree-low", "embree-medium", "embree-high", "embree-bvh2"}) rows.push_back(embree);
+    for (const std::string& row : rows)
+        EXPECT_NE(r.out.find("\n" + row + " "), std::string::npos) << row << " row missing\n" << r;
     const std::string text = slurp(json);
     ASSERT_FALSE(text.empty());
     EXPECT_EQ(text.front(), '{');
     EXPECT_NE(text.find("\"triangles\": " + std::to_string(canopy::builtin_cornell_box().soup.size())), std::string::npos)
         << text;
     // Every structure once, SAH cost only where it is defined.
-    for (const char* name : {"sah", "lbvh", "grid", "embree-low", "embree-medium", "embree-high", "embree-bvh2"}) {
-        const size_t at = text.find(std::string("{\"name\": \"") + name + "\"");
+    const canopy::TriangleSoup soup = canopy::builtin_cornell_box().soup;
+    for (const std::string& name : rows) {
+        const size_t at = text.find("{\"name\": \"" + name + "\"");
         ASSERT_NE(at, std::string::npos) << name << "\n" << text;
         const std::string entry = text.substr(at, text.find('}', at) - at);
         EXPECT_NE(entry.find("\"build_ms\": "), std::string::npos) << entry;
         EXPECT_NE(entry.find("\"bytes\": "), std::string::npos) << entry;
         const bool has_sah = entry.find("\"sah_cost\": ") != std::string::npos;
-        const bool bvh = std::string(name) == "sah" || std::string(name) == "lbvh" || std::string(name) == "embree-bvh2";
-        EXPECT_EQ(has_sah, bvh) << entry;
+        // As the structure's own statistics have it (Embree's binary BVH has one too).
+        const canopy::StructureType* type = canopy::find_structure(name);
+        const bool defined = type ? canopy::build_structure(soup, *type).stats.sah_cost.has_value() : name == "embree-bvh2";
+        EXPECT_EQ(has_sah, defined) << entry;
     }
     // Brackets balance: the file is one JSON object.
     EXPECT_EQ(std::count(text.begin(), text.end(), '{'), std::count(text.begin(), text.end(), '}'));
@@ -690,15 +708,22 @@ TEST_F(Cli, StatsPrintsEveryStructureAndWritesJson) {
 }
 
 TEST_F(Cli, StatsWithAccelShowsThatStructureOnly) {
-    const Result r = run({"stats", "builtin", "--accel", "grid", "--repeat", "1", "--grid-density", "2"});
-    ASSERT_EQ(r.code, 0) << r;
-    EXPECT_NE(r.out.find("\ngrid "), std::string::npos) << r;
-    EXPECT_EQ(r.out.find("\nsah "), std::string::npos) << r;
-    EXPECT_EQ(r.out.find("\nlbvh "), std::string::npos) << r;
-    EXPECT_NE(r.out.find("\nembree-medium "), std::string::npos) << r;
+    for (const canopy::StructureType* type : canopy::structures()) {
+        std::vector<std::string> args{"stats", "builtin", "--accel", type->name, "--repeat", "1"};
+        for (const canopy::Knob& k : type->knobs) {  // its own knobs, at values other than their defaults
+            args.push_back(k.name);
+            args.push_back(std::to_string(k.integer ? int(k.value) + 1 : k.value * 0.75));
+        }
+        const Result r = run(args);
+        ASSERT_EQ(r.code, 0) << r;
+        for (const std::string& name : canopy::structure_names())
+            EXPECT_EQ(r.out.find("\n" + name + " ") != std::string::npos, name == type->name) << name << ": " << r;
+        EXPECT_NE(r.out.find("\nembree-medium "), std::string::npos) << r;
+    }
 }
 
-// --traversal-cost reaches both BVH builders: dearer node visits, fewer leaves.
+// --traversal-cost reaches every builder that declares it (the BVHs): dearer
+// node visits, fewer leaves.
 TEST_F(Cli, TraversalCostMakesFewerLeaves) {
     const auto leaves = [&](const char* cost, const char* accel) {
         const std::string json = path(std::string("tc") + cost + accel + ".json");
@@ -710,11 +735,18 @@ TEST_F(Cli, TraversalCostMakesFewerLeaves) {
         EXPECT_NE(field, std::string::npos) << text;
         return field == std::string::npos ? 0L : std::stol(text.substr(field + 10));
     };
-    for (const char* accel : {"sah", "lbvh"}) {
+    size_t declared = 0;
+    for (const canopy::StructureType* type : canopy::structures()) {
+        if (std::none_of(type->knobs.begin(), type->knobs.end(),
+                         [](const canopy::Knob& k) { return k.name == "--traversal-cost"; }))
+            continue;
+        ++declared;
+        const char* accel = type->name.c_str();
         const long cheap = leaves("1", accel), dear = leaves("4", accel);
         EXPECT_GT(dear, 0) << accel;
         EXPECT_LT(dear * 2, cheap) << accel << ": " << dear << " leaves at C_trav 4, " << cheap << " at 1";
     }
+    EXPECT_GT(declared, 0u);
     const Result bad = run({"stats", "builtin", "--traversal-cost", "0"});
     EXPECT_EQ(bad.code, 2) << bad;
 }
@@ -744,8 +776,8 @@ TEST_F(Cli, TraceDegenerateRaysMissOnEveryTracer) {
                "0.5 0.5 3  0 0 -1  5 1\n"
                "inf 0.5 0.5  -1 0 0  0 inf\n"
                "0.5 0.5 3  0 0 -1  0 inf\n");
-    for (const char* accel : {"sah", "lbvh", "grid", "embree"}) {
-        const std::string out = path(std::string("h_") + accel + ".txt");
+    for (const std::string& accel : every_accel()) {
+        const std::string out = path("h_" + accel + ".txt");
         const Result r = run({"trace", "builtin", "--rays", path("bad.txt"), "--out", out, "--accel", accel, "--text"});
         ASSERT_EQ(r.code, 0) << accel << ": " << r;
         const std::vector<canopy::Hit> hits = canopy::read_hits(out, true);

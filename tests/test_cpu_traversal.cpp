@@ -19,10 +19,10 @@
 namespace canopy {
 namespace {
 
-class CpuTraversal : public ::testing::TestWithParam<Accel> {
+class CpuTraversal : public ::testing::TestWithParam<const StructureType*> {
 protected:
     test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
-        const Structure s = build_structure(soup, GetParam());
+        const Structure s = build_structure(soup, *GetParam());
         check_any_hit(s, soup, rays);
         return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(s, r); });
     }
@@ -90,7 +90,7 @@ TEST_P(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
     const std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 100000, 15);
     test::Agreement a = check(soup, rays);
     EXPECT_EQ(a.hits, rays.size()) << a.summary();
-    const Structure s = build_structure(soup, GetParam());
+    const Structure s = build_structure(soup, *GetParam());
     size_t sphere_hits = 0;
     for (size_t i = 0; i < rays.size(); i += 10) sphere_hits += trace_cpu(s, rays[i]).triangle >= 12;
     EXPECT_GT(sphere_hits, 500u);
@@ -140,8 +140,7 @@ TEST_P(CpuTraversal, MatchesBruteForceFromInsideAndOutsideTheScene) {
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }
 
-INSTANTIATE_TEST_SUITE_P(Structures, CpuTraversal, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
-                         [](const ::testing::TestParamInfo<Accel>& info) { return std::string(accel_name(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Structures, CpuTraversal, ::testing::ValuesIn(structures()), test::structure_name);
 
 }  // namespace
 }  // namespace canopy

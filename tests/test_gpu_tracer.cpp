@@ -31,19 +31,19 @@ constexpr double kIncoherentTolerance = 1e-5;
 
 // Every test runs for each of our structures; Embree and the CPU reference
 // traversal of the same structure are the references.
-class GpuTracerTest : public test::VulkanTest<::testing::TestWithParam<Accel>> {
+class GpuTracerTest : public test::VulkanTest<::testing::TestWithParam<const StructureType*>> {
 protected:
 
     // GPU vs Embree by the project's rule, and GPU vs the CPU reference of the
     // same structure, which runs the same algorithm and so must agree as closely.
     void check(const TriangleSoup& soup, const std::vector<Ray>& rays, size_t min_hits, const std::string& name,
                double tolerance, bool grazing_aware = false) {
-        const std::string what = std::string(accel_name(GetParam())) + ", " + name;
-        GpuTracer gpu(*ctx_, soup, GetParam());
+        const std::string what = GetParam()->name + ", " + name;
+        GpuTracer gpu(*ctx_, soup, *GetParam());
         // Scene buffers this small fit a descriptor: by address only when forced;
         // and every BVH built with the default leaf size packs its stack.
         EXPECT_EQ(gpu.by_address(), ctx_->by_address(0)) << what;
-        EXPECT_EQ(gpu.packed_stack(), GetParam() != Accel::Grid) << what;
+        EXPECT_EQ(gpu.packed_stack(), GetParam()->traits.packed_stack) << what;
         EmbreeTracer embree(soup);
         CpuTracer cpu(gpu.structure());
         const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays), c = cpu.trace(rays);
@@ -96,7 +96,7 @@ TEST_P(GpuTracerTest, PrimaryRaysInBandsOfRowsGiveTheSameHits) {
     const Scene scene = builtin_cornell_box();
     const int width = 101, height = 43;
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), width, height);
-    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    GpuTracer gpu(*ctx_, scene.soup, *GetParam());
     std::vector<Hit> in_order, in_bands;
     gpu.time_trace(rays, Query::Closest, 1, in_order);
     gpu.time_trace(rays, Query::Closest, 1, in_bands, nullptr, uint32_t(width));
@@ -144,9 +144,9 @@ TEST_P(GpuTracerTest, LargeGeneratedMeshMatchesEmbree) {
 // Any-hit (shadow-ray) queries: the same hit-or-miss answer as Embree's
 // rtcOccluded1 and as the CPU reference of the same structure, and every hit
 // reported is a real hit of that ray: a triangle it crosses within [tmin, tmax).
-void check_any_hit(gpu::Context& ctx, const TriangleSoup& soup, const std::vector<Ray>& rays, Accel accel,
+void check_any_hit(gpu::Context& ctx, const TriangleSoup& soup, const std::vector<Ray>& rays, const StructureType& accel,
                    const std::string& name) {
-    const std::string what = std::string(accel_name(accel)) + ", " + name;
+    const std::string what = accel.name + ", " + name;
     GpuTracer gpu(ctx, soup, accel);
     EmbreeTracer embree(soup);
     CpuTracer cpu(gpu.structure());
@@ -187,7 +187,7 @@ std::vector<Ray> random_segments(const TriangleSoup& soup, size_t count, uint64_
 TEST_P(GpuTracerTest, AnyHitAgreesWithEmbreeOnHitOrMiss) {
     TriangleSoup terrain;
     add_terrain(terrain, 224, 0);
-    check_any_hit(*ctx_, terrain, random_segments(terrain, 100000, 71), GetParam(), "terrain segments");
+    check_any_hit(*ctx_, terrain, random_segments(terrain, 100000, 71), *GetParam(), "terrain segments");
     // The shadow rays of a real render, from surfaces to the light.
     const Scene scene = builtin_cornell_box();
     RenderOptions o;
@@ -200,9 +200,9 @@ TEST_P(GpuTracerTest, AnyHitAgreesWithEmbreeOnHitOrMiss) {
     for (const CapturedWave& w : st.captured)
         if (w.kind == CapturedWave::Kind::Shadow) shadow.insert(shadow.end(), w.rays.begin(), w.rays.end());
     ASSERT_GT(shadow.size(), 10000u);
-    check_any_hit(*ctx_, scene.soup, random_segments(scene.soup, 50000, 72), GetParam(), "cornell segments");
+    check_any_hit(*ctx_, scene.soup, random_segments(scene.soup, 50000, 72), *GetParam(), "cornell segments");
     // Few of the render's shadow rays are occluded: only agreement is checked for them.
-    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    GpuTracer gpu(*ctx_, scene.soup, *GetParam());
     EmbreeTracer embree(scene.soup);
     const std::vector<Hit> g = gpu.trace(shadow, Query::Any), e = embree.trace(shadow, Query::Any);
     size_t differ = 0, occluded = 0;
@@ -210,7 +210,7 @@ TEST_P(GpuTracerTest, AnyHitAgreesWithEmbreeOnHitOrMiss) {
         differ += is_hit(g[i]) != is_hit(e[i]);
         occluded += is_hit(g[i]);
     }
-    std::printf("[ %s ] cornell shadow rays: %zu, %zu occluded, %zu differ from Embree\n", accel_name(GetParam()),
+    std::printf("[ %s ] cornell shadow rays: %zu, %zu occluded, %zu differ from Embree\n", GetParam()->name.c_str(),
                 shadow.size(), occluded, differ);
     EXPECT_GT(occluded, 0u);
     EXPECT_GE(double(shadow.size() - differ), kHitMissAgreement * double(shadow.size()));
@@ -226,8 +226,8 @@ TEST_P(GpuTracerTest, ByAddressKernelsMatchEmbree) {
     const std::vector<Ray> rays = camera_rays(*ctx_, terrain_camera(), 320, 240);
     check(soup, rays, rays.size() / 2, "by address: terrain primary", kPrimaryTolerance);
     check(soup, test::mixed_rays(soup, 50000, 22), 20000, "by address: terrain incoherent", kIncoherentTolerance, true);
-    check_any_hit(*ctx_, soup, random_segments(soup, 50000, 73), GetParam(), "by address: terrain segments");
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    check_any_hit(*ctx_, soup, random_segments(soup, 50000, 73), *GetParam(), "by address: terrain segments");
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     EXPECT_TRUE(gpu.by_address());
     EXPECT_NE(gpu.kernel_name().find("_by_address"), std::string::npos) << gpu.kernel_name();
 }
@@ -246,7 +246,7 @@ TEST_P(GpuTracerTest, RaysFromInsideAClosedSphereAllHit) {
     TriangleSoup soup;
     add_uv_sphere(soup, glm::vec3(10, -3, 7), 2.0f, 96, 48, 0);
     std::vector<Ray> rays = test::rays_from_inside(Aabb{glm::vec3(9, -4, 6), glm::vec3(11, -2, 8)}, 50000, 41);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     const std::vector<Hit> hits = gpu.trace(rays);
     size_t missed = 0;
     for (const Hit& h : hits) missed += !is_hit(h);
@@ -366,9 +366,9 @@ TEST(GpuTracerSpeculative, HitsAreThePlainWalks) {
             closest.push_back(&near_plane_sorted);
         }
         const size_t sets = closest.size() + 1;
-        for (Accel a : {Accel::Sah, Accel::Lbvh}) {
-            const std::string what = name + " " + accel_name(a);
-            GpuTracer gpu(ctx, scene.soup, a);
+        for (const StructureType* a : test::structures_with(&StructureTraits::speculative_any_hit)) {
+            const std::string what = name + " " + a->name;
+            GpuTracer gpu(ctx, scene.soup, *a);
             ASSERT_TRUE(gpu.speculative()) << what;
             std::vector<std::vector<Hit>> spec;
             for (const auto* rays : closest) spec.push_back(gpu.trace(*rays));
@@ -428,12 +428,12 @@ namespace {
 TEST_P(GpuTracerTest, RenderLargerThanOneTile) {
     const Scene scene = builtin_cornell_box();
     RenderOptions options;
-    options.accel = GetParam();
+    options.backend = Backend{GetParam()};
     options.width = 2100;
     options.height = 2100;  // 4.41M pixels: two tiles on every device we know of
     RenderStats ours_stats, embree_stats;
     const Image ours = render(*ctx_, scene, options, &ours_stats);
-    options.accel = Accel::Embree;
+    options.backend = Backend::embree();
     const Image embree = render(*ctx_, scene, options, &embree_stats);
     ASSERT_EQ(ours.pixels.size(), size_t(2100) * 2100);
     size_t differ = 0;
@@ -517,12 +517,11 @@ TEST(GpuTracerPackedStack, LeavesTooLargeForIt) {
     const TriangleSoup soup = test::with_duplicates(2000, 4000, 67);
     const std::vector<Ray> rays = test::mixed_rays(soup, 50000, 68);
     const std::vector<Hit> e = EmbreeTracer(soup).trace(rays);
-    BuildOptions big;
-    big.sah.max_leaf_size = 200;
-    big.lbvh.max_leaf_size = 200;
-    for (Accel a : {Accel::Sah, Accel::Lbvh}) {
-        GpuTracer gpu(ctx, soup, a, big);
-        ASSERT_FALSE(gpu.packed_stack()) << accel_name(a);
+    Params big;
+    big.set("--leaf-size", 200, false);  // beyond what the command line takes
+    for (const StructureType* a : test::structures_with(&StructureTraits::packed_stack)) {
+        GpuTracer gpu(ctx, soup, *a, big);
+        ASSERT_FALSE(gpu.packed_stack()) << a->name;
         const std::vector<Hit> g = gpu.trace(rays), c = CpuTracer(gpu.structure()).trace(rays);
         const test::Agreement vs_cpu = test::compare_hits(rays, c, g, 0.0);
         EXPECT_EQ(vs_cpu.hit_miss_differ + vs_cpu.id_differ_not_tie + vs_cpu.t_differ, 0u) << vs_cpu.summary();
@@ -556,13 +555,13 @@ TEST(GpuTracerLbvhSahTop, MatchesItsCpuReferenceAndEmbree) {
     } else {
         std::printf("[ lbvh sah top ] %s is absent: the generated soup only\n", car.string().c_str());
     }
-    BuildOptions options;
-    options.lbvh.sah_top_cluster = 32;
+    Params options;
+    options.set("--lbvh-sah-top", 32);
     for (const auto& [name, soup, rays] : cases) {
-        GpuTracer gpu(ctx, soup, Accel::Lbvh, options);
+        GpuTracer gpu(ctx, soup, structure_type("lbvh"), options);
         // The top was rebuilt (it is kept only where it lowers the SAH cost).
         ASSERT_TRUE(gpu.structure().stats.sah_cost.has_value());
-        EXPECT_LT(*gpu.structure().stats.sah_cost, *build_structure(soup, Accel::Lbvh).stats.sah_cost) << name;
+        EXPECT_LT(*gpu.structure().stats.sah_cost, *build_structure(soup, "lbvh").stats.sah_cost) << name;
         const std::vector<Hit> g = gpu.trace(rays), c = CpuTracer(gpu.structure()).trace(rays);
         const std::vector<Hit> e = EmbreeTracer(soup).trace(rays);
         const test::Agreement vs_cpu = test::compare_hits(rays, c, g, 0.0);
@@ -600,7 +599,7 @@ TEST_P(GpuTracerTest, UnfinishedRaysAreFinishedByTheCpuReference) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 71, 0);
     const std::vector<Ray> rays = test::mixed_rays(soup, 20000, 72);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     const std::vector<Hit> full = gpu.trace(rays);
     std::vector<Hit> hits = full;
     size_t marked = 0;
@@ -628,7 +627,7 @@ TEST_P(GpuTracerTest, RaysBeyondTheLoopLimitAreNeverAnsweredEarly) {
             const glm::vec3 o(-0.7f + 2.9f * float(x) / 80.0f, 0.2f + 1.4f * float(y) / 40.0f, 4.0f);
             rays.push_back(make_ray(o, glm::vec3(0.01f, -0.2f, -1.0f), 0.0f, 1e30f));
         }
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     CpuTracer cpu(gpu.structure());
     for (Query q : {Query::Closest, Query::Any}) {
         const size_t before = gpu.finished_on_cpu();
@@ -639,7 +638,7 @@ TEST_P(GpuTracerTest, RaysBeyondTheLoopLimitAreNeverAnsweredEarly) {
                                           : is_hit(g[i]) != is_hit(c[i]) || g[i].triangle != c[i].triangle;
         const size_t finished = gpu.finished_on_cpu() - before;
         std::printf("[ %s ] %s: %zu of %zu rays finished on the CPU, %zu differ from the CPU twin\n",
-                    accel_name(GetParam()), q == Query::Any ? "any hit" : "closest hit", finished, rays.size(), differ);
+                    GetParam()->name.c_str(), q == Query::Any ? "any hit" : "closest hit", finished, rays.size(), differ);
         EXPECT_EQ(differ, 0u);
         if (q == Query::Closest) {
             EXPECT_GT(finished, 0u) << "the obstacles should exceed the loop limit";
@@ -656,7 +655,7 @@ TEST_P(GpuTracerTest, KernelsForRaysThatDoNotMoveAlongAnAxisOnlyWhereThereAreSom
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.1f, 91, 0);
     std::vector<Ray> rays = test::mixed_rays(soup, 20000, 92);
     for (const Ray& r : rays) ASSERT_FALSE(gl::still_axis(r.dir));
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     CpuTracer cpu(gpu.structure());
     const auto expect_cpu_hits = [&](Query q, const char* what) {
         const std::vector<Hit> g = gpu.trace(rays, q), c = cpu.trace(rays, q);
@@ -673,7 +672,7 @@ TEST_P(GpuTracerTest, KernelsForRaysThatDoNotMoveAlongAnAxisOnlyWhereThereAreSom
     };
     expect_cpu_hits(Query::Closest, "no ray still");
     expect_cpu_hits(Query::Any, "no ray still, any hit");
-    const bool bvh = GetParam() != Accel::Grid;
+    const bool bvh = GetParam()->traits.still_ray_code;
     EXPECT_EQ(built(), bvh ? "closest-hit; any-hit; " : "closest-hit still-rays; any-hit still-rays; ");
     // Axis-parallel rays through the soup, some from inside, some along slab planes.
     for (size_t i = 0; i < rays.size(); i += 5) {
@@ -704,7 +703,7 @@ TEST_P(GpuTracerTest, DegenerateRaysMissWithoutHanging) {
         make_ray(glm::vec3(0, 0, 3), glm::vec3(0, 0, -1), 0.0f, nan),   // NaN tmax
         make_ray(glm::vec3(inf, 0, 3), glm::vec3(-1, 0, 0)),          // infinite origin
     };
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     EmbreeTracer embree(soup);
     CpuTracer cpu(gpu.structure());
     for (const auto& [name, hits] : {std::pair{"gpu", gpu.trace(rays)}, std::pair{"cpu", cpu.trace(rays)},
@@ -720,8 +719,7 @@ TEST_P(GpuTracerTest, DegenerateRaysMissWithoutHanging) {
     EXPECT_NEAR(gpu.trace(one)[0].t, 2.0f, 1e-3f);
 }
 
-INSTANTIATE_TEST_SUITE_P(Structures, GpuTracerTest, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
-                         [](const ::testing::TestParamInfo<Accel>& info) { return std::string(accel_name(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Structures, GpuTracerTest, ::testing::ValuesIn(structures()), test::structure_name);
 
 }  // namespace
 }  // namespace canopy

@@ -16,7 +16,7 @@
 #include "accel/bvh/bvh_traversal.h"
 #include "accel/lbvh/lbvh_builder.h"
 #include "accel/sah/sah_builder.h"
-#include "accel/stats.h"
+#include "accel/bvh/bvh_stats.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"

@@ -100,7 +100,8 @@ TEST_F(Limits, BuffersBeyondEachLimitFailNamingIt) {
 // A pipeline's texel binding takes only a buffer made as texels: anything else
 // fails with a message rather than a descriptor the validation layer rejects.
 TEST_F(Limits, TexelBindingsRefuseStorageBuffers) {
-    gpu::ComputePipeline kernel(*ctx_, shaders::trace_bvh(), gl::kTraceBindingCount, sizeof(gl::TraceParams), {},
+    // The default structure's kernel, whose structure buffer is a texel binding (the BVH's nodes).
+    gpu::ComputePipeline kernel(*ctx_, shaders::find("trace_" + default_structure().family), gl::kTraceBindingCount, sizeof(gl::TraceParams), {},
                                 1u << gl::kTraceBindingRays | 1u << gl::kTraceBindingNodes |
                                     1u << gl::kTraceBindingTriangles | 1u << gl::kTraceBindingMaterials |
                                     1u << gl::kTraceBindingOrder);
@@ -173,7 +174,7 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     o.height = 192;
     RenderStats ours_st, embree_st;
     const Image ours = render(*ctx_, scene, o, &ours_st);
-    o.accel = Accel::Embree;
+    o.backend = Backend::embree();
     const Image embree = render(*ctx_, scene, o, &embree_st);
     std::string kernels;
     for (const std::string& k : ours_st.kernels) kernels += k + "; ";
@@ -195,20 +196,21 @@ TEST_F(Limits, ThreeMillionTrianglesRenderAndTraceLikeEmbree) {
     std::printf("[ 3M terrain ] %zu of %zu camera rays hit a triangle whose shading record lies past %llu bytes\n",
                 beyond_range, rays.size(), (unsigned long long)range);
     EXPECT_GT(beyond_range, rays.size() / 20);
-    for (Accel a : {Accel::Lbvh, Accel::Grid}) {
-        GpuTracer gpu(*ctx_, scene.soup, a);
+    for (const StructureType* type : test::one_per_family()) {
+        const char* a = type->name.c_str();
+        GpuTracer gpu(*ctx_, scene.soup, *type);
         // By address only where a descriptor cannot hold a buffer: the triangles
-        // a texel buffer, the grid's data a storage buffer.
-        const FlatGrid* grid = gpu.structure().grid();
-        const bool grid_beyond = grid && ctx_->by_address(grid->data.size() * sizeof(uint32_t));
-        EXPECT_EQ(gpu.by_address(), !texels || grid_beyond) << accel_name(a);
+        // a texel buffer, the structure's data a texel or a storage buffer.
+        const GpuView& view = gpu.structure().gpu;
+        const bool data_beyond = view.texels ? !ctx_->texels_hold(view.data.size()) : ctx_->by_address(view.data.size());
+        EXPECT_EQ(gpu.by_address(), !texels || data_beyond) << a;
         const std::vector<Hit> hits = gpu.trace(rays);
         const test::Agreement agree = test::compare_hits(rays, reference, hits, 1e-5);
-        std::printf("[ 3M terrain, %s ] GPU vs Embree: %s\n", accel_name(a), agree.summary().c_str());
-        EXPECT_GE(agree.hit_miss_agreement(), 0.9999) << accel_name(a);
-        EXPECT_EQ(agree.id_differ_not_tie, 0u) << accel_name(a);
-        EXPECT_EQ(agree.t_differ, 0u) << accel_name(a);
-        EXPECT_GT(agree.hits, rays.size() / 2) << accel_name(a);
+        std::printf("[ 3M terrain, %s ] GPU vs Embree: %s\n", a, agree.summary().c_str());
+        EXPECT_GE(agree.hit_miss_agreement(), 0.9999) << a;
+        EXPECT_EQ(agree.id_differ_not_tie, 0u) << a;
+        EXPECT_EQ(agree.t_differ, 0u) << a;
+        EXPECT_GT(agree.hits, rays.size() / 2) << a;
     }
     std::printf("[ 3M terrain ] peak resident memory of this test process: %.0f MiB\n", peak_rss_mib());
 }
@@ -220,12 +222,13 @@ TEST_F(Limits, ByAddressRenderEqualsDescriptorRender) {
     RenderOptions o;
     o.width = 200;
     o.height = 150;
-    for (Accel a : {Accel::Sah, Accel::Grid}) {
-        o.accel = a;
+    for (const StructureType* type : test::one_per_family()) {
+        const char* a = type->name.c_str();
+        o.backend = Backend{type};
         RenderStats plain_st, forced_st;
         const Image plain = render(*ctx_, scene, o, &plain_st);
         const Image by_address = render(forced, scene, o, &forced_st);
-        EXPECT_EQ(test::differing_pixels(plain, by_address, 0), 0u) << accel_name(a);
+        EXPECT_EQ(test::differing_pixels(plain, by_address, 0), 0u) << a;
         EXPECT_EQ(plain_st.shadow_rays, forced_st.shadow_rays);
         EXPECT_EQ(plain_st.reflection_rays(), forced_st.reflection_rays());
         std::string kernels;

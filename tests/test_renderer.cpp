@@ -30,8 +30,9 @@ namespace {
 using Kind = CapturedWave::Kind;
 
 constexpr int kWidth = 160, kHeight = 120;  // the small renders: lavapipe is slow
-constexpr Accel kAllAccels[] = {Accel::Sah, Accel::Lbvh, Accel::Grid, Accel::Embree};
-constexpr Accel kGpuAccels[] = {Accel::Sah, Accel::Lbvh, Accel::Grid};
+// Every backend (the registered structures and Embree), and the structures alone.
+const std::vector<Backend> kAllAccels = backends();
+const std::vector<Backend> kGpuAccels = test::as_backends(structures());
 
 Scene small_scene(const char* name) { return load_gltf(std::filesystem::path(CANOPY_SOURCE_DIR) / "scenes" / name); }
 
@@ -288,14 +289,14 @@ protected:
     bool resolve_writes_pixels_ = true;  // and its resolve_writes_pixels
     ReflectionOrder reflection_order_ = ReflectionOrder::Auto;  // and its reflection_order
 
-    RenderStats render_stats(const Scene& scene, Accel accel, int width = kWidth, int height = kHeight,
+    RenderStats render_stats(const Scene& scene, const Backend& accel, int width = kWidth, int height = kHeight,
                              const EffectOptions& effects = {}, bool capture = false, Image* image = nullptr,
                              const Accuracy& accuracy = {}) {
         RenderOptions o;
         o.accuracy = accuracy;
         o.width = width;
         o.height = height;
-        o.accel = accel;
+        o.backend = accel;
         o.effects = effects;
         o.capture = capture;
         o.shade_in_trace = shade_in_trace_;
@@ -323,8 +324,8 @@ protected:
 // no shadow or reflection code is even compiled.
 TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
     const Scene scene = small_scene("no_lights.gltf");
-    for (Accel accel : kAllAccels) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : kAllAccels) {
+        SCOPED_TRACE(accel.name());
         const RenderStats st = render_stats(scene, accel);
         const size_t pixels = size_t(kWidth) * kHeight;
         EXPECT_EQ(all_rays(st), pixels);
@@ -337,7 +338,7 @@ TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
         EXPECT_FALSE(st.effects.reflections);
         EXPECT_FALSE(has_kernel(st, "any-hit")) << all_kernels(st);
         EXPECT_FALSE(has_kernel(st, "resolve")) << all_kernels(st);
-        if (accel != Accel::Embree) {
+        if (!accel.is_embree()) {
             // The trace kernel shades the one wave: no shade kernel is even built.
             EXPECT_TRUE(has_kernel(st, "closest-hit shade_hits")) << all_kernels(st);
             EXPECT_FALSE(has_kernel(st, "shade ")) << all_kernels(st);
@@ -346,7 +347,7 @@ TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
             EXPECT_EQ(spec.count("shadows") ? spec.at("shadows") : "?", "0") << all_kernels(st);
             EXPECT_EQ(spec.count("reflections") ? spec.at("reflections") : "?", "0") << all_kernels(st);
         }
-        std::printf("[ no_lights %s ] %zu rays; kernels: %s\n", accel_name(accel), all_rays(st), all_kernels(st).c_str());
+        std::printf("[ no_lights %s ] %zu rays; kernels: %s\n", accel.name().c_str(), all_rays(st), all_kernels(st).c_str());
     }
 }
 
@@ -358,8 +359,8 @@ TEST_F(RendererTest, NoLightsTracesOnlyPrimaryRays) {
 TEST_F(RendererTest, OneWaveIsShadedByTheTraceKernelAsByTheShadePass) {
     for (const char* name : {"no_lights.gltf", "step_pyramid.gltf"}) {
         const Scene scene = small_scene(name);
-        for (Accel accel : kGpuAccels) {
-            SCOPED_TRACE(std::string(name) + " " + accel_name(accel));
+        for (const Backend& accel : kGpuAccels) {
+            SCOPED_TRACE(std::string(name) + " " + accel.name().c_str());
             Image fused, separate;
             shade_in_trace_ = true;
             const RenderStats a = render_stats(scene, accel, kWidth, kHeight, {}, false, &fused);
@@ -393,9 +394,9 @@ TEST_F(RendererTest, OneWaveImageOfSeveralTilesIsTheWavefrontRenders) {
     scene.camera = eye_level_camera();
     Image fused, separate;
     shade_in_trace_ = true;
-    const RenderStats a = render_stats(scene, Accel::Sah, 2100, 2100, {}, false, &fused);
+    const RenderStats a = render_stats(scene, Backend{}, 2100, 2100, {}, false, &fused);
     shade_in_trace_ = false;
-    render_stats(scene, Accel::Sah, 2100, 2100, {}, false, &separate);
+    render_stats(scene, Backend{}, 2100, 2100, {}, false, &separate);
     shade_in_trace_ = true;
     EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
     EXPECT_EQ(a.primary_rays, size_t(2100) * 2100);
@@ -419,15 +420,15 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
     test::add_loop_limit_obstacles(scene.soup, 1);
     scene.camera = eye_level_camera();
-    for (Accel accel : {Accel::Sah, Accel::Grid}) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : test::as_backends(test::one_per_family())) {
+        SCOPED_TRACE(accel.name());
         Image fused, separate;
         shade_in_trace_ = true;
         const RenderStats a = render_stats(scene, accel, 64, 48, {}, false, &fused);
         shade_in_trace_ = false;
         const RenderStats b = render_stats(scene, accel, 64, 48, {}, false, &separate);
         shade_in_trace_ = true;
-        std::printf("[ coincident quads %s ] %zu of %zu rays finished on the CPU; kernels: %s\n", accel_name(accel),
+        std::printf("[ coincident quads %s ] %zu of %zu rays finished on the CPU; kernels: %s\n", accel.name().c_str(),
                     a.finished_on_cpu, a.primary_rays, all_kernels(a).c_str());
         ASSERT_GT(a.finished_on_cpu, 0u) << "the scene should exceed lavapipe's loop limit";
         EXPECT_TRUE(has_kernel(a, "closest-hit shade_hits")) << all_kernels(a);
@@ -441,8 +442,8 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     // image is that of the render whose rays are captured (made by the camera
     // kernel from the start).
     scene.lights.push_back(point_light(vec3(0.5f, 3.0f, 2.0f), 20.0f));
-    for (Accel accel : {Accel::Sah, Accel::Grid}) {
-        SCOPED_TRACE(std::string("lit ") + accel_name(accel));
+    for (const Backend& accel : test::as_backends(test::one_per_family())) {
+        SCOPED_TRACE(std::string("lit ") + accel.name().c_str());
         Image made, captured;
         const RenderStats a = render_stats(scene, accel, 64, 48, {}, false, &made);
         const RenderStats b = render_stats(scene, accel, 64, 48, {}, true, &captured);
@@ -477,17 +478,17 @@ TEST_F(RendererTest, TraceKernelMakesPrimaryRaysAndLeavesStillOnesToTheHost) {
             add_box(scene.soup, glm::scale(glm::translate(glm::mat4(1.0f), vec3(0.7f, 0.0f, 0.3f)), vec3(0.8f)), 1);
             if (lit) scene.lights.push_back(point_light(vec3(-1.0f, 3.0f, 1.0f), 20.0f));
             scene.camera = overhead_camera(level);
-            for (Accel accel : kGpuAccels) {
-                SCOPED_TRACE(scene.name + " " + accel_name(accel));
+            for (const Backend& accel : kGpuAccels) {
+                SCOPED_TRACE(scene.name + " " + accel.name().c_str());
                 Image made, captured;
                 // 33 x 25: a pixel column and row through the image's centre.
                 const RenderStats a = render_stats(scene, accel, 33, 25, {}, false, &made);
                 const RenderStats b = render_stats(scene, accel, 33, 25, {}, true, &captured);
-                std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel_name(accel), all_kernels(a).c_str());
+                std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel.name().c_str(), all_kernels(a).c_str());
                 EXPECT_TRUE(has_kernel(a, lit ? "closest-hit camera-rays" : "closest-hit shade_hits")) << all_kernels(a);
                 EXPECT_FALSE(has_kernel(b, "camera-rays") || has_kernel(b, "shade_hits")) << all_kernels(b);
-                // The grid's walk has no such code to leave out: it traces them itself.
-                const bool left = level && accel != Accel::Grid;
+                // A walk with no such code to leave out (the grid's) traces them itself.
+                const bool left = level && accel.structure->traits.still_ray_code;
                 EXPECT_EQ(has_kernel(a, "closest-hit still-rays"), left) << all_kernels(a);
                 if (!lit) {
                     EXPECT_EQ(has_kernel(a, "shade "), left) << "the fallback's shade kernel: " << all_kernels(a);
@@ -527,11 +528,11 @@ TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
         sun.intensity = 3.0f;
         scene.lights.push_back(sun);
         scene.camera = overhead_camera(level);
-        for (Accel accel : {Accel::Sah, Accel::Lbvh}) {
-            SCOPED_TRACE(scene.name + " " + accel_name(accel));
+        for (const Backend& accel : test::as_backends(test::structures_with(&StructureTraits::still_ray_code))) {
+            SCOPED_TRACE(scene.name + " " + accel.name().c_str());
             // 33 x 25: a pixel column and row through the image's centre.
             const RenderStats st = render_stats(scene, accel, 33, 25, {}, true);
-            std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel_name(accel), all_kernels(st).c_str());
+            std::printf("[ %s %s ] kernels: %s\n", scene.name.c_str(), accel.name().c_str(), all_kernels(st).c_str());
             EXPECT_EQ(has_kernel(st, "closest-hit still-rays"), level) << all_kernels(st);
             EXPECT_EQ(has_kernel(st, "any-hit still-rays"), level) << all_kernels(st);
             EXPECT_TRUE(has_kernel(st, "any-hit")) << all_kernels(st);
@@ -541,7 +542,7 @@ TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
             for (const std::string& k : st.kernels)
                 without += k.size() > 4 && k.find("-hit") != std::string::npos && k.find("still-rays") == std::string::npos;
             EXPECT_EQ(without, level ? 0u : 2u) << all_kernels(st);
-            const Structure structure = build_structure(scene.soup, accel);
+            const Structure structure = build_structure(scene.soup, *accel.structure);
             CpuTracer cpu(structure);  // (it keeps a reference)
             size_t still = 0, differ = 0, kinds = 0;
             for (const CapturedWave& w : st.captured) {
@@ -566,8 +567,8 @@ TEST_F(RendererTest, RaysThatDoNotMoveAlongAnAxisGetKernelsWithTheirCode) {
 // are on, yet no (pixel, light) pair may get a shadow ray.
 TEST_F(RendererTest, LightsBehindTheSurfaceCastNoShadowRays) {
     const Scene scene = small_scene("lights_behind.gltf");
-    for (Accel accel : kAllAccels) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : kAllAccels) {
+        SCOPED_TRACE(accel.name());
         const RenderStats st = render_stats(scene, accel);
         EXPECT_TRUE(st.effects.lighting);
         EXPECT_TRUE(st.effects.shadows);
@@ -576,7 +577,7 @@ TEST_F(RendererTest, LightsBehindTheSurfaceCastNoShadowRays) {
         EXPECT_EQ(st.reflection_rays(), 0u);
         // The any-hit pipeline is created on first use only.
         EXPECT_FALSE(has_kernel(st, "any-hit")) << all_kernels(st);
-        std::printf("[ lights_behind %s ] %zu primary, %zu shadow rays\n", accel_name(accel), st.primary_rays,
+        std::printf("[ lights_behind %s ] %zu primary, %zu shadow rays\n", accel.name().c_str(), st.primary_rays,
                     st.shadow_rays);
     }
 }
@@ -584,19 +585,19 @@ TEST_F(RendererTest, LightsBehindTheSurfaceCastNoShadowRays) {
 // 1c. Lit, no mirror: shadow rays (traced any-hit) and no reflection rays.
 TEST_F(RendererTest, LitSceneWithoutMirrorsTracesShadowRaysOnly) {
     const Scene scene = small_scene("spot_and_point.gltf");
-    for (Accel accel : kAllAccels) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : kAllAccels) {
+        SCOPED_TRACE(accel.name());
         const RenderStats st = render_stats(scene, accel);
         EXPECT_TRUE(st.effects.shadows);
         EXPECT_FALSE(st.effects.reflections);
         EXPECT_GT(st.shadow_rays, 0u);
         EXPECT_EQ(st.reflection_rays(), 0u);
         EXPECT_TRUE(has_kernel(st, "resolve")) << all_kernels(st);
-        if (accel != Accel::Embree) {
+        if (!accel.is_embree()) {
             EXPECT_TRUE(has_kernel(st, "any-hit")) << all_kernels(st);
         }
         EXPECT_EQ(shade_spec(st)["reflections"], "0") << all_kernels(st);
-        std::printf("[ spot_and_point %s ] %zu shadow rays\n", accel_name(accel), st.shadow_rays);
+        std::printf("[ spot_and_point %s ] %zu shadow rays\n", accel.name().c_str(), st.shadow_rays);
     }
 }
 
@@ -608,8 +609,8 @@ TEST_F(RendererTest, LitSceneWithoutMirrorsTracesShadowRaysOnly) {
 TEST_F(RendererTest, ResolveWritesTheLastWavesPixels) {
     for (const char* name : {"spot_and_point.gltf", "lights_behind.gltf"}) {
         const Scene scene = small_scene(name);
-        for (Accel accel : kAllAccels) {
-            SCOPED_TRACE(std::string(name) + " " + accel_name(accel));
+        for (const Backend& accel : kAllAccels) {
+            SCOPED_TRACE(std::string(name) + " " + accel.name().c_str());
             Image fused, separate;
             resolve_writes_pixels_ = true;
             const RenderStats a = render_stats(scene, accel, kWidth, kHeight, {}, false, &fused);
@@ -651,11 +652,11 @@ TEST_F(RendererTest, OneMirrorReflectionRaysMatchMirrorPixels) {
     ASSERT_GT(expected, 0u) << "the camera must see the mirror";
     EXPECT_EQ(expected, mirror_pixels) << "this mirror's reflectance is far above kMinPathWeight";
 
-    for (Accel accel : kAllAccels) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : kAllAccels) {
+        SCOPED_TRACE(accel.name());
         size_t disagree = 0;  // primary rays where Embree and this structure see different triangles
-        if (accel != Accel::Embree) {
-            GpuTracer gpu(*ctx_, scene.soup, accel);
+        if (!accel.is_embree()) {
+            GpuTracer gpu(*ctx_, scene.soup, *accel.structure);
             const std::vector<Hit> g = gpu.trace(rays);
             for (size_t i = 0; i < rays.size(); ++i) disagree += g[i].triangle != hits[i].triangle;
         }
@@ -670,7 +671,7 @@ TEST_F(RendererTest, OneMirrorReflectionRaysMatchMirrorPixels) {
         const size_t diff = got > expected ? got - expected : expected - got;
         std::printf("[ one_mirror %s ] reflection rays %zu, CPU count %zu (%zu mirror pixels), "
                     "%zu primary rays where Embree and the GPU tracer disagree\n",
-                    accel_name(accel), got, expected, mirror_pixels, disagree);
+                    accel.name().c_str(), got, expected, mirror_pixels, disagree);
         EXPECT_LE(diff, disagree) << "got " << got << ", expected " << expected;
         EXPECT_EQ(st.effects.max_depth, 1u);
         EXPECT_EQ(st.reflection_by_depth, std::vector<size_t>{got});
@@ -683,9 +684,9 @@ TEST_F(RendererTest, OneMirrorReflectionRaysMatchMirrorPixels) {
 TEST_F(RendererTest, FacingMirrorsReachEveryDepth) {
     const Scene scene = small_scene("facing_mirrors.gltf");
     for (int max_depth : {3, 6}) {
-        for (Accel accel : kAllAccels) {
-            if (max_depth == 6 && (accel == Accel::Lbvh || accel == Accel::Grid)) continue;  // time
-            SCOPED_TRACE(std::string(accel_name(accel)) + " max_depth " + std::to_string(max_depth));
+        for (const Backend& accel : kAllAccels) {
+            if (max_depth == 6 && !accel.is_embree() && accel.structure != &default_structure()) continue;  // time
+            SCOPED_TRACE(accel.name() + " max_depth " + std::to_string(max_depth));
             EffectOptions fx;
             fx.max_depth = max_depth;
             const RenderStats st = render_stats(scene, accel, kWidth, kHeight, fx);
@@ -701,13 +702,13 @@ TEST_F(RendererTest, FacingMirrorsReachEveryDepth) {
                     EXPECT_LE(st.reflection_by_depth[d], st.reflection_by_depth[d - 1]) << "depth " << d + 1;
                 }
             }
-            std::printf("[ facing_mirrors %s max_depth %d ] reflection rays by depth:%s\n", accel_name(accel),
+            std::printf("[ facing_mirrors %s max_depth %d ] reflection rays by depth:%s\n", accel.name().c_str(),
                         max_depth, counts.c_str());
         }
     }
     EffectOptions off;
     off.reflections = false;
-    const RenderStats st = render_stats(scene, Accel::Sah, kWidth, kHeight, off);
+    const RenderStats st = render_stats(scene, Backend{}, kWidth, kHeight, off);
     EXPECT_FALSE(st.effects.reflections);
     EXPECT_EQ(st.reflection_rays(), 0u);
     EXPECT_TRUE(st.reflection_by_depth.empty());
@@ -745,8 +746,8 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
     EffectOptions fx;
     fx.max_depth = 3;
     for (const auto& [name, scene] : scenes) {
-        for (Accel accel : kAllAccels) {
-            SCOPED_TRACE(name + " " + accel_name(accel));
+        for (const Backend& accel : kAllAccels) {
+            SCOPED_TRACE(name + " " + accel.name().c_str());
             Image sorted_image, shaded_image;
             reflection_order_ = ReflectionOrder::Sorted;
             const RenderStats a = render_stats(scene, accel, kWidth, kHeight, fx, true, &sorted_image);
@@ -755,7 +756,7 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
             reflection_order_ = ReflectionOrder::Auto;
             EXPECT_TRUE(has_kernel(a, "sort_rays")) << all_kernels(a);
             EXPECT_FALSE(has_kernel(b, "sort_rays")) << all_kernels(b);
-            if (accel != Accel::Embree) {
+            if (!accel.is_embree()) {
                 EXPECT_TRUE(has_kernel(a, "closest-hit ordered") || has_kernel(a, "closest-hit still-rays ordered"))
                     << all_kernels(a);
                 EXPECT_FALSE(has_kernel(b, "ordered")) << all_kernels(b);
@@ -814,16 +815,16 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
                 EXPECT_EQ(descents, 0u);
                 unsorted_waves += shaded_descents > 0;
                 std::printf("[ %s %s depth %d ] %zu reflection rays; %zu key descents as shaded\n", name.c_str(),
-                            accel_name(accel), depth, ws->rays.size(), shaded_descents);
+                            accel.name().c_str(), depth, ws->rays.size(), shaded_descents);
             }
             EXPECT_GT(unsorted_waves, 0u) << "the shade kernel's order was sorted already: this test shows nothing";
         }
     }
-// Auto: the grid only.
+// Auto: the structures whose traits say so (the grid).
     RenderOptions o;
-    for (Accel accel : kAllAccels) {
-        o.accel = accel;
-        EXPECT_EQ(sorts_reflections(o), accel == Accel::Grid) << accel_name(accel);
+    for (const Backend& accel : kAllAccels) {
+        o.backend = accel;
+        EXPECT_EQ(sorts_reflections(o), !accel.is_embree() && accel.structure->traits.sorted_reflections) << accel.name();
     }
     o.reflection_order = ReflectionOrder::AsShaded;
     EXPECT_FALSE(sorts_reflections(o));
@@ -836,7 +837,7 @@ TEST_F(RendererTest, SortedReflectionWavesKeepEveryRayWithItsPixel) {
 TEST_F(RendererTest, ShadowRayCountMatchesTheLightConditions) {
     const Scene scene = small_scene("spot_and_point.gltf");
     ASSERT_EQ(scene.lights.size(), 3u);
-    const RenderStats st = render_stats(scene, Accel::Sah, kWidth, kHeight, {}, true);
+    const RenderStats st = render_stats(scene, Backend{}, kWidth, kHeight, {}, true);
     const CapturedWave* primary = find_wave(st, Kind::Primary, 0);
     ASSERT_NE(primary, nullptr);
     std::vector<int> expected_at(size_t(kWidth) * kHeight, 0), got_at(expected_at.size(), 0);
@@ -878,8 +879,8 @@ TEST_F(RendererTest, ShadowRayCountMatchesTheLightConditions) {
 TEST_F(RendererTest, DefaultSceneImageMatchesEmbree) {
     const Scene scene = builtin_cornell_box();
     Image ours, embree;
-    const RenderStats a = render_stats(scene, Accel::Sah, 800, 600, {}, false, &ours);
-    const RenderStats b = render_stats(scene, Accel::Embree, 800, 600, {}, false, &embree);
+    const RenderStats a = render_stats(scene, Backend{}, 800, 600, {}, false, &ours);
+    const RenderStats b = render_stats(scene, Backend::embree(), 800, 600, {}, false, &embree);
     const size_t differ = test::differing_pixels(ours, embree, 1);
     std::printf("[ builtin 800x600 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
                 "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
@@ -896,8 +897,8 @@ TEST_F(RendererTest, SharedModelImageMatchesEmbree) {
     if (!std::filesystem::exists(file)) GTEST_SKIP() << file << " is absent (shared scenes not installed)";
     const Scene scene = load_gltf(file);
     Image ours, embree;
-    const RenderStats a = render_stats(scene, Accel::Sah, 400, 300, {}, false, &ours);
-    const RenderStats b = render_stats(scene, Accel::Embree, 400, 300, {}, false, &embree);
+    const RenderStats a = render_stats(scene, Backend{}, 400, 300, {}, false, &ours);
+    const RenderStats b = render_stats(scene, Backend::embree(), 400, 300, {}, false, &embree);
     const size_t differ = test::differing_pixels(ours, embree, 1);
     std::printf("[ toy_car 400x300 ] %zu of %zu pixels differ by more than 1; rays sah %zu/%zu/%zu, "
                 "embree %zu/%zu/%zu (primary/shadow/reflection)\n",
@@ -914,16 +915,16 @@ TEST_F(RendererTest, SharedModelOneWaveImageMatchesEmbree) {
     if (!std::filesystem::exists(file)) GTEST_SKIP() << file << " is absent (shared scenes not installed)";
     const Scene scene = load_gltf(file);
     Image embree;
-    const RenderStats e = render_stats(scene, Accel::Embree, 400, 300, {}, false, &embree);
+    const RenderStats e = render_stats(scene, Backend::embree(), 400, 300, {}, false, &embree);
     ASSERT_EQ(e.waves.size(), 1u) << "the bunny should have no lights and no mirrors";
-    for (Accel accel : kGpuAccels) {
-        SCOPED_TRACE(accel_name(accel));
+    for (const Backend& accel : kGpuAccels) {
+        SCOPED_TRACE(accel.name());
         Image ours;
         const RenderStats a = render_stats(scene, accel, 400, 300, {}, false, &ours);
         EXPECT_TRUE(has_kernel(a, "shade_hits")) << all_kernels(a);
         const size_t differ = test::differing_pixels(ours, embree, 1);
         std::printf("[ stanford_bunny 400x300 one wave, %s ] %zu of %zu pixels differ from Embree's by more than 1\n",
-                    accel_name(accel), differ, ours.pixels.size());
+                    accel.name().c_str(), differ, ours.pixels.size());
         EXPECT_LT(differ * 1000, ours.pixels.size());
     }
 }
@@ -940,10 +941,10 @@ TEST_F(RendererTest, SecondaryRaysNeverHitTheirOwnTriangle) {
     for (const Case& c : cases) {
         const Scene scene = self_hit_scene(c.scale, c.offset);
         EmbreeTracer embree(scene.soup);
-        for (Accel accel : kGpuAccels) {
+        for (const Backend& accel : kGpuAccels) {
             char what[160];
             std::snprintf(what, sizeof what, "scale %g offset (%g, %g, %g) %s", c.scale, c.offset.x, c.offset.y,
-                          c.offset.z, accel_name(accel));
+                          c.offset.z, accel.name().c_str());
             SCOPED_TRACE(what);
             const RenderStats st = render_stats(scene, accel, kWidth, kHeight, {}, true);
             std::vector<Ray> rays;
@@ -959,7 +960,7 @@ TEST_F(RendererTest, SecondaryRaysNeverHitTheirOwnTriangle) {
             }
             EXPECT_GT(shadow, 0u);
             EXPECT_GT(reflection, 0u);
-            GpuTracer gpu(*ctx_, scene.soup, accel);
+            GpuTracer gpu(*ctx_, scene.soup, *accel.structure);
             const std::vector<Hit> e = embree.trace(rays), g = gpu.trace(rays);
             size_t self_embree = 0, self_gpu = 0, self_gpu_shadow = 0, no_parent = 0;
             std::string first;
@@ -979,7 +980,7 @@ TEST_F(RendererTest, SecondaryRaysNeverHitTheirOwnTriangle) {
             }
             std::printf("[ self-hits, %s ] %zu shadow + %zu reflection rays: %zu self-hits (Embree), %zu (%s, %zu of "
                         "them shadow rays)\n",
-                        what, shadow, reflection, self_embree, self_gpu, accel_name(accel), self_gpu_shadow);
+                        what, shadow, reflection, self_embree, self_gpu, accel.name().c_str(), self_gpu_shadow);
             EXPECT_EQ(no_parent, 0u) << "every secondary ray leaves a triangle";
             EXPECT_EQ(self_embree, 0u);
             EXPECT_EQ(self_gpu, 0u) << first;
@@ -1054,9 +1055,9 @@ TEST_F(RendererTest, ShadowUnderACloseOccluder) {
         };
         EmbreeTracer embree(c.scene.soup);
         check("embree", embree.trace(in_shadow, Query::Any), embree.trace(lit, Query::Any));
-        for (Accel accel : kGpuAccels) {
-            GpuTracer gpu(*ctx_, c.scene.soup, accel);
-            check(accel_name(accel), gpu.trace(in_shadow, Query::Any), gpu.trace(lit, Query::Any));
+        for (const Backend& accel : kGpuAccels) {
+            GpuTracer gpu(*ctx_, c.scene.soup, *accel.structure);
+            check(accel.name().c_str(), gpu.trace(in_shadow, Query::Any), gpu.trace(lit, Query::Any));
         }
     }
 }
@@ -1075,7 +1076,7 @@ TEST_F(RendererTest, SecondaryOriginsMatchTheCpuTwinBitForBit) {
     for (const Accuracy& accuracy : {Accuracy::robust(), epsilon})
     for (const Scene* scene : {&one_mirror, &builtin}) {
         SCOPED_TRACE(scene->name + " " + accuracy.name());
-        const RenderStats st = render_stats(*scene, Accel::Sah, 320, 240, {}, true, nullptr, accuracy);
+        const RenderStats st = render_stats(*scene, Backend{}, 320, 240, {}, true, nullptr, accuracy);
         const float scale = ray_offset_scale(scene->soup.bounds().extent());
         // The origin a ray spawned by wave ray `i` of `w` must have.
         auto expected_origin = [&](const CapturedWave& w, size_t i) {

@@ -7,7 +7,7 @@
 
 #include "accel/bvh/bvh_traversal.h"
 #include "accel/sah/sah_builder.h"
-#include "accel/stats.h"
+#include "accel/bvh/bvh_stats.h"
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "scene/generators.h"

@@ -2,6 +2,10 @@
 // out by hand, and the builders' quality against Embree's binary BVH.
 #include <cmath>
 
+#include "accel/bvh/bvh_stats.h"
+#include "accel/grid/grid_builder.h"
+#include "accel/lbvh/lbvh_builder.h"
+#include "accel/sah/sah_builder.h"
 #include "accel/stats.h"
 #include "accel/structure.h"
 #include "scene/generators.h"
@@ -85,8 +89,8 @@ TEST(Stats, GpuLayoutGivesTheCanonicalTreesFigures) {
 TEST(Stats, GridCountsReferencesAndNonEmptyCells) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 500, 0.2f, 3, 0);
-    const Structure s = build_structure(soup, Accel::Grid);
-    const FlatGrid& g = *s.grid();
+    const Structure s = build_structure(soup, "grid");
+    const FlatGrid& g = *s.get<FlatGrid>();
     size_t nonempty = 0;
     for (size_t c = 0; c < g.header.cell_count; ++c) nonempty += g.data[c + 1] > g.data[c];
     EXPECT_EQ(s.stats.nodes, g.header.cell_count);
@@ -110,7 +114,7 @@ TEST(Stats, SahBuilderQualityMatchesEmbreeBvh2) {
     else
         std::printf("[ note ] %s absent: only the generated scene is checked\n", dir.string().c_str());
     for (const auto& [name, s] : scenes) {
-        const Structure ours = build_structure(s, Accel::Sah);
+        const Structure ours = build_structure(s, "sah");
         const StructureStats embree = embree_bvh2_stats(s, RTC_BUILD_QUALITY_MEDIUM, 8);
         ASSERT_TRUE(ours.stats.sah_cost && embree.sah_cost);
         std::printf("[ %s ] SAH cost: ours %.3f, Embree BVH2 %.3f, ratio %.4f\n", name.c_str(), *ours.stats.sah_cost,
@@ -118,7 +122,7 @@ TEST(Stats, SahBuilderQualityMatchesEmbreeBvh2) {
         EXPECT_LE(*ours.stats.sah_cost, 1.02 * *embree.sah_cost) << name;
         EXPECT_EQ(embree.references, s.size()) << name;
         // The LBVH is a Morton tree: worse, but not by more than half.
-        const Structure lbvh = build_structure(s, Accel::Lbvh);
+        const Structure lbvh = build_structure(s, "lbvh");
         EXPECT_LE(*lbvh.stats.sah_cost, 1.5 * *embree.sah_cost) << name;
     }
 }

@@ -26,14 +26,44 @@
 #include <tbb/parallel_for.h>
 
 #include "accel/bvh/bvh.h"
+#include "accel/brute_force.h"
 #include "accel/bvh/bvh_traversal.h"
 #include "accel/ray.h"
+#include "accel/registry.h"
+#include "trace/backend.h"
 #include "gpu/context.h"
 #include "render/image_io.h"
 #include "trace/compare.h"
 #include "scene/triangle_soup.h"
 
 namespace canopy::test {
+
+// The suites run over every registered structure (ValuesIn(structures())),
+// named after it.
+inline std::string structure_name(const ::testing::TestParamInfo<const StructureType*>& info) {
+    return info.param->name;
+}
+// The registered structures that have a trait.
+inline std::vector<const StructureType*> structures_with(bool StructureTraits::*trait) {
+    std::vector<const StructureType*> out;
+    for (const StructureType* t : structures())
+        if (t->traits.*trait) out.push_back(t);
+    return out;
+}
+// The first registered structure of each kernel family: where a check is about
+// the kernels and one structure per kernel is enough.
+inline std::vector<const StructureType*> one_per_family() {
+    std::vector<const StructureType*> out;
+    for (const StructureType* t : structures())
+        if (std::none_of(out.begin(), out.end(), [&](const StructureType* o) { return o->family == t->family; }))
+            out.push_back(t);
+    return out;
+}
+inline std::vector<Backend> as_backends(const std::vector<const StructureType*>& types) {
+    std::vector<Backend> out;
+    for (const StructureType* t : types) out.push_back(Backend{t});
+    return out;
+}
 
 inline glm::vec3 random_unit(std::mt19937_64& rng) {
     std::normal_distribution<float> n(0.0f, 1.0f);

@@ -47,10 +47,10 @@ TEST(Verify, EveryCaseHasAnIdTitleAndCriterion) {
     EXPECT_GE(ids.size(), 14u);
 }
 
-class VerifySuite : public test::VulkanTest<::testing::TestWithParam<Accel>> {};
+class VerifySuite : public test::VulkanTest<::testing::TestWithParam<const StructureType*>> {};
 
 TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheCpuReference) {
-    auto f = verify::cpu_tracers(GetParam(), Accuracy::robust());
+    auto f = verify::cpu_tracers(*GetParam(), Accuracy::robust());
     const std::vector<SuiteRow> rows = verify::run_suite({f.get()}, {}, {}, test_options());
     ASSERT_EQ(rows.size(), verify::hard_cases().size());
     for (const SuiteRow& r : rows) EXPECT_GT(r.report.checked, 0u) << r.hard_case->id << " judged nothing";
@@ -58,7 +58,7 @@ TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheCpuReference) {
 }
 
 TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheGpu) {
-    auto f = verify::gpu_tracers(*ctx_, GetParam(), Accuracy::robust());
+    auto f = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::robust());
     const std::vector<SuiteRow> rows = verify::run_suite({f.get()}, {}, {}, test_options());
     ASSERT_EQ(rows.size(), verify::hard_cases().size());
     EXPECT_TRUE(failed_cases(rows).empty()) << failures_of(rows);
@@ -68,11 +68,11 @@ TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheGpu) {
 // each of them (the same cases, rays and structure), so every failure is one
 // the robust knobs fix and the suite is not a test that cannot fail.
 TEST_P(VerifySuite, EachCaseTheFastModeFailsTheRobustModeFixes) {
-    auto fast = verify::gpu_tracers(*ctx_, GetParam(), Accuracy::fast());
+    auto fast = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::fast());
     const std::vector<SuiteRow> fast_rows = verify::run_suite({fast.get()}, {}, {}, test_options());
     const std::set<std::string> failed = failed_cases(fast_rows);
     EXPECT_FALSE(failed.empty()) << "the fast mode passed every case: the suite cannot tell the modes apart";
-    auto robust = verify::gpu_tracers(*ctx_, GetParam(), Accuracy::robust());
+    auto robust = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::robust());
     const std::vector<SuiteRow> fixed =
         verify::run_suite({robust.get()}, {}, std::vector<std::string>(failed.begin(), failed.end()), test_options());
     EXPECT_TRUE(failed_cases(fixed).empty()) << failures_of(fixed);
@@ -82,8 +82,7 @@ TEST_P(VerifySuite, EachCaseTheFastModeFailsTheRobustModeFixes) {
     std::printf("fast mode fails:%s\n", list.c_str());
 }
 
-INSTANTIATE_TEST_SUITE_P(Structures, VerifySuite, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
-                         [](const auto& info) { return std::string(accel_name(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Structures, VerifySuite, ::testing::ValuesIn(structures()), test::structure_name);
 
 TEST(Verify, EmbreeRobustPassesTheWatertightCases) {
     auto f = verify::embree_tracers(Accuracy::robust(), true);
@@ -93,7 +92,7 @@ TEST(Verify, EmbreeRobustPassesTheWatertightCases) {
 }
 
 TEST(Verify, UnknownCaseIsRefusedNamingTheKnownOnes) {
-    auto f = verify::cpu_tracers(Accel::Sah, Accuracy::robust());
+    auto f = verify::cpu_tracers(default_structure(), Accuracy::robust());
     try {
         verify::run_suite({f.get()}, {}, {"no-such-case"}, test_options());
         FAIL() << "no exception";

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "cli_support.h"
+#include "trace/backend.h"
 
 // After GoogleTest: Xlib's macros (None, Bool, Status) would break its headers.
 #include <X11/Xlib.h>
@@ -155,7 +156,8 @@ void expect_same_image(const canopy::Image& a, const canopy::Image& b, const std
 }
 
 TEST_F(View, ScreenshotEqualsTheHeadlessRender) {
-    for (const char* accel : {"sah", "embree"}) {
+    for (const std::string& name : {canopy::default_structure().name, std::string(canopy::kEmbreeName)}) {
+        const char* accel = name.c_str();
         SCOPED_TRACE(accel);
         const Result v = view({"--width", "320", "--height", "240", "--frames", "3", "--accel", accel, "--screenshot",
                                path("view.png")});
@@ -175,8 +177,13 @@ TEST_F(View, HeatMapsOfTwoStructuresDifferWhileTheirShadedImagesAgree) {
     // 640 x 480: the pixels where two structures' hits differ (silhouettes and
     // the room's corners, rays within rounding of an edge) grow with the
     // image's width, the image with its area.
+    // One structure of each kernel family (a BVH and the grid).
+    const std::vector<const canopy::StructureType*> two = canopy::test::one_per_family();
+    ASSERT_GE(two.size(), 2u);
+    const std::string a = two[0]->name, b = two[1]->name;
     std::map<std::string, canopy::Image> shaded, heat;
-    for (const char* accel : {"sah", "grid"}) {
+    for (const std::string& name : {a, b}) {
+        const char* accel = name.c_str();
         for (const char* mode : {"shaded", "heat"}) {
             const std::string file = path(std::string(accel) + "_" + mode + ".png");
             const Result v = view({"--width", "640", "--height", "480", "--frames", "2", "--accel", accel, "--mode", mode,
@@ -185,18 +192,20 @@ TEST_F(View, HeatMapsOfTwoStructuresDifferWhileTheirShadedImagesAgree) {
             (std::string(mode) == "shaded" ? shaded : heat)[accel] = canopy::read_png(file);
         }
     }
-    expect_same_image(shaded["sah"], shaded["grid"], "shaded sah against shaded grid");
-    const size_t differ = canopy::test::differing_pixels(heat["sah"], heat["grid"], 8);
-    EXPECT_GT(double(differ), 0.2 * double(heat["sah"].pixels.size()))
-        << "the heat maps of the BVH and the grid should differ (nodes against cells visited)";
+    expect_same_image(shaded[a], shaded[b], "shaded " + a + " against shaded " + b);
+    const size_t differ = canopy::test::differing_pixels(heat[a], heat[b], 8);
+    EXPECT_GT(double(differ), 0.2 * double(heat[a].pixels.size()))
+        << "the heat maps of " << a << " and " << b << " should differ (" << two[0]->work_unit << " against "
+        << two[1]->work_unit << " visited)";
     // And a heat map is not the shaded image.
-    EXPECT_GT(canopy::test::differing_pixels(heat["sah"], shaded["sah"], 8), heat["sah"].pixels.size() / 2);
+    EXPECT_GT(canopy::test::differing_pixels(heat[a], shaded[a], 8), heat[a].pixels.size() / 2);
 }
 
 TEST_F(View, BoxesViewDrawsTheStructureOverTheImage) {
     const Result shaded = view({"--width", "256", "--height", "192", "--frames", "2", "--screenshot", path("s.png")});
     ASSERT_EQ(shaded.code, 0) << shaded;
-    for (const char* accel : {"sah", "grid"}) {
+    for (const canopy::StructureType* type : canopy::structures()) {
+        const char* accel = type->name.c_str();
         const Result boxes = view({"--width", "256", "--height", "192", "--frames", "2", "--mode", "boxes", "--accel",
                                    accel, "--screenshot", path("b.png")});
         ASSERT_EQ(boxes.code, 0) << boxes;
@@ -271,7 +280,7 @@ TEST_F(View, KeyPressesSentToTheWindowSwitchTheStructure) {
         }
         return false;
     };
-    ASSERT_TRUE(wait_for("built sah", 60)) << slurp(out) << slurp(err);
+    ASSERT_TRUE(wait_for("built " + canopy::default_structure().name, 60)) << slurp(out) << slurp(err);
     XSetErrorHandler(count_x_error);
     Display* d = XOpenDisplay(XvfbDisplay::get().name().c_str());
     ASSERT_NE(d, nullptr);
@@ -281,13 +290,20 @@ TEST_F(View, KeyPressesSentToTheWindowSwitchTheStructure) {
         if (!w) std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
     ASSERT_NE(w, 0u) << "no window titled canopy";
-    send_key(d, w, XK_Tab);  // SAH -> grid
-    EXPECT_TRUE(wait_for("structure: sah -> grid", 30)) << slurp(out);
-    EXPECT_TRUE(wait_for("built grid", 60)) << slurp(out);
-    send_key(d, w, XK_1);  // -> LBVH
-    EXPECT_TRUE(wait_for("structure: grid -> lbvh", 30)) << slurp(out);
-    send_key(d, w, XK_4);  // -> Embree
-    EXPECT_TRUE(wait_for("structure: lbvh -> embree", 30)) << slurp(out);
+    // The cycle: every registered structure, then Embree. Tab from the first
+    // (the default) to the second, the last number key to Embree, 1 back to
+    // the first.
+    const std::vector<canopy::Backend> cycle = canopy::backends();
+    ASSERT_GE(cycle.size(), 3u);
+    ASSERT_LE(cycle.size(), 9u);
+    const std::string first = cycle[0].name(), second = cycle[1].name();
+    send_key(d, w, XK_Tab);
+    EXPECT_TRUE(wait_for("structure: " + first + " -> " + second, 30)) << slurp(out);
+    EXPECT_TRUE(wait_for("built " + second, 60)) << slurp(out);
+    send_key(d, w, KeySym(XK_1 + (cycle.size() - 1)));
+    EXPECT_TRUE(wait_for("structure: " + second + " -> embree", 30)) << slurp(out);
+    send_key(d, w, XK_1);
+    EXPECT_TRUE(wait_for("structure: embree -> " + first, 30)) << slurp(out);
     send_key(d, w, XK_m);  // shaded -> heat
     EXPECT_TRUE(wait_for("mode: shaded -> heat-nodes", 30)) << slurp(out);
     send_key(d, w, XK_Escape);

@@ -18,8 +18,10 @@
 
 #include <glm/glm.hpp>
 
+#include "accel/bvh/bvh_overlay.h"
 #include "accel/bvh/flat_bvh.h"
 #include "accel/grid/grid_builder.h"
+#include "accel/grid/grid_overlay.h"
 #include "accel/lbvh/lbvh_builder.h"
 #include "accel/sah/sah_builder.h"
 #include "scene/generators.h"

@@ -25,7 +25,7 @@ struct Totals {
     uint64_t nodes = 0, triangles = 0, max_nodes = 0, min_nodes = UINT64_MAX;
 };
 
-class WorkCountsTest : public test::VulkanTest<::testing::TestWithParam<Accel>> {
+class WorkCountsTest : public test::VulkanTest<::testing::TestWithParam<const StructureType*>> {
 protected:
     // The counting kernel's hits are the plain kernel's, bit for bit; its
     // counts are the CPU twin's for every ray, whose hits are the same too.
@@ -33,7 +33,7 @@ protected:
     // viewer's heat maps), which must change nothing of the above.
     Totals check(GpuTracer& gpu, const std::vector<Ray>& rays, Query query, const std::string& name,
                  uint32_t image_width = 0) {
-        const std::string what = std::string(accel_name(GetParam())) + ", " + name +
+        const std::string what = GetParam()->name + ", " + name +
                                  (query == Query::Any ? ", any hit" : ", closest hit") +
                                  (image_width ? ", in bands of rows" : "");
         std::vector<TraversalCounts> counts;
@@ -96,7 +96,7 @@ std::vector<Ray> as_segments(std::vector<Ray> rays, float tmax) {
 TEST_P(WorkCountsTest, CornellBoxCameraRays) {
     const Scene scene = builtin_cornell_box();
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 160, 120);
-    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    GpuTracer gpu(*ctx_, scene.soup, *GetParam());
     check(gpu, rays, Query::Closest, "Cornell box primary");
     check(gpu, rays, Query::Closest, "Cornell box primary", 160);
     check(gpu, rays, Query::Any, "Cornell box primary");
@@ -112,7 +112,7 @@ TEST_P(WorkCountsTest, IncoherentRaysThroughARandomSoup) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 81, 0);
     const std::vector<Ray> rays = test::mixed_rays(soup, 40000, 82);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     const Totals closest = check(gpu, rays, Query::Closest, "random soup, incoherent");
     const Totals any = check(gpu, as_segments(rays, 1.0f), Query::Any, "random soup, incoherent segments");
     // An any-hit walk of segments stops early: less work than the closest hits.
@@ -123,7 +123,7 @@ TEST_P(WorkCountsTest, TerrainCameraRays) {
     TriangleSoup soup;
     add_terrain(soup, 96, 0);
     const std::vector<Ray> rays = camera_rays(*ctx_, frame_bounds(soup.bounds()), 160, 120);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     check(gpu, rays, Query::Closest, "terrain primary");
     check(gpu, rays, Query::Closest, "terrain primary", 160);
     check(gpu, rays, Query::Any, "terrain primary");
@@ -135,7 +135,7 @@ TEST_P(WorkCountsTest, ByAddressKernels) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 10000, 0.05f, 83, 0);
     const std::vector<Ray> rays = test::mixed_rays(soup, 20000, 84);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     ASSERT_TRUE(gpu.by_address());
     check(gpu, rays, Query::Closest, "by address, random soup");
     check(gpu, as_segments(rays, 1.0f), Query::Any, "by address, random soup segments");
@@ -146,7 +146,7 @@ TEST_P(WorkCountsTest, ByAddressKernels) {
 TEST_P(WorkCountsTest, CountingPipelinesAreCreatedOnFirstUse) {
     const Scene scene = builtin_cornell_box();
     const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 32, 24);
-    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    GpuTracer gpu(*ctx_, scene.soup, *GetParam());
     gpu.trace(rays);
     EXPECT_TRUE(gpu.has_pipeline(Query::Closest));
     EXPECT_FALSE(gpu.has_pipeline(Query::Closest, true));
@@ -167,7 +167,7 @@ TEST_P(WorkCountsTest, UnfinishedRaysTakeTheCpuTwinsCounts) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 5000, 0.1f, 85, 0);
     const std::vector<Ray> rays = test::mixed_rays(soup, 10000, 86);
-    GpuTracer gpu(*ctx_, soup, GetParam());
+    GpuTracer gpu(*ctx_, soup, *GetParam());
     for (Query query : {Query::Closest, Query::Any}) {
         std::vector<TraversalCounts> full;
         const std::vector<Hit> full_hits = gpu.trace_counted(rays, query, full);
@@ -198,7 +198,7 @@ TEST_P(WorkCountsTest, UnfinishedRaysTakeTheCpuTwinsCounts) {
 TEST_P(WorkCountsTest, HeatImageOfCameraRays) {
     const Scene scene = builtin_cornell_box();
     const int w = 64, h = 48;
-    GpuTracer gpu(*ctx_, scene.soup, GetParam());
+    GpuTracer gpu(*ctx_, scene.soup, *GetParam());
     std::vector<TraversalCounts> counts;
     gpu.trace_counted(camera_rays(*ctx_, render_camera(scene), w, h), Query::Closest, counts);
     for (HeatMetric metric : {HeatMetric::Nodes, HeatMetric::Triangles}) {
@@ -219,8 +219,7 @@ TEST_P(WorkCountsTest, HeatImageOfCameraRays) {
     }
 }
 
-INSTANTIATE_TEST_SUITE_P(Structures, WorkCountsTest, ::testing::Values(Accel::Sah, Accel::Lbvh, Accel::Grid),
-                         [](const ::testing::TestParamInfo<Accel>& info) { return std::string(accel_name(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Structures, WorkCountsTest, ::testing::ValuesIn(structures()), test::structure_name);
 
 // --- The heat map itself (no device). ---
 

@@ -92,10 +92,10 @@ Params::Params() {
     for (const Knob& k : registered_knobs()) values_[k.name] = k.value;
 }
 
-void Params::set(const std::string& knob, double value) {
+void Params::set(const std::string& knob, double value, bool check_range) {
     for (const Knob& k : registered_knobs()) {
         if (k.name != knob) continue;
-        if (!(value >= k.min && value <= k.max) || (k.integer && value != std::floor(value)))
+        if ((check_range && !(value >= k.min && value <= k.max)) || (k.integer && value != std::floor(value)))
             throw std::invalid_argument(knob + " " + format_value(value) + ": not " + (k.integer ? "an integer " : "") +
                                         "in [" + format_value(k.min) + ", " + format_value(k.max) + "]");
         values_[knob] = value;

@@ -36,8 +36,10 @@ struct Knob {
 class Params {
 public:
     Params();
-    // Throws std::invalid_argument for a knob no structure has, or a value out of its range.
-    void set(const std::string& knob, double value);
+    // Throws std::invalid_argument for a knob no structure has, or (with
+    // `check_range`) a value outside the range the command line accepts,
+    // which may be narrower than what the builder takes.
+    void set(const std::string& knob, double value, bool check_range = true);
     // Throws std::logic_error for a knob no structure has (a structure reading a knob it does not declare).
     double number(const std::string& knob) const;
     int integer(const std::string& knob) const { return static_cast<int>(number(knob)); }
