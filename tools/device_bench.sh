@@ -1,15 +1,14 @@
 #!/bin/bash
-# Runs on a machine lent through the workplace's `device` tool, from the
-# repository root, with .device/ carried (tools/device_bundle.sh makes it):
-# records the GPU and its driver, checks that a render works, then runs the
-# benchmark on the bundled models, everything written to $OUT.
+# Runs the benchmark on a machine with a GPU.
+#
+#   bash tools/device_bench.sh   # in a copy of the tree holding .device/ (tools/device_bundle.sh); results in $OUT
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 d=$root/.device
 out=${OUT:-/tmp/canopy-device}
 mkdir -p "$out" /tmp/xdg
 chmod 700 /tmp/xdg
-[ -x "$d/canopy" ] || { echo "device_bench: no $d/canopy (run tools/device_bundle.sh here and carry .device)"; exit 2; }
+[ -x "$d/canopy" ] || { echo "device_bench: no $d/canopy (make it with tools/device_bundle.sh and copy it along)"; exit 2; }
 # The NVIDIA driver's Vulkan manifest where the image keeps it, unless the loader finds one already.
 if [ -z "${VK_DRIVER_FILES:-}" ] && ! ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1; then
     f=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
