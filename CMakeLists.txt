@@ -226,6 +226,7 @@ add_custom_command(
 
 add_executable(canopy
   src/app/main.cpp
+  src/app/options.cpp
   src/app/render.cpp
   src/app/trace.cpp
   src/app/stats.cpp

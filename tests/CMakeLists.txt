@@ -12,26 +12,17 @@ function(canopy_test name)
   gtest_discover_tests(${name} PROPERTIES ENVIRONMENT "${TEST_ENV}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-canopy_test(test_sah_builder)
-canopy_test(test_lbvh_builder)
-canopy_test(test_grid)
-canopy_test(test_stats)
-canopy_test(test_cpu_traversal)
-canopy_test(test_gltf_loader)
-canopy_test(test_ray_io)
-canopy_test(test_gpu_tracer)
-canopy_test(test_renderer)
-canopy_test(test_work_counts)
-canopy_test(test_limits)
-canopy_test(test_bad_input)
-add_dependencies(test_bad_input canopy)
-canopy_test(test_bench)
-add_dependencies(test_bench canopy)
-canopy_test(test_cli)
-add_dependencies(test_cli canopy)
-canopy_test(test_verify)
-add_dependencies(test_verify canopy)
-canopy_test(test_view_math)
+# Every tests/test_*.cpp is a suite (a structure's own is tests/test_<name>.cpp),
+# built after the program, which the command-line suites run; test_parity
+# also has its test kernel (below), test_view talks to X.
+file(GLOB TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(source ${TEST_SOURCES})
+  get_filename_component(name ${source} NAME_WE)
+  if(NOT name STREQUAL "test_parity")
+    canopy_test(${name})
+    add_dependencies(${name} canopy)
+  endif()
+endforeach()
 
 # test_parity: the GLSL twins of the CPU ray-offset and intersection functions
 # run by tests/shaders/parity.comp, compiled, validated and embedded like the
@@ -53,6 +44,4 @@ add_custom_command(
   DEPENDS ${PARITY_SPV} ${CMAKE_SOURCE_DIR}/tools/embed_spirv.cmake
   VERBATIM)
 canopy_test(test_parity ${PARITY_CPP})
-canopy_test(test_view)
 target_link_libraries(test_view PRIVATE X11::X11)
-add_dependencies(test_view canopy)

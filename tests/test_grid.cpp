@@ -14,6 +14,8 @@
 
 #include "accel/bvh/bvh_traversal.h"
 #include "accel/grid/grid_builder.h"
+#include "accel/grid/grid_stats.h"
+#include "accel/structure.h"
 #include "accel/sah/sah_builder.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
@@ -564,6 +566,21 @@ TEST(GridBuilder, StatisticsOnDragon) {
     std::printf("dragon: %zu triangles; grid %d x %d x %d = %zu cells, %zu non-empty, %.3f refs per triangle\n",
                 soup.size(), grid.res.x, grid.res.y, grid.res.z, grid.cell_count(), non_empty,
                 double(grid.refs.size()) / double(soup.size()));
+}
+
+TEST(GridStats, CountsReferencesAndNonEmptyCells) {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 500, 0.2f, 3, 0);
+    const Structure s = build_structure(soup, "grid");
+    const FlatGrid& g = *s.get<FlatGrid>();
+    size_t nonempty = 0;
+    for (size_t c = 0; c < g.header.cell_count; ++c) nonempty += g.data[c + 1] > g.data[c];
+    EXPECT_EQ(s.stats.nodes, g.header.cell_count);
+    EXPECT_EQ(s.stats.leaves, nonempty);
+    EXPECT_EQ(s.stats.references, g.data.size() - g.header.cell_count - 1);
+    EXPECT_GT(s.stats.references, soup.size());  // triangles of size 0.2 in cells of ~0.13 span several
+    EXPECT_FALSE(s.stats.sah_cost);
+    EXPECT_EQ(s.stats.bytes, g.bytes());
 }
 
 }  // namespace

@@ -36,6 +36,11 @@
 #include "trace/compare.h"
 #include "scene/triangle_soup.h"
 
+namespace canopy {
+// A suite's parameter printed as the structure's name (not its address).
+inline void PrintTo(const StructureType* t, std::ostream* os) { *os << (t ? t->name : "none"); }
+}  // namespace canopy
+
 namespace canopy::test {
 
 // The suites run over every registered structure (ValuesIn(structures())),

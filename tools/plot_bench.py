@@ -33,11 +33,12 @@ def main():
             scenes.append(r["scene"])
     kinds = ["primary", "shadow", "reflection", "random"]
     series = []  # (label, colour, lookup)
+    # The structures measured and their colours, as the registry gives them.
+    colours = {s["name"]: s["colour"] for s in report.get("structures", [])}
     accels = []
     for r in report["results"]:
         if r["accel"] not in accels:
             accels.append(r["accel"])
-    colours = {"sah": "#1f77b4", "lbvh": "#2ca02c", "grid": "#ff7f0e"}
     for a in accels:
         series.append((a, colours.get(a, "#7f7f7f"),
                        lambda s, k, a=a: next((r for r in report["results"] if r["scene"] == s and r["rays"] == k and r["accel"] == a), None),

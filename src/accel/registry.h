@@ -72,6 +72,7 @@ struct StructureType {
     std::string summary;    // one line, with its paper
     std::string work_unit;  // what its counting kernels count as x, per ray: "nodes", "cells"
     std::string family;     // its kernel family, shaders/<family>/: the trace_<family>* SPIR-V
+    std::string colour;     // its colour in plots (canopy bench --plot), "#rrggbb"
     std::vector<Knob> knobs;
     StructureTraits traits;
 

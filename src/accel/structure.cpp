@@ -7,7 +7,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
-#include "accel/bvh/bvh_traversal.h"
 
 namespace canopy {
 namespace {

@@ -1,4 +1,4 @@
-// canopy render [SCENE] [--accel sah|lbvh|grid|embree] [--width W] [--height H] [--out FILE.png]
+// canopy render [SCENE] [--accel NAME] [--width W] [--height H] [--out FILE.png]
 //               [--max-depth N] [--no-shadows] [--no-reflections] [--light X,Y,Z[,I]]... [--json FILE] [--save-rays DIR]
 #include <unistd.h>
 
@@ -126,6 +126,14 @@ Light parse_light(const std::string& text) {
     return l;
 }
 
+// The structures whose reflection waves `auto` sorts (their traits).
+std::string sorted_by_default() {
+    std::string names;
+    for (const StructureType* t : structures())
+        if (t->traits.sorted_reflections) names += (names.empty() ? "" : ", ") + t->name;
+    return names.empty() ? "none" : names;
+}
+
 }  // namespace
 
 void add_render_command(CLI::App& app) {
@@ -154,7 +162,7 @@ void add_render_command(CLI::App& app) {
     cmd->add_flag("--no-reflections", args->no_reflections, "Trace no reflection rays (mirrors shade as their surface)");
     cmd->add_option("--reflection-order", args->reflection_order,
                     "Trace each reflection wave's rays in the order the shade kernel wrote them (as-shaded) or in an "
-                    "order sorted on the device by direction and origin (sorted); auto: sorted for the grid only")
+                    "order sorted on the device by direction and origin (sorted); auto: sorted for " + sorted_by_default())
         ->capture_default_str();
     cmd->add_option("--light", args->lights,
                     "Add a white point light at X,Y,Z (world space) of intensity I candela (default 1); repeatable")

@@ -110,7 +110,11 @@ void add_stats_command(CLI::App& app) {
                         build_ratio, s.nodes, s.leaves, s.max_depth, s.mean_leaf_tris, s.references,
                         embree ? "-" : std::to_string(s.bytes).c_str(), sah, sah_ratio);
         }
-        std::printf("grid: 'nodes' are cells, 'leaves' non-empty cells; 'vs emb-M' is build time over Embree MEDIUM's; "
+        for (const StructureType* t : ours)  // what 'nodes' means where it is not a tree's nodes
+            if (t->work_unit != "nodes")
+                std::printf("%s: 'nodes' are %s, 'leaves' non-empty %s; ", t->name.c_str(), t->work_unit.c_str(),
+                            t->work_unit.c_str());
+        std::printf("'vs emb-M' is build time over Embree MEDIUM's; "
                     "'vs bvh2' is SAH cost over Embree's binary BVH's (rtcBuildBVH, MEDIUM)\n");
         if (!args->json.empty()) {
             write_file_atomically(args->json, to_json(scene.name, soup.size(), rows));

@@ -32,6 +32,7 @@ std::string registry_json() {
               << ", \"integer\": " << (k.integer ? "true" : "false") << ", \"help\": " << json_string(k.help) << "}";
         }
         j << "], \"work_unit\": " << json_string(t->work_unit) << ", \"family\": " << json_string(t->family)
+          << ", \"colour\": " << json_string(t->colour)
           << ", \"kernels\": [";
         const std::vector<std::string> kernels = shaders::family_kernels(t->family);
         for (size_t i = 0; i < kernels.size(); ++i) j << (i ? ", " : "") << json_string(kernels[i]);

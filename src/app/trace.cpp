@@ -1,4 +1,4 @@
-// canopy trace SCENE --rays FILE --out FILE [--accel sah|lbvh|grid|embree] [--cpu] [--any-hit] [--repeat N] [--text]
+// canopy trace SCENE --rays FILE --out FILE [--accel NAME] [--cpu] [--any-hit] [--repeat N] [--text]
 //              [--accuracy fast|robust] [--triangle mt|watertight] [--box plain|robust]
 #include <algorithm>
 #include <cstdio>

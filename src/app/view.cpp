@@ -1,5 +1,6 @@
 // canopy view [SCENE] [--width W] [--height H] [--screenshot FILE.png] [--frames N] [--accel X]
 //             [--mode shaded|heat|heat-nodes|heat-triangles|boxes] [--box-depth D] [--panel]
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 
@@ -20,8 +21,10 @@ void add_view_command(CLI::App& app) {
     };
     auto args = std::make_shared<Args>();
     CLI::App* cmd = app.add_subcommand(
-        "view", "Open a window on the scene: Tab (or 1-4) switches LBVH, SAH, grid, Embree; M the view (shaded, heat "
-                "maps of the traversal work, the structure's boxes); mouse orbits, pans, zooms; WASD flies");
+        "view", "Open a window on the scene: Tab (or 1-" + std::to_string(std::min<size_t>(backends().size(), 9)) +
+                    ") switches the structure (" + structure_list("and") + ", then " + kEmbreeName +
+                    "); M the view (shaded, heat maps of the traversal work, the structure's boxes); mouse orbits, "
+                    "pans, zooms; WASD flies");
     cmd->add_option("scene", args->scene, "glTF 2.0 file (.gltf or .glb); omitted or 'builtin': the built-in Cornell box");
     args->structure.add_to(*cmd);
     cmd->add_option("--width", args->view.width, "Window width")->check(CLI::Range(16, 8192))->capture_default_str();
@@ -30,7 +33,7 @@ void add_view_command(CLI::App& app) {
                                           "heat-triangles, boxes")
         ->check(CLI::IsMember({"shaded", "heat", "heat-nodes", "heat-triangles", "boxes"}))
         ->capture_default_str();
-    cmd->add_option("--box-depth", args->view.box_depth, "BVH boxes drawn at this depth in the boxes view")
+    cmd->add_option("--box-depth", args->view.box_depth, "The level of boxes drawn in the boxes view, for a structure whose boxes come in levels (a BVH's depth)")
         ->check(CLI::Range(0, 64))
         ->capture_default_str();
     cmd->add_option("--frames", args->view.frames, "Close after this many frames (0: when the window is closed)")

@@ -14,23 +14,23 @@
 #include "trace/gpu_tracer.h"
 #include "trace/ray_order.h"
 #include "util/json.h"
+#include "util/name_table.h"
 
 namespace canopy {
 
-const char* ray_kind_name(RayKind k) {
-    switch (k) {
-        case RayKind::Primary: return "primary";
-        case RayKind::Shadow: return "shadow";
-        case RayKind::Reflection: return "reflection";
-        case RayKind::Random: return "random";
-    }
-    return "?";
-}
+namespace {
+
+constexpr auto kRayKinds =
+    name_table<RayKind>(std::pair{RayKind::Primary, "primary"}, std::pair{RayKind::Shadow, "shadow"},
+                        std::pair{RayKind::Reflection, "reflection"}, std::pair{RayKind::Random, "random"});
+
+}  // namespace
+
+const char* ray_kind_name(RayKind k) { return kRayKinds.name(k); }
 
 RayKind parse_ray_kind(const std::string& name) {
-    for (RayKind k : {RayKind::Primary, RayKind::Shadow, RayKind::Reflection, RayKind::Random})
-        if (name == ray_kind_name(k)) return k;
-    throw InputError("--rays " + name + ": expected primary, shadow, reflection or random");
+    if (const auto k = kRayKinds.find(name)) return *k;
+    throw InputError("--rays " + name + ": expected " + kRayKinds.list());
 }
 
 BenchOptions quick_bench_options() {
@@ -378,7 +378,19 @@ std::string bench_json(const std::string& device, const std::vector<SceneBench>&
         j << "]}";
         first = false;
     }
-    j << "\n]}\n";
+    // The structures measured, each with its plot colour (StructureType::colour).
+    j << "\n], \"structures\": [";
+    first = true;
+    for (const StructureType* t : structures()) {
+        bool measured = false;
+        for (const SceneBench& sb : scenes)
+            for (const BenchRow& r : sb.rows) measured = measured || r.accel == t->name;
+        if (!measured) continue;
+        j << (first ? "" : ", ") << "{\"name\": " << json_string(t->name) << ", \"colour\": " << json_string(t->colour)
+          << ", \"work_unit\": " << json_string(t->work_unit) << "}";
+        first = false;
+    }
+    j << "]}\n";
     return j.str();
 }
 

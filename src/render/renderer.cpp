@@ -13,6 +13,7 @@
 #include "render/ray_offset.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
+#include "util/name_table.h"
 
 namespace canopy {
 namespace {
@@ -187,19 +188,24 @@ bool sorts_reflections(const RenderOptions& options) {
             options.backend.structure->traits.sorted_reflections);
 }
 
-const char* reflection_order_name(ReflectionOrder order) {
-    return order == ReflectionOrder::Auto ? "auto" : order == ReflectionOrder::Sorted ? "sorted" : "as-shaded";
-}
+namespace {
+
+constexpr auto kReflectionOrders =
+    name_table<ReflectionOrder>(std::pair{ReflectionOrder::Auto, "auto"}, std::pair{ReflectionOrder::Sorted, "sorted"},
+                                std::pair{ReflectionOrder::AsShaded, "as-shaded"});
+constexpr auto kWaveKinds = name_table<CapturedWave::Kind>(
+    std::pair{Kind::Primary, "primary"}, std::pair{Kind::Shadow, "shadow"}, std::pair{Kind::Reflection, "reflection"});
+
+}  // namespace
+
+const char* reflection_order_name(ReflectionOrder order) { return kReflectionOrders.name(order); }
 
 ReflectionOrder parse_reflection_order(const std::string& name) {
-    for (ReflectionOrder o : {ReflectionOrder::Auto, ReflectionOrder::Sorted, ReflectionOrder::AsShaded})
-        if (name == reflection_order_name(o)) return o;
-    throw InputError("--reflection-order " + name + ": expected auto, sorted or as-shaded");
+    if (const auto o = kReflectionOrders.find(name)) return *o;
+    throw InputError("--reflection-order " + name + ": expected " + kReflectionOrders.list());
 }
 
-const char* kind_name(CapturedWave::Kind k) {
-    return k == Kind::Primary ? "primary" : k == Kind::Shadow ? "shadow" : "reflection";
-}
+const char* kind_name(CapturedWave::Kind k) { return kWaveKinds.name(k); }
 
 size_t RenderStats::reflection_rays() const {
     return std::accumulate(reflection_by_depth.begin(), reflection_by_depth.end(), size_t(0));
@@ -371,11 +377,11 @@ struct Renderer::Impl {
         params.count = count;
         return timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
             vkCmdFillBuffer(cmd, sort_buckets.handle(), 0, VK_WHOLE_SIZE, 0);
-            gpu::stage_barrier(cmd);
+            gpu::stage_barrier(cmd);  // the zeroed bucket counts before the keys stage counts into them
             sort_stages[gl::kSortStageKeys]->dispatch(cmd, &params, groups(count, gl::kSortGroupSize));
-            gpu::stage_barrier(cmd);
+            gpu::stage_barrier(cmd);  // every ray's bucket and rank before the scan sums the counts
             sort_stages[gl::kSortStageScan]->dispatch(cmd, &params, 1);
-            gpu::stage_barrier(cmd);
+            gpu::stage_barrier(cmd);  // each bucket's first slot before the scatter places the rays
             sort_stages[gl::kSortStageScatter]->dispatch(cmd, &params, groups(count, gl::kSortGroupSize));
         });
     }
@@ -443,6 +449,19 @@ struct Renderer::Impl {
     }
 
     Image render(const Camera& view, int width, int height, RenderStats* stats);
+
+    // render()'s passes, in the order the GPU runs them (their definitions say what each does).
+    struct Frame;
+    void render_tile(Frame& f);
+    bool make_primary_rays(Frame& f, double& made_ms);
+    void camera_pass(Frame& f);
+    void trace_wave(Frame& f, WaveBuffers& w, uint32_t depth, bool primary_made, double made_ms);
+    std::vector<Hit> capture_wave(Frame& f, WaveBuffers& w, uint32_t depth);
+    void shade_wave(Frame& f, WaveBuffers& w, WaveBuffers& next, uint32_t depth, const std::vector<Hit>& wave_hits);
+    void shadow_pass(Frame& f, const gl::RangeParams& params, uint32_t depth, const std::vector<Hit>& wave_hits);
+    void next_wave(Frame& f, WaveBuffers& next);
+    void finish_pass(Frame& f);
+    void tile_done(Frame& f);
 };
 
 Renderer::Renderer(gpu::Context& ctx, const Scene& scene, const RenderOptions& options)
@@ -468,187 +487,248 @@ Image render(gpu::Context& ctx, const Scene& scene, const RenderOptions& options
     return image;
 }
 
+// One render's state as its passes share it: the image, the statistics, the
+// tile being rendered and its current wave.
+struct Renderer::Impl::Frame {
+    TileBuffers& b;
+    int width;
+    gl::CameraParams cam;
+    Image out;
+    RenderStats st;
+    gpu::TimestampPair time;
+    std::vector<uint32_t> triangle_at;  // capture: per tile pixel, the triangle its current wave ray hit
+    size_t tiles = 0;
+    // The tile.
+    size_t first = 0, index = 0;
+    uint32_t count = 0;
+    // The wave: its rays, whether one of them does not move along an axis,
+    // whether b.order holds the order the trace kernel takes them in.
+    uint32_t wave_rays = 0;
+    bool wave_still = false, wave_sorted = false;
+    Frame(gpu::Context& ctx, TileBuffers& b, int width, int height, const gl::CameraParams& cam)
+        : b(b), width(width), cam(cam), out{width, height, std::vector<uint32_t>(size_t(width) * size_t(height))},
+          time(ctx) {}
+};
+
+// The passes of a tile, in the order the GPU runs them. Each submission ends
+// before the next is recorded (timed_submit waits), so a pass's barriers are
+// only those inside its own submission, written beside the work they order.
+
+// 1. The trace kernel makes the tile's primary rays itself (kCameraRays,
+// shaders/layout.h): no camera kernel, no ray buffer; where it also shades
+// them (one wave: kShadeHits), the tile is done. Returns whether it made them
+// all; where it leaves rays to the host (cut short by the driver, or not
+// moving along an axis) the tile's rays are made and traced again, and the
+// time it took stays in the primary wave's (`made_ms`).
+bool Renderer::Impl::make_primary_rays(Frame& f, double& made_ms) {
+    if (!makes_rays) return false;
+    const HitShading shading{&materials, &f.b.image};
+    bool made = false;
+    made_ms = tracer.trace(f.b.waves[0].rays, f.b.waves[0].hits, f.count, Query::Closest, uint32_t(f.width), false,
+                           nullptr, &camera_buffer, shade_hits ? &shading : nullptr, &made);
+    if (made && shade_hits) {
+        f.st.primary_ms += made_ms;
+        f.st.primary_rays += f.count;
+        f.st.waves.push_back(WaveStats{Kind::Primary, 0, f.count, made_ms});
+    }
+    return made;
+}
+
+// 2. Otherwise the camera kernel writes them, and says whether one does not
+// move along an axis: only then do the trace kernels need their code for it
+// (kSpecStillRays in shaders/layout.h).
+void Renderer::Impl::camera_pass(Frame& f) {
+    camera.bind(gl::kCameraBindingRays, f.b.waves[0].rays);
+    camera.bind(gl::kCameraBindingStatus, camera_status);
+    f.st.camera_ms += timed_submit(ctx, f.time, [&](VkCommandBuffer cmd) {
+        vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
+        gpu::stage_barrier(cmd);  // the cleared flag before the kernel sets it
+        camera.dispatch(cmd, &f.cam, groups(f.count, gl::kCameraGroupSize));
+    });
+    f.wave_still = camera_status.download<uint32_t>(1)[0] != 0;
+}
+
+// 3. The wave's closest hits (unless the trace kernel already found them in
+// pass 1), counted by kind and depth.
+void Renderer::Impl::trace_wave(Frame& f, WaveBuffers& w, uint32_t depth, bool primary_made, double made_ms) {
+    const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
+    // Primary rays: in pixel order, traced in bands of rows.
+    const uint32_t image_width = depth == 0 ? uint32_t(f.width) : 0u;
+    double trace_ms = depth == 0 ? made_ms : 0.0;  // the rays the trace kernel made, or tried to
+    if (depth > 0 || !primary_made)
+        trace_ms += tracer.trace(w.rays, w.hits, f.wave_rays, Query::Closest, image_width, f.wave_still,
+                                 f.wave_sorted ? &f.b.order : nullptr);
+    (depth == 0 ? f.st.primary_ms : f.st.reflection_ms) += trace_ms;
+    if (depth == 0) f.st.primary_rays += f.wave_rays;
+    else f.st.reflection_by_depth[depth - 1] += f.wave_rays;
+    f.st.waves.push_back(WaveStats{kind, int(depth), f.wave_rays, trace_ms});
+}
+
+// The wave kept for --save-rays and the tests (RenderOptions::capture): its
+// rays, hits, pixels and the triangles they leave; returns its hits.
+std::vector<Hit> Renderer::Impl::capture_wave(Frame& f, WaveBuffers& w, uint32_t depth) {
+    const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
+    const uint32_t n = f.wave_rays;
+    CapturedWave c{kind, int(depth), w.rays.download<Ray>(n), w.hits.download<Hit>(n), {}, {}, {}};
+    if (f.wave_sorted) c.order = f.b.order.download<uint32_t>(n);
+    std::vector<uint32_t> local(n);
+    if (depth == 0) std::iota(local.begin(), local.end(), 0u);
+    else {
+        const std::vector<gl::GpuPath> paths = w.paths.download<gl::GpuPath>(n);
+        for (uint32_t i = 0; i < n; ++i) local[i] = paths[i].pixel;
+    }
+    for (uint32_t i = 0; i < n; ++i) {
+        c.pixels.push_back(uint32_t(f.first) + local[i]);
+        c.parents.push_back(f.triangle_at[local[i]]);
+    }
+    for (uint32_t i = 0; i < n; ++i) f.triangle_at[local[i]] = c.hits[i].triangle;
+    std::vector<Hit> hits = c.hits;
+    f.st.captured.push_back(std::move(c));
+    return hits;
+}
+
+// 4. The shade kernel on the wave, in chunks the shadow buffers can take:
+// each chunk's shadow rays traced (any hit) and resolved (pass 5) before the
+// next chunk reuses their buffers; it writes the next wave's reflection rays.
+void Renderer::Impl::shade_wave(Frame& f, WaveBuffers& w, WaveBuffers& next, uint32_t depth,
+                                const std::vector<Hit>& wave_hits) {
+    gpu::ComputePipeline& shade = shade_pipeline();
+    shade.bind(gl::kShadeBindingRays, w.rays);
+    shade.bind(gl::kShadeBindingHits, w.hits);
+    shade.bind(gl::kShadeBindingPaths, w.paths);
+    shade.bind(gl::kShadeBindingNextRays, next.rays);
+    shade.bind(gl::kShadeBindingNextPaths, next.paths);
+    const uint32_t chunk = uint32_t(f.b.shade_chunk);
+    for (uint32_t offset = 0; offset < f.wave_rays; offset += chunk) {
+        gl::RangeParams params = range_params(offset, std::min<uint32_t>(chunk, f.wave_rays - offset));
+        params.depth = depth;
+        params.image_width = depth == 0 ? uint32_t(f.width) : 0u;  // primary rays: in the trace kernel's order (ray_order.glsl)
+        params.lights = static_cast<uint32_t>(fx.lights);
+        params.capacity = static_cast<uint32_t>(f.b.shadow_capacity);
+        params.origin_scale = origin_scale;
+        if (shade_by_address) params.shade_triangles = gl::address(shade_tris.address());
+        f.st.shade_ms += timed_submit(ctx, f.time, [&](VkCommandBuffer cmd) {
+            // All counters at a wave's first dispatch, the shadow ones at each.
+            vkCmdFillBuffer(cmd, f.b.counters.handle(), 0,
+                            offset == 0 ? sizeof(gl::GpuWaveCounters) : offsetof(gl::GpuWaveCounters, reflection), 0);
+            gpu::stage_barrier(cmd);  // the cleared counters before the kernel bumps them
+            shade.dispatch(cmd, &params, groups(params.count));
+        });
+        if (fx.shadows) shadow_pass(f, params, depth, wave_hits);
+    }
+}
+
+// 5. A shade chunk's shadow rays, traced for any hit, and the resolve kernel
+// adding the unoccluded lights (or, where no reflection wave follows, writing
+// the final pixels).
+void Renderer::Impl::shadow_pass(Frame& f, const gl::RangeParams& params, uint32_t depth,
+                                 const std::vector<Hit>& wave_hits) {
+    const gl::GpuWaveCounters made = f.b.counters.download<gl::GpuWaveCounters>(1)[0];
+    const uint32_t shadows = made.shadow;
+    // With no shadow ray there is nothing to resolve, but where the resolve
+    // kernel writes the pixels it must still run.
+    if (shadows == 0 && !resolve_pixels) return;
+    if (shadows > 0) {
+        const double shadow_ms = tracer.trace(f.b.shadow_rays, f.b.shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
+        f.st.shadow_ms += shadow_ms;
+        f.st.shadow_rays += shadows;
+        f.st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
+        if (options.capture) {
+            CapturedWave c{Kind::Shadow, int(depth), f.b.shadow_rays.download<Ray>(shadows),
+                           f.b.shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
+                           std::vector<uint32_t>(shadows)};
+            const std::vector<gl::GpuShadowRange> rs =
+                f.b.ranges.download<gl::GpuShadowRange>(params.offset + params.count);
+            for (uint32_t i = params.offset; i < params.offset + params.count; ++i)
+                for (uint32_t j = rs[i].first; j < rs[i].first + rs[i].count; ++j) {
+                    c.pixels[j] = uint32_t(f.first) + rs[i].pixel;
+                    c.parents[j] = wave_hits[i].triangle;
+                }
+            f.st.captured.push_back(std::move(c));
+        }
+    }
+    f.st.shade_ms += timed_submit(ctx, f.time, [&](VkCommandBuffer cmd) {
+        resolve->dispatch(cmd, &params, groups(params.count));
+    });
+}
+
+// 6. The next wave: the reflection rays the shade kernel wrote, sorted on the
+// device where the structure sorts them (sort_wave).
+void Renderer::Impl::next_wave(Frame& f, WaveBuffers& next) {
+    if (!fx.reflections) {
+        f.wave_rays = 0;
+        return;
+    }
+    const gl::GpuWaveCounters made = f.b.counters.download<gl::GpuWaveCounters>(1)[0];
+    f.wave_rays = made.reflection;
+    f.wave_still = made.reflection_still != 0;
+    f.wave_sorted = sorting && f.wave_rays > 0;
+    if (f.wave_sorted) f.st.sort_ms += sort_wave(f.time, next, f.wave_rays);
+}
+
+// 7. Linear radiance to sRGB pixels, where neither the shade nor the resolve
+// kernel wrote them.
+void Renderer::Impl::finish_pass(Frame& f) {
+    if (!finish) return;
+    const gl::RangeParams params = range_params(0, f.count);
+    f.st.shade_ms += timed_submit(ctx, f.time, [&](VkCommandBuffer cmd) { finish->dispatch(cmd, &params, groups(f.count)); });
+}
+
+// The tile's pixels to the image on the host, and the progress.
+void Renderer::Impl::tile_done(Frame& f) {
+    f.b.image.download(f.out.pixels.data() + f.first, f.count * sizeof(uint32_t));
+    if (options.progress) options.progress(double(f.index + 1) / double(f.tiles));
+}
+
+void Renderer::Impl::render_tile(Frame& f) {
+    set_tile(f.cam, f.first, f.count);
+    // The camera for the tile: the shade kernel makes the primary rays'
+    // directions from it, and so may the trace kernel the rays.
+    camera_buffer.upload(&f.cam, sizeof f.cam);
+    double made_ms = 0.0;
+    const bool primary_made = make_primary_rays(f, made_ms);
+    if (primary_made && shade_hits) return tile_done(f);
+    f.wave_still = false;
+    if (!primary_made) camera_pass(f);
+    if (options.capture) f.triangle_at.assign(f.count, gl::kNoHit);
+    f.wave_rays = f.count;
+    f.wave_sorted = false;
+    for (uint32_t depth = 0, cur = 0; f.wave_rays > 0; ++depth, cur ^= 1u) {
+        WaveBuffers& w = f.b.waves[cur];
+        WaveBuffers& next = f.b.waves[cur ^ 1u];
+        trace_wave(f, w, depth, primary_made, made_ms);
+        const std::vector<Hit> wave_hits = options.capture ? capture_wave(f, w, depth) : std::vector<Hit>{};
+        shade_wave(f, w, next, depth, wave_hits);
+        next_wave(f, next);
+        if (options.progress)
+            options.progress((double(f.index) + double(depth + 1) / double(fx.max_depth + 1)) / double(f.tiles));
+    }
+    finish_pass(f);
+    tile_done(f);
+}
+
 Image Renderer::Impl::render(const Camera& view, int width, int height, RenderStats* stats) {
     const auto start = std::chrono::steady_clock::now();
-    RenderStats st;
-    st.effects = fx;
     const size_t n = size_t(width) * size_t(height);
-    st.build_ms = tracer.build_ms();
-    st.gpu_timed = tracer.gpu_timed();
-    st.reflection_by_depth.assign(fx.max_depth, 0);
+    Frame f(ctx, tile_buffers(n), width, height, camera_params(view, width, height));
+    f.st.effects = fx;
+    f.st.build_ms = tracer.build_ms();
+    f.st.gpu_timed = tracer.gpu_timed();
+    f.st.reflection_by_depth.assign(fx.max_depth, 0);
     const size_t finished_before = tracer.finished_on_cpu();
-    TileBuffers& b = tile_buffers(n);
-    const size_t tile = b.tile, shadow_capacity = b.shadow_capacity, shade_chunk = b.shade_chunk;
-    WaveBuffers* waves = b.waves;
-    gpu::Buffer &image = b.image, &counters = b.counters, &shadow_rays = b.shadow_rays, &shadow_hits = b.shadow_hits,
-                &ranges = b.ranges;
-
-    gl::CameraParams cam = camera_params(view, width, height);
-    Image out{width, height, std::vector<uint32_t>(n)};
-    gpu::TimestampPair time(ctx);
-    const size_t tiles = (n + tile - 1) / tile;
-    std::vector<uint32_t> triangle_at;  // capture: per tile pixel, the triangle its current wave ray hit
-    for (size_t first = 0; first < n; first += tile) {
-        const size_t tile_index = first / tile;
-        const uint32_t count = static_cast<uint32_t>(std::min(tile, n - first));
-        set_tile(cam, first, count);
-        const auto tile_done = [&] {
-            image.download(out.pixels.data() + first, count * sizeof(uint32_t));
-            if (options.progress) options.progress(double(tile_index + 1) / double(tiles));
-        };
-        // The camera for the tile: the shade kernel makes the primary rays'
-        // directions from it, and so may the trace kernel the rays.
-        camera_buffer.upload(&cam, sizeof cam);
-        // The trace kernel makes the tile's primary rays itself (kCameraRays,
-        // shaders/layout.h): no camera kernel, no ray buffer; where it also
-        // shades them (one wave), the tile is done. Where it leaves rays to
-        // the host (cut short by the driver, or not moving along an axis),
-        // the tile's rays are made and traced again below; the time it took
-        // stays in the primary wave's.
-        double made_ms = 0.0;
-        bool primary_made = false;
-        if (makes_rays) {
-            const HitShading shading{&materials, &image};
-            made_ms = tracer.trace(waves[0].rays, waves[0].hits, count, Query::Closest, uint32_t(width), false, nullptr,
-                                   &camera_buffer, shade_hits ? &shading : nullptr, &primary_made);
-            if (primary_made && shade_hits) {
-                st.primary_ms += made_ms;
-                st.primary_rays += count;
-                st.waves.push_back(WaveStats{Kind::Primary, 0, count, made_ms});
-                tile_done();
-                continue;
-            }
-        }
-        bool wave_still = false;
-        if (!primary_made) {
-            camera.bind(gl::kCameraBindingRays, waves[0].rays);
-            camera.bind(gl::kCameraBindingStatus, camera_status);
-            st.camera_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
-                vkCmdFillBuffer(cmd, camera_status.handle(), 0, VK_WHOLE_SIZE, 0);
-                gpu::stage_barrier(cmd);
-                camera.dispatch(cmd, &cam, groups(count, gl::kCameraGroupSize));
-            });
-            // Whether the wave's rays include one that does not move along an
-            // axis: only then do the trace kernels need their code for it
-            // (kSpecStillRays in shaders/layout.h); the shade kernel says the
-            // same of the rays it writes.
-            wave_still = camera_status.download<uint32_t>(1)[0] != 0;
-        }
-        if (options.capture) triangle_at.assign(count, gl::kNoHit);
-
-        uint32_t wave_rays = count;
-        bool wave_sorted = false;  // b.order holds the order of this wave's rays
-        for (uint32_t depth = 0, cur = 0; wave_rays > 0; ++depth, cur ^= 1u) {
-            WaveBuffers& w = waves[cur];
-            WaveBuffers& next = waves[cur ^ 1u];
-            const Kind kind = depth == 0 ? Kind::Primary : Kind::Reflection;
-            // Primary rays: in pixel order, traced in bands of rows.
-            const uint32_t image_width = depth == 0 ? uint32_t(width) : 0u;
-            double trace_ms = depth == 0 ? made_ms : 0.0;  // the rays the trace kernel made, or tried to
-            if (depth > 0 || !primary_made)
-                trace_ms += tracer.trace(w.rays, w.hits, wave_rays, Query::Closest, image_width, wave_still,
-                                         wave_sorted ? &b.order : nullptr);
-            (depth == 0 ? st.primary_ms : st.reflection_ms) += trace_ms;
-            if (depth == 0) st.primary_rays += wave_rays;
-            else st.reflection_by_depth[depth - 1] += wave_rays;
-            st.waves.push_back(WaveStats{kind, int(depth), wave_rays, trace_ms});
-
-            std::vector<Hit> wave_hits;  // capture only
-            if (options.capture) {
-                CapturedWave c{kind, int(depth), w.rays.download<Ray>(wave_rays), w.hits.download<Hit>(wave_rays), {}, {}, {}};
-                if (wave_sorted) c.order = b.order.download<uint32_t>(wave_rays);
-                std::vector<uint32_t> local(wave_rays);
-                if (depth == 0) std::iota(local.begin(), local.end(), 0u);
-                else {
-                    const std::vector<gl::GpuPath> paths = w.paths.download<gl::GpuPath>(wave_rays);
-                    for (uint32_t i = 0; i < wave_rays; ++i) local[i] = paths[i].pixel;
-                }
-                for (uint32_t i = 0; i < wave_rays; ++i) {
-                    c.pixels.push_back(uint32_t(first) + local[i]);
-                    c.parents.push_back(triangle_at[local[i]]);
-                }
-                for (uint32_t i = 0; i < wave_rays; ++i) triangle_at[local[i]] = c.hits[i].triangle;
-                wave_hits = c.hits;
-                st.captured.push_back(std::move(c));
-            }
-
-            gpu::ComputePipeline& shade = shade_pipeline();
-            shade.bind(gl::kShadeBindingRays, w.rays);
-            shade.bind(gl::kShadeBindingHits, w.hits);
-            shade.bind(gl::kShadeBindingPaths, w.paths);
-            shade.bind(gl::kShadeBindingNextRays, next.rays);
-            shade.bind(gl::kShadeBindingNextPaths, next.paths);
-            bool first_chunk = true;
-            for (uint32_t offset = 0; offset < wave_rays; offset += uint32_t(shade_chunk)) {
-                gl::RangeParams params = range_params(offset, std::min<uint32_t>(uint32_t(shade_chunk), wave_rays - offset));
-                params.depth = depth;
-                params.image_width = image_width;  // primary rays: in the trace kernel's order (ray_order.glsl)
-                params.lights = static_cast<uint32_t>(fx.lights);
-                params.capacity = static_cast<uint32_t>(shadow_capacity);
-                params.origin_scale = origin_scale;
-                if (shade_by_address) params.shade_triangles = gl::address(shade_tris.address());
-                st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
-                    // All counters at a wave's first dispatch, the shadow ones at each.
-                    vkCmdFillBuffer(cmd, counters.handle(), 0,
-                                    first_chunk ? sizeof(gl::GpuWaveCounters) : offsetof(gl::GpuWaveCounters, reflection), 0);
-                    gpu::stage_barrier(cmd);
-                    shade.dispatch(cmd, &params, groups(params.count));
-                });
-                first_chunk = false;
-                if (!fx.shadows) continue;
-                const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
-                const uint32_t shadows = made.shadow;
-                // With no shadow ray there is nothing to resolve, but where
-                // the resolve kernel writes the pixels it must still run.
-                if (shadows == 0 && !resolve_pixels) continue;
-                if (shadows > 0) {
-                    const double shadow_ms =
-                        tracer.trace(shadow_rays, shadow_hits, shadows, Query::Any, 0, made.shadow_still != 0);
-                    st.shadow_ms += shadow_ms;
-                    st.shadow_rays += shadows;
-                    st.waves.push_back(WaveStats{Kind::Shadow, int(depth), shadows, shadow_ms});
-                    if (options.capture) {
-                        CapturedWave c{Kind::Shadow, int(depth), shadow_rays.download<Ray>(shadows),
-                                       shadow_hits.download<Hit>(shadows), std::vector<uint32_t>(shadows),
-                                       std::vector<uint32_t>(shadows)};
-                        const std::vector<gl::GpuShadowRange> rs =
-                            ranges.download<gl::GpuShadowRange>(offset + params.count);
-                        for (uint32_t i = offset; i < offset + params.count; ++i)
-                            for (uint32_t j = rs[i].first; j < rs[i].first + rs[i].count; ++j) {
-                                c.pixels[j] = uint32_t(first) + rs[i].pixel;
-                                c.parents[j] = wave_hits[i].triangle;
-                            }
-                        st.captured.push_back(std::move(c));
-                    }
-                }
-                st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) {
-                    resolve->dispatch(cmd, &params, groups(params.count));
-                });
-            }
-            if (fx.reflections) {
-                const gl::GpuWaveCounters made = counters.download<gl::GpuWaveCounters>(1)[0];
-                wave_rays = made.reflection;
-                wave_still = made.reflection_still != 0;
-                wave_sorted = sorting && wave_rays > 0;
-                if (wave_sorted) st.sort_ms += sort_wave(time, next, wave_rays);
-            } else {
-                wave_rays = 0;
-            }
-            if (options.progress)
-                options.progress((double(tile_index) + double(depth + 1) / double(fx.max_depth + 1)) / double(tiles));
-        }
-        if (finish) {
-            const gl::RangeParams params = range_params(0, count);
-            st.shade_ms += timed_submit(ctx, time, [&](VkCommandBuffer cmd) { finish->dispatch(cmd, &params, groups(count)); });
-        }
-        tile_done();
+    const size_t tile = f.b.tile;
+    f.tiles = (n + tile - 1) / tile;
+    for (f.first = 0; f.first < n; f.first += tile) {
+        f.index = f.first / tile;
+        f.count = static_cast<uint32_t>(std::min(tile, n - f.first));
+        render_tile(f);
     }
-    st.finished_on_cpu = tracer.finished_on_cpu() - finished_before;
-    st.kernels = kernels;  // after the waves: the shade kernel may have been created on the way
-    for (std::string& k : tracer.kernels()) st.kernels.push_back(std::move(k));
-    st.total_ms = ms_since(start);
-    if (stats) *stats = std::move(st);
-    return out;
+    f.st.finished_on_cpu = tracer.finished_on_cpu() - finished_before;
+    f.st.kernels = kernels;  // after the waves: the shade kernel may have been created on the way
+    for (std::string& k : tracer.kernels()) f.st.kernels.push_back(std::move(k));
+    f.st.total_ms = ms_since(start);
+    if (stats) *stats = std::move(f.st);
+    return std::move(f.out);
 }
 
 }  // namespace canopy

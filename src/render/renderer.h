@@ -64,9 +64,9 @@ struct RenderOptions {
     // on the device (shaders/sort_rays.comp: by the direction's octant, then
     // the origin's cell), so the lanes of a SIMD packet trace similar rays;
     // the rays stay where they are, and each hit is written at its ray's
-    // index. Auto: for the grid only, where it wins on lavapipe; the BVHs lost
-    // more to the sort than they gained on most scenes (the README's tuning
-    // table). Same rays, hits and pixels either way (tests compare).
+    // index. Auto: for the structures whose traits ask for it
+    // (StructureTraits::sorted_reflections: where it measured faster,
+    // docs/tuning.md). Same rays, hits and pixels either way (tests compare).
     ReflectionOrder reflection_order = ReflectionOrder::Auto;
     // Called after each wave with the fraction of the render done.
     std::function<void(double)> progress;

@@ -17,6 +17,8 @@
 #include <stdexcept>
 
 #include "gpu/buffer.h"
+#include "gpu/handle.h"
+#include "util/name_table.h"
 #include "render/image_io.h"
 #include "trace/gpu_tracer.h"
 #include "view/camera_control.h"
@@ -25,20 +27,19 @@
 
 namespace canopy {
 
-const char* view_mode_name(ViewMode m) {
-    switch (m) {
-        case ViewMode::Shaded: return "shaded";
-        case ViewMode::HeatNodes: return "heat-nodes";
-        case ViewMode::HeatTriangles: return "heat-triangles";
-        case ViewMode::Boxes: return "boxes";
-    }
-    return "?";
-}
+namespace {
+
+constexpr auto kViewModes =
+    name_table<ViewMode>(std::pair{ViewMode::Shaded, "shaded"}, std::pair{ViewMode::HeatNodes, "heat-nodes"},
+                         std::pair{ViewMode::HeatTriangles, "heat-triangles"}, std::pair{ViewMode::Boxes, "boxes"});
+
+}  // namespace
+
+const char* view_mode_name(ViewMode m) { return kViewModes.name(m); }
 
 ViewMode parse_view_mode(const std::string& s) {
     if (s == "heat") return ViewMode::HeatNodes;
-    for (ViewMode m : {ViewMode::Shaded, ViewMode::HeatNodes, ViewMode::HeatTriangles, ViewMode::Boxes})
-        if (s == view_mode_name(m)) return m;
+    if (const auto m = kViewModes.find(s)) return *m;
     throw std::invalid_argument("unknown view mode '" + s + "' (shaded, heat, heat-nodes, heat-triangles, boxes)");
 }
 
@@ -73,6 +74,11 @@ const std::vector<Backend>& cycle() {
 // The swapchain and everything sized by it: image views, ImGui's render pass
 // framebuffers.
 struct Swapchain {
+    Swapchain() = default;
+    Swapchain(const Swapchain&) = delete;
+    Swapchain& operator=(const Swapchain&) = delete;
+    ~Swapchain() { destroy(); }
+
     VkDevice device = VK_NULL_HANDLE;
     VkSwapchainKHR handle = VK_NULL_HANDLE;
     VkFormat format = VK_FORMAT_UNDEFINED;
@@ -108,6 +114,10 @@ VkSurfaceFormatKHR pick_format(VkPhysicalDevice pd, VkSurfaceKHR surface) {
 class Viewer {
 public:
     Viewer(const Scene& scene, const ViewOptions& options) : scene_(scene), options_(options) {}
+    // The device idle and ImGui shut down; every handle then frees itself, in
+    // the reverse order of the members below (the frame's image before its
+    // memory, everything before the context, the context before the window).
+    ~Viewer();
     void run();
     size_t validation_messages_ = 0;
 
@@ -115,19 +125,23 @@ private:
     const Scene& scene_;
     ViewOptions options_;
     Glfw glfw_;
-    GLFWwindow* window_ = nullptr;
+    struct DestroyWindow {
+        void operator()(GLFWwindow* w) const { glfwDestroyWindow(w); }
+    };
+    std::unique_ptr<GLFWwindow, DestroyWindow> window_;
     std::unique_ptr<gpu::Context> ctx_;
     Swapchain swap_;
-    VkRenderPass render_pass_ = VK_NULL_HANDLE;
-    VkDescriptorPool imgui_pool_ = VK_NULL_HANDLE;
-    VkCommandPool pool_ = VK_NULL_HANDLE;
-    VkCommandBuffer cmd_ = VK_NULL_HANDLE;
-    VkSemaphore acquired_ = VK_NULL_HANDLE, rendered_ = VK_NULL_HANDLE;
-    VkFence fence_ = VK_NULL_HANDLE;
+    gpu::DeviceHandle<VkRenderPass, vkDestroyRenderPass> render_pass_;
+    gpu::DeviceHandle<VkDescriptorPool, vkDestroyDescriptorPool> imgui_pool_;
+    bool imgui_ = false;  // ImGui's context and backends are up
+    gpu::DeviceHandle<VkCommandPool, vkDestroyCommandPool> pool_;
+    VkCommandBuffer cmd_ = VK_NULL_HANDLE;  // freed with pool_
+    gpu::DeviceHandle<VkSemaphore, vkDestroySemaphore> acquired_, rendered_;
+    gpu::DeviceHandle<VkFence, vkDestroyFence> fence_;
     // The frame, uploaded: a staging buffer and an RGBA8 image to blit from.
     std::unique_ptr<gpu::Buffer> staging_;
-    VkImage frame_image_ = VK_NULL_HANDLE;
-    VkDeviceMemory frame_memory_ = VK_NULL_HANDLE;
+    gpu::DeviceHandle<VkDeviceMemory, vkFreeMemory> frame_memory_;
+    gpu::DeviceHandle<VkImage, vkDestroyImage> frame_image_;
     int frame_w_ = 0, frame_h_ = 0;
 
     // State.
@@ -167,7 +181,6 @@ private:
     void present();
     void upload_frame();
     Image read_swapchain(uint32_t index);
-    void shutdown();
     std::string renderer_key(const Backend& a) const;
     RenderOptions render_options(const Backend& a) const;
 };
@@ -205,14 +218,14 @@ Renderer& Viewer::renderer(const Backend& accel) {
 void Viewer::open_window() {
     glfwWindowHint(GLFW_CLIENT_API, GLFW_NO_API);
     glfwWindowHint(GLFW_RESIZABLE, GLFW_TRUE);
-    window_ = glfwCreateWindow(options_.width, options_.height, "canopy", nullptr, nullptr);
+    window_.reset(glfwCreateWindow(options_.width, options_.height, "canopy", nullptr, nullptr));
     if (!window_) throw NoDisplayError("canopy view: cannot open a window (" + g_glfw_error + ")");
-    glfwSetWindowUserPointer(window_, this);
+    glfwSetWindowUserPointer(window_.get(), this);
     uint32_t n = 0;
     const char** exts = glfwGetRequiredInstanceExtensions(&n);
     gpu::ContextOptions co = options_.gpu;
     for (uint32_t i = 0; i < n; ++i) co.instance_extensions.emplace_back(exts[i]);
-    GLFWwindow* w = window_;
+    GLFWwindow* w = window_.get();
     co.make_surface = [w](VkInstance instance) {
         VkSurfaceKHR surface = VK_NULL_HANDLE;
         if (glfwCreateWindowSurface(instance, w, nullptr, &surface) != VK_SUCCESS)
@@ -225,18 +238,18 @@ void Viewer::open_window() {
     VkCommandPoolCreateInfo pool{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
     pool.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
     pool.queueFamilyIndex = ctx_->queue_family();
-    check(vkCreateCommandPool(dev, &pool, nullptr, &pool_), "vkCreateCommandPool");
+    check(vkCreateCommandPool(dev, &pool, nullptr, pool_.make(dev)), "vkCreateCommandPool");
     VkCommandBufferAllocateInfo alloc{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-    alloc.commandPool = pool_;
+    alloc.commandPool = pool_.get();
     alloc.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
     alloc.commandBufferCount = 1;
     check(vkAllocateCommandBuffers(dev, &alloc, &cmd_), "vkAllocateCommandBuffers");
     VkSemaphoreCreateInfo sem{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
-    check(vkCreateSemaphore(dev, &sem, nullptr, &acquired_), "vkCreateSemaphore");
-    check(vkCreateSemaphore(dev, &sem, nullptr, &rendered_), "vkCreateSemaphore");
+    check(vkCreateSemaphore(dev, &sem, nullptr, acquired_.make(dev)), "vkCreateSemaphore");
+    check(vkCreateSemaphore(dev, &sem, nullptr, rendered_.make(dev)), "vkCreateSemaphore");
     VkFenceCreateInfo fence{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
     fence.flags = VK_FENCE_CREATE_SIGNALED_BIT;
-    check(vkCreateFence(dev, &fence, nullptr, &fence_), "vkCreateFence");
+    check(vkCreateFence(dev, &fence, nullptr, fence_.make(dev)), "vkCreateFence");
 }
 
 void Viewer::create_swapchain() {
@@ -252,7 +265,7 @@ void Viewer::create_swapchain() {
                                        "(no TRANSFER_DST/TRANSFER_SRC usage)");
     const VkSurfaceFormatKHR format = pick_format(pd, surface);
     int fw = 0, fh = 0;
-    glfwGetFramebufferSize(window_, &fw, &fh);
+    glfwGetFramebufferSize(window_.get(), &fw, &fh);
     VkExtent2D extent = caps.currentExtent;
     if (extent.width == UINT32_MAX) extent = {uint32_t(std::max(fw, 1)), uint32_t(std::max(fh, 1))};
     extent.width = std::clamp(extent.width, caps.minImageExtent.width, caps.maxImageExtent.width);
@@ -323,7 +336,7 @@ void Viewer::create_swapchain() {
         rp.pSubpasses = &sub;
         rp.dependencyCount = 2;
         rp.pDependencies = deps;
-        check(vkCreateRenderPass(dev, &rp, nullptr, &render_pass_), "vkCreateRenderPass");
+        check(vkCreateRenderPass(dev, &rp, nullptr, render_pass_.make(dev)), "vkCreateRenderPass");
     }
     for (VkImage image : swap_.images) {
         VkImageViewCreateInfo v{VK_STRUCTURE_TYPE_IMAGE_VIEW_CREATE_INFO};
@@ -335,7 +348,7 @@ void Viewer::create_swapchain() {
         check(vkCreateImageView(dev, &v, nullptr, &view), "vkCreateImageView");
         swap_.views.push_back(view);
         VkFramebufferCreateInfo f{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
-        f.renderPass = render_pass_;
+        f.renderPass = render_pass_.get();
         f.attachmentCount = 1;
         f.pAttachments = &view;
         f.width = extent.width;
@@ -359,24 +372,25 @@ void Viewer::init_imgui() {
     p.maxSets = 16;
     p.poolSizeCount = 1;
     p.pPoolSizes = sizes;
-    check(vkCreateDescriptorPool(ctx_->device(), &p, nullptr, &imgui_pool_), "vkCreateDescriptorPool");
+    check(vkCreateDescriptorPool(ctx_->device(), &p, nullptr, imgui_pool_.make(ctx_->device())), "vkCreateDescriptorPool");
     IMGUI_CHECKVERSION();
     ImGui::CreateContext();
     ImGui::GetIO().IniFilename = nullptr;  // no imgui.ini left in the current folder
     ImGui::StyleColorsDark();
-    ImGui_ImplGlfw_InitForVulkan(window_, true);
+    ImGui_ImplGlfw_InitForVulkan(window_.get(), true);
     ImGui_ImplVulkan_InitInfo info{};
     info.Instance = ctx_->instance();
     info.PhysicalDevice = ctx_->physical_device();
     info.Device = ctx_->device();
     info.QueueFamily = ctx_->queue_family();
     info.Queue = ctx_->queue();
-    info.DescriptorPool = imgui_pool_;
+    info.DescriptorPool = imgui_pool_.get();
     info.MinImageCount = 2;
     info.ImageCount = uint32_t(swap_.images.size());
     info.MSAASamples = VK_SAMPLE_COUNT_1_BIT;
     info.CheckVkResultFn = check_imgui;
-    ImGui_ImplVulkan_Init(&info, render_pass_);
+    ImGui_ImplVulkan_Init(&info, render_pass_.get());
+    imgui_ = true;
     ctx_->submit_and_wait([](VkCommandBuffer cmd) { ImGui_ImplVulkan_CreateFontsTexture(cmd); });
     ImGui_ImplVulkan_DestroyFontUploadObjects();
 }
@@ -398,7 +412,7 @@ void Viewer::key(int key, int action) {
         case GLFW_KEY_R: camera_.reset(render_camera(scene_)); break;
         case GLFW_KEY_F: camera_.frame(scene_.soup.bounds()); break;
         case GLFW_KEY_U: panel_ = !panel_; break;
-        case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window_, GLFW_TRUE); break;
+        case GLFW_KEY_ESCAPE: glfwSetWindowShouldClose(window_.get(), GLFW_TRUE); break;
         default:  // 1-9: the cycle's first nine
             if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9 && size_t(key - GLFW_KEY_1) < cycle().size())
                 accel_ = cycle()[size_t(key - GLFW_KEY_1)];
@@ -412,10 +426,10 @@ void Viewer::key(int key, int action) {
 void Viewer::handle_input(double seconds) {
     const ImGuiIO& io = ImGui::GetIO();
     double x = 0, y = 0;
-    glfwGetCursorPos(window_, &x, &y);
-    const bool left = glfwGetMouseButton(window_, GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
-    const bool right = glfwGetMouseButton(window_, GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS ||
-                       glfwGetMouseButton(window_, GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS;
+    glfwGetCursorPos(window_.get(), &x, &y);
+    const bool left = glfwGetMouseButton(window_.get(), GLFW_MOUSE_BUTTON_LEFT) == GLFW_PRESS;
+    const bool right = glfwGetMouseButton(window_.get(), GLFW_MOUSE_BUTTON_RIGHT) == GLFW_PRESS ||
+                       glfwGetMouseButton(window_.get(), GLFW_MOUSE_BUTTON_MIDDLE) == GLFW_PRESS;
     if ((left || right) && !io.WantCaptureMouse) {
         if (dragging_) {
             const double dx = x - drag_x_, dy = y - drag_y_;
@@ -430,7 +444,7 @@ void Viewer::handle_input(double seconds) {
     drag_y_ = y;
     if (!io.WantCaptureMouse && io.MouseWheel != 0.0f) camera_.zoom(io.MouseWheel);
     if (!io.WantCaptureKeyboard) {
-        auto held = [&](int k) { return glfwGetKey(window_, k) == GLFW_PRESS ? 1.0 : 0.0; };
+        auto held = [&](int k) { return glfwGetKey(window_.get(), k) == GLFW_PRESS ? 1.0 : 0.0; };
         const double f = held(GLFW_KEY_W) - held(GLFW_KEY_S), r = held(GLFW_KEY_D) - held(GLFW_KEY_A),
                      u = held(GLFW_KEY_E) - held(GLFW_KEY_Q);
         if (f != 0 || r != 0 || u != 0) camera_.fly(f, r, u, seconds);
@@ -489,8 +503,8 @@ void Viewer::upload_frame() {
     VkDevice dev = ctx_->device();
     if (frame_w_ != image_.width || frame_h_ != image_.height || !frame_image_) {
         vkDeviceWaitIdle(dev);
-        if (frame_image_) vkDestroyImage(dev, frame_image_, nullptr);
-        if (frame_memory_) vkFreeMemory(dev, frame_memory_, nullptr);
+        frame_image_.reset();
+        frame_memory_.reset();
         VkImageCreateInfo info{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
         info.imageType = VK_IMAGE_TYPE_2D;
         info.format = VK_FORMAT_R8G8B8A8_UNORM;
@@ -501,15 +515,15 @@ void Viewer::upload_frame() {
         info.tiling = VK_IMAGE_TILING_OPTIMAL;
         info.usage = VK_IMAGE_USAGE_TRANSFER_DST_BIT | VK_IMAGE_USAGE_TRANSFER_SRC_BIT;
         info.initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
-        check(vkCreateImage(dev, &info, nullptr, &frame_image_), "vkCreateImage");
+        check(vkCreateImage(dev, &info, nullptr, frame_image_.make(dev)), "vkCreateImage");
         VkMemoryRequirements req;
-        vkGetImageMemoryRequirements(dev, frame_image_, &req);
+        vkGetImageMemoryRequirements(dev, frame_image_.get(), &req);
         VkMemoryAllocateInfo a{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
         a.allocationSize = req.size;
         a.memoryTypeIndex = ctx_->find_memory_type(req.memoryTypeBits, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT);
         if (a.memoryTypeIndex == UINT32_MAX) a.memoryTypeIndex = ctx_->find_memory_type(req.memoryTypeBits, 0);
-        check(vkAllocateMemory(dev, &a, nullptr, &frame_memory_), "vkAllocateMemory");
-        check(vkBindImageMemory(dev, frame_image_, frame_memory_, 0), "vkBindImageMemory");
+        check(vkAllocateMemory(dev, &a, nullptr, frame_memory_.make(dev)), "vkAllocateMemory");
+        check(vkBindImageMemory(dev, frame_image_.get(), frame_memory_.get(), 0), "vkBindImageMemory");
         staging_ = std::make_unique<gpu::Buffer>(*ctx_, VkDeviceSize(image_.pixels.size()) * 4, "the frame's staging buffer");
         frame_w_ = image_.width;
         frame_h_ = image_.height;
@@ -617,28 +631,30 @@ Image Viewer::read_swapchain(uint32_t index) {
 
 void Viewer::present() {
     VkDevice dev = ctx_->device();
-    check(vkWaitForFences(dev, 1, &fence_, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+    const VkFence fence = fence_.get();
+    const VkSemaphore acquired = acquired_.get(), rendered = rendered_.get();
+    check(vkWaitForFences(dev, 1, &fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
     uint32_t index = 0;
-    VkResult acq = vkAcquireNextImageKHR(dev, swap_.handle, UINT64_MAX, acquired_, VK_NULL_HANDLE, &index);
+    VkResult acq = vkAcquireNextImageKHR(dev, swap_.handle, UINT64_MAX, acquired, VK_NULL_HANDLE, &index);
     if (acq == VK_ERROR_OUT_OF_DATE_KHR) {
         vkDeviceWaitIdle(dev);
         create_swapchain();
         return;
     }
     if (acq != VK_SUBOPTIMAL_KHR) check(acq, "vkAcquireNextImageKHR");
-    check(vkResetFences(dev, 1, &fence_), "vkResetFences");
+    check(vkResetFences(dev, 1, &fence), "vkResetFences");
     check(vkResetCommandBuffer(cmd_, 0), "vkResetCommandBuffer");
     VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
     begin.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
     check(vkBeginCommandBuffer(cmd_, &begin), "vkBeginCommandBuffer");
     // The frame: staging buffer -> RGBA8 image -> blit (scaled, nearest) to the swapchain image.
-    barrier(cmd_, frame_image_, VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 0,
+    barrier(cmd_, frame_image_.get(), VK_IMAGE_LAYOUT_UNDEFINED, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 0,
             VK_ACCESS_TRANSFER_WRITE_BIT, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT);
     VkBufferImageCopy c{};
     c.imageSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
     c.imageExtent = {uint32_t(frame_w_), uint32_t(frame_h_), 1};
-    vkCmdCopyBufferToImage(cmd_, staging_->handle(), frame_image_, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &c);
-    barrier(cmd_, frame_image_, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL,
+    vkCmdCopyBufferToImage(cmd_, staging_->handle(), frame_image_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, 1, &c);
+    barrier(cmd_, frame_image_.get(), VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL,
             VK_ACCESS_TRANSFER_WRITE_BIT, VK_ACCESS_TRANSFER_READ_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
             VK_PIPELINE_STAGE_TRANSFER_BIT);
     VkImage target = swap_.images[index];
@@ -649,14 +665,14 @@ void Viewer::present() {
     blit.srcOffsets[1] = {frame_w_, frame_h_, 1};
     blit.dstSubresource = {VK_IMAGE_ASPECT_COLOR_BIT, 0, 0, 1};
     blit.dstOffsets[1] = {int32_t(swap_.extent.width), int32_t(swap_.extent.height), 1};
-    vkCmdBlitImage(cmd_, frame_image_, VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
+    vkCmdBlitImage(cmd_, frame_image_.get(), VK_IMAGE_LAYOUT_TRANSFER_SRC_OPTIMAL, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL,
                    1, &blit, VK_FILTER_NEAREST);
     barrier(cmd_, target, VK_IMAGE_LAYOUT_TRANSFER_DST_OPTIMAL, VK_IMAGE_LAYOUT_COLOR_ATTACHMENT_OPTIMAL,
             VK_ACCESS_TRANSFER_WRITE_BIT, VK_ACCESS_COLOR_ATTACHMENT_READ_BIT | VK_ACCESS_COLOR_ATTACHMENT_WRITE_BIT,
             VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COLOR_ATTACHMENT_OUTPUT_BIT);
     // Dear ImGui over it.
     VkRenderPassBeginInfo rp{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
-    rp.renderPass = render_pass_;
+    rp.renderPass = render_pass_.get();
     rp.framebuffer = swap_.framebuffers[index];
     rp.renderArea.extent = swap_.extent;
     vkCmdBeginRenderPass(cmd_, &rp, VK_SUBPASS_CONTENTS_INLINE);
@@ -669,21 +685,21 @@ void Viewer::present() {
     const VkPipelineStageFlags wait = VK_PIPELINE_STAGE_TRANSFER_BIT;
     VkSubmitInfo submit{VK_STRUCTURE_TYPE_SUBMIT_INFO};
     submit.waitSemaphoreCount = 1;
-    submit.pWaitSemaphores = &acquired_;
+    submit.pWaitSemaphores = &acquired;
     submit.pWaitDstStageMask = &wait;
     submit.commandBufferCount = 1;
     submit.pCommandBuffers = &cmd_;
     submit.signalSemaphoreCount = 1;
-    submit.pSignalSemaphores = &rendered_;
-    check(vkQueueSubmit(ctx_->queue(), 1, &submit, fence_), "vkQueueSubmit");
+    submit.pSignalSemaphores = &rendered;
+    check(vkQueueSubmit(ctx_->queue(), 1, &submit, fence), "vkQueueSubmit");
     const bool last = options_.frames > 0 && frame_ + 1 >= uint64_t(options_.frames);
     if (last && !options_.screenshot.empty()) {
         // The screenshot: the finished image, before it goes to the display.
-        check(vkWaitForFences(dev, 1, &fence_, VK_TRUE, UINT64_MAX), "vkWaitForFences");
+        check(vkWaitForFences(dev, 1, &fence, VK_TRUE, UINT64_MAX), "vkWaitForFences");
     }
     VkPresentInfoKHR p{VK_STRUCTURE_TYPE_PRESENT_INFO_KHR};
     p.waitSemaphoreCount = 1;
-    p.pWaitSemaphores = &rendered_;
+    p.pWaitSemaphores = &rendered;
     p.swapchainCount = 1;
     p.pSwapchains = &swap_.handle;
     p.pImageIndices = &index;
@@ -704,29 +720,13 @@ void Viewer::present() {
     }
 }
 
-void Viewer::shutdown() {
-    if (!ctx_) return;
-    VkDevice dev = ctx_->device();
-    vkDeviceWaitIdle(dev);
-    if (imgui_pool_) {
+Viewer::~Viewer() {
+    if (ctx_) vkDeviceWaitIdle(ctx_->device());
+    if (imgui_) {
         ImGui_ImplVulkan_Shutdown();
         ImGui_ImplGlfw_Shutdown();
         ImGui::DestroyContext();
-        vkDestroyDescriptorPool(dev, imgui_pool_, nullptr);
     }
-    renderers_.clear();
-    staging_.reset();
-    if (frame_image_) vkDestroyImage(dev, frame_image_, nullptr);
-    if (frame_memory_) vkFreeMemory(dev, frame_memory_, nullptr);
-    swap_.destroy();
-    if (render_pass_) vkDestroyRenderPass(dev, render_pass_, nullptr);
-    if (fence_) vkDestroyFence(dev, fence_, nullptr);
-    if (acquired_) vkDestroySemaphore(dev, acquired_, nullptr);
-    if (rendered_) vkDestroySemaphore(dev, rendered_, nullptr);
-    if (pool_) vkDestroyCommandPool(dev, pool_, nullptr);
-    ctx_.reset();
-    if (window_) glfwDestroyWindow(window_);
-    window_ = nullptr;
 }
 
 void Viewer::run() {
@@ -739,14 +739,10 @@ void Viewer::run() {
     panel_ = options_.panel;
     camera_ = CameraController(scene_.soup.bounds());
     camera_.reset(render_camera(scene_));
-    struct Cleanup {
-        Viewer* v;
-        ~Cleanup() { v->shutdown(); }
-    } cleanup{this};
     open_window();
     create_swapchain();
     init_imgui();
-    glfwSetKeyCallback(window_, [](GLFWwindow* w, int key, int scancode, int action, int mods) {
+    glfwSetKeyCallback(window_.get(), [](GLFWwindow* w, int key, int scancode, int action, int mods) {
         ImGui_ImplGlfw_KeyCallback(w, key, scancode, action, mods);
         static_cast<Viewer*>(glfwGetWindowUserPointer(w))->key(key, action);
     });
@@ -754,11 +750,11 @@ void Viewer::run() {
     std::fflush(stdout);
     auto last = std::chrono::steady_clock::now();
     uint64_t seen_generation = ~uint64_t(0);
-    while (!glfwWindowShouldClose(window_)) {
+    while (!glfwWindowShouldClose(window_.get())) {
         if (options_.frames > 0 && frame_ >= uint64_t(options_.frames)) break;
         glfwPollEvents();
         int fw = 0, fh = 0;
-        glfwGetFramebufferSize(window_, &fw, &fh);
+        glfwGetFramebufferSize(window_.get(), &fw, &fh);
         if (fw == 0 || fh == 0) {  // minimised: nothing to draw into
             glfwWaitEventsTimeout(0.1);
             continue;

@@ -5,8 +5,8 @@
 // staging image and blitted to the swapchain; Dear ImGui draws the panel, the
 // heat map's colour scale and the structure's boxes or cells over it.
 //
-// Keys: Tab cycles LBVH -> SAH -> grid -> Embree, 1-4 pick one (each built
-// once, then cached); M cycles the modes (shaded, heat of nodes/cells
+// Keys: Tab cycles the registered structures, then Embree, 1-9 pick one
+// (each built once, then cached); M cycles the modes (shaded, heat of nodes/cells
 // visited, heat of triangle tests, boxes); [ and ] change the box depth;
 // mouse: left drag orbits, right (or middle) drag pans, wheel zooms; WASD
 // (and Q/E down/up) fly; R resets to the glTF camera, F frames the scene;

@@ -8,8 +8,15 @@
 
 namespace canopy {
 
-StructureType bvh_structure_type() {
+StructureType bvh_structure_type(BvhStructure own) {
     StructureType t;
+    t.name = std::move(own.name);
+    t.summary = std::move(own.summary);
+    t.colour = std::move(own.colour);
+    t.knobs = std::move(own.knobs);
+    t.build = [build = std::move(own.build)](const TriangleSoup& soup, const Params& p) {
+        return bvh_structure(build(soup, p));
+    };
     t.family = "bvh";
     t.work_unit = "nodes";
     t.traits.packed_stack = true;

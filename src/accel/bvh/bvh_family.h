@@ -4,14 +4,25 @@
 // builders read.
 #pragma once
 
+#include <functional>
+#include <string>
+#include <vector>
+
 #include "accel/bvh/flat_bvh.h"
 #include "accel/structure.h"
 
 namespace canopy {
 
-// A StructureType with the family's parts filled in; the structure adds its
-// name, summary, knobs and build.
-StructureType bvh_structure_type();
+// What a BVH structure's registration gives: its own parts. The builder
+// returns the flattened tree; the family does the rest.
+struct BvhStructure {
+    std::string name, summary, colour;
+    std::vector<Knob> knobs;
+    std::function<FlatBvh(const TriangleSoup&, const Params&)> build;
+};
+
+// The StructureType of a BVH: its own parts, the family's for the rest.
+StructureType bvh_structure_type(BvhStructure own);
 
 // The knobs both BVH builders read.
 Knob leaf_size_knob();

@@ -12,6 +12,7 @@ const StructureType& grid_structure() {
     static const StructureType type = [] {
         StructureType t;
         t.name = "grid";
+        t.colour = "#ff7f0e";
         t.summary = "uniform grid, every cell listing the triangles that overlap it, walked by 3D-DDA (Amanatides and Woo 1987)";
         t.family = "grid";
         t.work_unit = "cells";

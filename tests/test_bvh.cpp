@@ -1,9 +1,10 @@
-// Structure statistics: the SAH cost and counts on trees small enough to work
-// out by hand, and the builders' quality against Embree's binary BVH.
+// The BVH family's statistics (src/accel/bvh/bvh_stats.h): the SAH cost and
+// counts on trees small enough to work out by hand, the same figures read
+// from the GPU layout as counted on the canonical tree, and the builders'
+// quality against Embree's binary BVH.
 #include <cmath>
 
 #include "accel/bvh/bvh_stats.h"
-#include "accel/grid/grid_builder.h"
 #include "accel/lbvh/lbvh_builder.h"
 #include "accel/sah/sah_builder.h"
 #include "accel/stats.h"
@@ -84,21 +85,6 @@ TEST(Stats, GpuLayoutGivesTheCanonicalTreesFigures) {
         EXPECT_NEAR(*bvh_stats(name, flatten_child_bounds(bvh, s), 0.0, 2.0, 0.5).sah_cost, sah_cost(bvh, 2.0, 0.5),
                     1e-12 * sah_cost(bvh, 2.0, 0.5));
     }
-}
-
-TEST(Stats, GridCountsReferencesAndNonEmptyCells) {
-    TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(0), glm::vec3(1)}, 500, 0.2f, 3, 0);
-    const Structure s = build_structure(soup, "grid");
-    const FlatGrid& g = *s.get<FlatGrid>();
-    size_t nonempty = 0;
-    for (size_t c = 0; c < g.header.cell_count; ++c) nonempty += g.data[c + 1] > g.data[c];
-    EXPECT_EQ(s.stats.nodes, g.header.cell_count);
-    EXPECT_EQ(s.stats.leaves, nonempty);
-    EXPECT_EQ(s.stats.references, g.data.size() - g.header.cell_count - 1);
-    EXPECT_GT(s.stats.references, soup.size());  // triangles of size 0.2 in cells of ~0.13 span several
-    EXPECT_FALSE(s.stats.sah_cost);
-    EXPECT_EQ(s.stats.bytes, g.bytes());
 }
 
 // Quality, not speed: our SAH BVH within 2% of the SAH cost of Embree's own
