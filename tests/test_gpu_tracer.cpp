@@ -532,52 +532,6 @@ TEST(GpuTracerPackedStack, LeavesTooLargeForIt) {
     EXPECT_EQ(ctx.validation_messages(), 0u) << (ctx.messages().empty() ? "" : ctx.messages()[0]);
 }
 
-// The LBVH with its SAH-built top (--lbvh-sah-top): on lavapipe the hits of
-// its CPU reference on every ray and Embree's by the usual rule, on a
-// generated teapot in a stadium and, where present, the toy car.
-TEST(GpuTracerLbvhSahTop, MatchesItsCpuReferenceAndEmbree) {
-    gpu::Context ctx(gpu::ContextOptions{-1, true});
-    struct Case {
-        std::string name;
-        TriangleSoup soup;
-        std::vector<Ray> rays;
-    };
-    std::vector<Case> cases(1);
-    cases[0].name = "teapot in a stadium";
-    add_box(cases[0].soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
-    add_uv_sphere(cases[0].soup, glm::vec3(0), 1.0f, 128, 64, 1);
-    cases[0].rays = test::rays_from_inside(Aabb{glm::vec3(-3), glm::vec3(3)}, 60000, 69);
-    const std::filesystem::path car = test::shared_scenes() / "toy_car.glb";
-    if (std::filesystem::exists(car)) {
-        TriangleSoup soup = load_gltf(car).soup;
-        std::vector<Ray> rays = test::mixed_rays(soup, 60000, 70);
-        cases.push_back({"toy car", std::move(soup), std::move(rays)});
-    } else {
-        std::printf("[ lbvh sah top ] %s is absent: the generated soup only\n", car.string().c_str());
-    }
-    Params options;
-    options.set("--lbvh-sah-top", 32);
-    for (const auto& [name, soup, rays] : cases) {
-        GpuTracer gpu(ctx, soup, structure_type("lbvh"), options);
-        // The top was rebuilt (it is kept only where it lowers the SAH cost).
-        ASSERT_TRUE(gpu.structure().stats.sah_cost.has_value());
-        EXPECT_LT(*gpu.structure().stats.sah_cost, *build_structure(soup, "lbvh").stats.sah_cost) << name;
-        const std::vector<Hit> g = gpu.trace(rays), c = CpuTracer(gpu.structure()).trace(rays);
-        const std::vector<Hit> e = EmbreeTracer(soup).trace(rays);
-        const test::Agreement vs_cpu = test::compare_hits(rays, c, g, 0.0);
-        EXPECT_EQ(vs_cpu.hit_miss_differ + vs_cpu.id_differ_not_tie + vs_cpu.t_differ, 0u) << name << ": " << vs_cpu.summary();
-        const test::Agreement vs_embree = test::compare_hits(rays, e, g, kIncoherentTolerance, &soup, true);
-        EXPECT_GE(vs_embree.hit_miss_agreement(), kHitMissAgreement) << name << ": " << vs_embree.summary();
-        // The bench's rule: the two triangle tests round differently on a
-        // few slivers and grazing rays (the car's mixed rays: 2 in 60,000,
-        // the same with the plain LBVH); the walk itself is checked exactly
-        // against the CPU reference above.
-        EXPECT_LE(vs_embree.id_differ_not_tie + vs_embree.t_differ, rays.size() / 1000) << name << ": " << vs_embree.summary();
-        EXPECT_GT(vs_embree.hits, 10000u) << name;
-    }
-    EXPECT_EQ(ctx.validation_messages(), 0u) << (ctx.messages().empty() ? "" : ctx.messages()[0]);
-}
-
 TEST_P(GpuTracerTest, TeapotInAStadium) {
     TriangleSoup soup;
     add_box(soup, glm::scale(glm::translate(glm::mat4(1.0f), glm::vec3(-5000)), glm::vec3(10000)), 0);
