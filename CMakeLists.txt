@@ -100,6 +100,10 @@ add_library(canopy_lib STATIC
   src/scene/generators.cpp
   src/accel/sah/sah_builder.cpp
   src/accel/lbvh/lbvh_builder.cpp
+  src/accel/lbvh/morton.cpp
+  src/accel/lbvh/radix_sort.cpp
+  src/accel/lbvh/karras_tree.cpp
+  src/accel/lbvh/sah_top.cpp
   src/accel/grid/grid_builder.cpp
   src/accel/grid/grid_traversal.cpp
   src/accel/bvh/flat_bvh.cpp
