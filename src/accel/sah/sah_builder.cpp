@@ -5,11 +5,11 @@
 // hot loops stream through memory instead of chasing ids). At each node the
 // centroids are binned along all three axes in one pass, the SAH cost of every
 // bin boundary is swept in both directions, and the cheapest split is taken
-// unless a leaf is cheaper (and the node fits in a leaf). Costs are compared
-// multiplied by the node's area rather than divided by it, so flat or
-// point-like nodes (area 0) need no special case. A child's box comes out of
-// the sweep and its centroid box out of the partition, so no node ever
-// re-scans its primitives for them.
+// unless a leaf is cheaper (and the node fits in a leaf): the binned SAH of
+// accel/bvh/binned_sah.h. Costs are compared multiplied by the node's area
+// rather than divided by it, so flat or point-like nodes (area 0) need no
+// special case. A child's box comes out of the sweep and its centroid box
+// out of the partition, so no node ever re-scans its primitives for them.
 //
 // Parallel on all cores (TBB): large nodes bin in parallel (per-task bins,
 // merged), and the two children of a node are built as parallel tasks.
@@ -17,6 +17,8 @@
 // The hot loops use SSE2 (the x86-64 baseline) directly: a box is two
 // four-wide registers, and one centroid gives its three bin indices at once.
 #include "accel/sah/sah_builder.h"
+
+#include "accel/bvh/binned_sah.h"
 
 #include <algorithm>
 #include <atomic>
@@ -41,15 +43,19 @@ constexpr uint32_t kParallelChildren = 1u << 10; // primitives above which child
 constexpr uint32_t kTwoBinSets = 64;             // primitives from which binning alternates two bin sets
 constexpr uint32_t kSweepMax = 16;               // primitives up to which a node sweeps every split instead of binning
 
-// A box in two SSE registers; lane 3 carries no meaning.
-struct Box {
-    __m128 lo = _mm_set1_ps(1e30f);
-    __m128 hi = _mm_set1_ps(-1e30f);
+using binned_sah::lane;
+
+// A box in two SSE registers; lane 3 carries no meaning. Plain data, as the
+// bins need it (binned_sah::Bins); Box below is the same, made empty when
+// declared.
+struct BoxData {
+    __m128 lo, hi;
+    static BoxData empty() { return BoxData{_mm_set1_ps(1e30f), _mm_set1_ps(-1e30f)}; }
     void grow(__m128 l, __m128 h) {
         lo = _mm_min_ps(lo, l);
         hi = _mm_max_ps(hi, h);
     }
-    void grow(const Box& b) { grow(b.lo, b.hi); }
+    void grow(const BoxData& b) { grow(b.lo, b.hi); }
     // Half the surface area, 0 when empty: every SAH term scales alike, so the
     // factor 2 would change no decision.
     float half_area() const {
@@ -57,12 +63,19 @@ struct Box {
         const __m128 p = _mm_mul_ps(e, _mm_shuffle_ps(e, e, _MM_SHUFFLE(3, 0, 2, 1)));  // xy, yz, zx
         return _mm_cvtss_f32(_mm_add_ss(_mm_add_ss(p, _mm_shuffle_ps(p, p, 1)), _mm_movehl_ps(p, p)));
     }
+    float sah_area() const { return half_area(); }
     Aabb aabb() const {
         alignas(16) float l[4], h[4];
         _mm_store_ps(l, lo);
         _mm_store_ps(h, hi);
         return Aabb{glm::vec3(l[0], l[1], l[2]), glm::vec3(h[0], h[1], h[2])};
     }
+};
+static_assert(std::is_trivially_default_constructible_v<BoxData>);
+
+struct Box : BoxData {
+    Box() : BoxData(empty()) {}
+    Box(const BoxData& b) : BoxData(b) {}
 };
 
 // A primitive reference in 32 aligned bytes: the box, with the triangle id in
@@ -84,70 +97,11 @@ struct alignas(32) PrimRef {
     __m128 center2() const { return _mm_add_ps(lo, hi); }  // twice the centroid: no halving
 };
 
-float lane(__m128 v, int i) {
-    alignas(16) float f[4];
-    _mm_store_ps(f, v);
-    return f[i];
-}
-
-// Plain data (no member initialisers, so declaring one writes nothing),
-// cleared explicitly: a node touches only the bins it uses, so small nodes do
-// not pay for initialising kMaxBins of them on every axis.
-struct AxisBins {
-    __m128 lo[3][kMaxBins], hi[3][kMaxBins];
-    uint32_t count[3][kMaxBins];
-    void clear(int nb) {
-        const Box empty;
-        for (int a = 0; a < 3; ++a)
-            for (int k = 0; k < nb; ++k) {
-                lo[a][k] = empty.lo;
-                hi[a][k] = empty.hi;
-                count[a][k] = 0;
-            }
-    }
-    void grow(int a, int k, __m128 l, __m128 h) {
-        lo[a][k] = _mm_min_ps(lo[a][k], l);
-        hi[a][k] = _mm_max_ps(hi[a][k], h);
-    }
-    void merge(const AxisBins& o, int nb) {
-        for (int a = 0; a < 3; ++a)
-            for (int k = 0; k < nb; ++k) {
-                grow(a, k, o.lo[a][k], o.hi[a][k]);
-                count[a][k] += o.count[a][k];
-            }
-    }
-    void add(__m128i k, const PrimRef& p) {
-        const int k0 = _mm_cvtsi128_si32(k), k1 = _mm_cvtsi128_si32(_mm_srli_si128(k, 4)),
-                  k2 = _mm_cvtsi128_si32(_mm_srli_si128(k, 8));
-        grow(0, k0, p.lo, p.hi);
-        grow(1, k1, p.lo, p.hi);
-        grow(2, k2, p.lo, p.hi);
-        ++count[0][k0];
-        ++count[1][k1];
-        ++count[2][k2];
-    }
-};
+// The bins of a node, per axis (binned_sah.h): plain data, cleared
+// explicitly, so that a node touches only the bins it uses and small nodes
+// do not pay for initialising kMaxBins of them on every axis.
+using AxisBins = binned_sah::Bins<BoxData, kMaxBins>;
 static_assert(std::is_trivially_default_constructible_v<AxisBins>);
-
-// Which bin a centroid falls in, on all three axes at once; the one mapping
-// binning and partitioning share, so both see the same split.
-struct Binner {
-    __m128 lo, scale, top;
-    Binner(const Box& centroids, int nbins) : lo(centroids.lo), top(_mm_set1_ps(static_cast<float>(nbins - 1))) {
-        alignas(16) float s[4] = {0.0f, 0.0f, 0.0f, 0.0f};
-        for (int a = 0; a < 3; ++a) {
-            const float e = lane(centroids.hi, a) - lane(centroids.lo, a);
-            s[a] = e > 0.0f ? nbins / e : 0.0f;
-        }
-        scale = _mm_load_ps(s);
-    }
-    // Bin coordinates before clamping: bin k holds [k, k+1).
-    __m128 position(__m128 c) const { return _mm_mul_ps(_mm_sub_ps(c, lo), scale); }
-    __m128i bins3(__m128 c) const {
-        return _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(position(c), _mm_setzero_ps()), top));
-    }
-    bool flat(int axis) const { return lane(scale, axis) == 0.0f; }  // all centroids on one plane
-};
 
 struct Task {
     uint32_t node, begin, end;
@@ -220,22 +174,13 @@ private:
         Box left, right;
     };
 
-    void bin_range(AxisBins& bins, const Binner& binner, const PrimRef* refs, uint32_t begin, uint32_t end, int nb) const {
-        if (end - begin < kTwoBinSets) {
-            for (uint32_t i = begin; i < end; ++i) bins.add(binner.bins3(refs[i].center2()), refs[i]);
-            return;
-        }
-        // Neighbouring triangles mostly share bins; alternating two sets of bins
-        // halves the chains of read-modify-writes to one bin.
-        AxisBins odd;
-        odd.clear(nb);
-        uint32_t i = begin;
-        for (; i + 1 < end; i += 2) {
-            bins.add(binner.bins3(refs[i].center2()), refs[i]);
-            odd.add(binner.bins3(refs[i + 1].center2()), refs[i + 1]);
-        }
-        if (i < end) bins.add(binner.bins3(refs[i].center2()), refs[i]);
-        bins.merge(odd, nb);
+    // Neighbouring triangles mostly share bins: from kTwoBinSets references
+    // on, binning alternates two sets of bins (binned_sah::fill).
+    static void bin_range(AxisBins& bins, const binned_sah::Mapping& binner, const PrimRef* refs, uint32_t begin,
+                          uint32_t end, int nb) {
+        binned_sah::fill(bins, binner, begin, end, nb, kTwoBinSets, [refs](uint32_t i) {
+            return binned_sah::Item<BoxData>{refs[i].center2(), BoxData{refs[i].lo, refs[i].hi}, 1};
+        });
     }
 
     // Bins per axis: the configured count, fewer for small nodes, where a
@@ -244,7 +189,7 @@ private:
 
     Split best_split(const Task& t) const {
         const int nb = bins_for(t.end - t.begin);
-        const Binner binner(t.centroids, nb);
+        const binned_sah::Mapping binner(t.centroids.lo, t.centroids.hi, nb);
         const PrimRef* refs = refs_[t.buf].get();
         AxisBins bins;
         bins.clear(nb);
@@ -262,44 +207,26 @@ private:
         } else {
             bin_range(bins, binner, refs, t.begin, t.end, nb);
         }
-        // Sweep each axis from the right storing only the cost share, then from
-        // the left evaluating every boundary; the chosen split's two boxes are
-        // merged from its bins afterwards.
+        // The SAH cost as this builder forms it: C_trav * A + C_tri * (A_L N_L
+        // + A_R N_R), the first candidate taken whatever its value, then each
+        // strictly cheaper one, every bin swept without a branch on its
+        // count; the chosen split's two boxes are merged from its bins
+        // afterwards.
+        const binned_sah::Sweep form{.node_term = true,
+                                     .traversal = config_.traversal_cost,
+                                     .triangle = config_.triangle_cost,
+                                     .take_first = true,
+                                     .skip_empty = false};
+        const binned_sah::Split s = binned_sah::best_split(bins, nb, binner, t.box.half_area(), form);
         Split best;
-        const float area = t.box.half_area();
-        float right_cost[kMaxBins];
-        uint32_t right_count[kMaxBins];
-        for (int axis = 0; axis < 3; ++axis) {
-            if (binner.flat(axis)) continue;  // no split on this axis
-            const __m128* lo = bins.lo[axis];
-            const __m128* hi = bins.hi[axis];
-            const uint32_t* c = bins.count[axis];
-            Box acc;
-            uint32_t count = 0;
-            for (int k = nb - 1; k > 0; --k) {
-                acc.grow(lo[k], hi[k]);
-                count += c[k];
-                right_cost[k] = acc.half_area() * count;
-                right_count[k] = count;
-            }
-            acc = Box{};
-            count = 0;
-            for (int k = 0; k < nb - 1; ++k) {
-                acc.grow(lo[k], hi[k]);
-                count += c[k];
-                if (count == 0 || right_count[k + 1] == 0) continue;
-                const float cost = config_.traversal_cost * area +
-                                   config_.triangle_cost * (acc.half_area() * count + right_cost[k + 1]);
-                if (best.axis < 0 || cost < best.cost) {
-                    best.axis = axis;
-                    best.bin = k;
-                    best.cost = cost;
-                }
-            }
-        }
-        if (best.axis >= 0) {
+        if (s.axis >= 0) {
+            best.axis = s.axis;
+            best.bin = s.bin;
+            best.cost = s.cost;
             best.bins = nb;
-            for (int k = 0; k < nb; ++k) (k <= best.bin ? best.left : best.right).grow(bins.lo[best.axis][k], bins.hi[best.axis][k]);
+            const binned_sah::Sides<BoxData> sides = binned_sah::sides(bins, nb, s, form);
+            best.left = sides.left;
+            best.right = sides.right;
         }
         return best;
     }
@@ -442,7 +369,7 @@ private:
         // the cursor of its side advances. The children's centroid bounds are
         // gathered on the way, each reference's centroid masked to the empty
         // value for the side it is not on; their boxes came from the bins.
-        const Binner binner(t.centroids, s.bins);
+        const binned_sah::Mapping binner(t.centroids.lo, t.centroids.hi, s.bins);  // as best_split binned
         const __m128 limit = _mm_set1_ps(static_cast<float>(s.bin + 1));
         const __m128 empty_lo = Box{}.lo, empty_hi = Box{}.hi;
         alignas(16) static const uint32_t select[2][4] = {{0, 0, 0, 0}, {~0u, ~0u, ~0u, ~0u}};
