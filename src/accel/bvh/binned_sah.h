@@ -5,20 +5,28 @@
 // (with its box), and the SAH cost of every boundary between bins is
 // evaluated by one sweep from each end of the axis; the cheapest wins.
 //
-// SahBuilder splits this way at every node it bins
-// (src/accel/sah/sah_builder.cpp). What a builder may choose is a parameter:
+// Both BVH builders split this way: SahBuilder at every node it bins
+// (src/accel/sah/sah_builder.cpp) and the LBVH's SAH-built top over its
+// clusters (src/accel/lbvh/sah_top.cpp). What differs between them is a
+// parameter, so that each gets exactly the splits, boxes and float results
+// it has always had:
 //   - the box (the Box parameter): SahBuilder's is two SSE registers, grown
-//     by _mm_min_ps(acc, new) from +-1e30 and weighed by half its area;
-//   - the bins per axis (the nb argument; SahBuilder: fewer for small nodes)
-//     and the items' weight (SahBuilder: 1 per primitive);
+//     by _mm_min_ps(acc, new) from +-1e30 and weighed by half its area; the
+//     LBVH's is glm, grown by glm::min(acc, new) from +-inf (as if from its
+//     first item) and weighed by its area. The two keep different bits where
+//     coordinates tie as 0 and -0, so each keeps its own.
+//   - the bins per axis (the nb argument; SahBuilder: fewer for small nodes,
+//     the LBVH: always 16) and the items' weight (SahBuilder: 1 per
+//     primitive; the LBVH: a cluster's triangles);
 //   - the cost (Sweep): SahBuilder's is C_trav * A + C_tri * (A_L N_L +
-//     A_R N_R), its first candidate taken whatever its value; the other
-//     form is A_L N_L + A_R N_R alone, only a finite one taken;
+//     A_R N_R), its first candidate taken whatever its value; the LBVH top's
+//     is A_L N_L + A_R N_R alone, only a finite one taken (none: it halves).
 //   - empty bins (Sweep::skip_empty): SahBuilder's sweep grows every bin
-//     into its sums, without a branch on the counts; or they are passed over;
+//     into its sums, without a branch on the counts; the LBVH's passes over
+//     the empty ones, which deep in its top are most of them.
 //   - the order items are binned in: SahBuilder alternates two bin sets and
 //     bins large nodes in parallel, merging the sets (fill's two_sets_from,
-//     Bins::merge); or in item order.
+//     Bins::merge); the LBVH bins in item order.
 // Shared as they are: the bin of a centroid (Mapping), one bin set's
 // contents (Bins), the sweep and its tie-breaking (the first of equal costs,
 // axes x, y, z and boundaries left to right: best_split) and the children's

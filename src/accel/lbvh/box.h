@@ -3,6 +3,8 @@
 // and the SAH-built top.
 #pragma once
 
+#include <cmath>
+
 #include <glm/glm.hpp>
 
 #include "layout.h"
@@ -17,9 +19,15 @@ struct Box {
         const glm::vec3 e = hi - lo;
         return 2.0f * (e.x * e.y + e.y * e.z + e.z * e.x);
     }
+    // For the binned SAH (accel/bvh/binned_sah.h): the bins start empty and
+    // grow as join() does, so a bin's box is its items' joined in order.
+    static Box empty() { return Box{glm::vec3(INFINITY), glm::vec3(-INFINITY)}; }
+    void grow(const Box& b);
+    float sah_area() const { return area(); }
 };
 
 inline Box join(const Box& a, const Box& b) { return Box{glm::min(a.lo, b.lo), glm::max(a.hi, b.hi)}; }
+inline void Box::grow(const Box& b) { *this = join(*this, b); }
 inline Aabb to_aabb(const Box& b) { return Aabb{b.lo, b.hi}; }
 
 [[gnu::always_inline]] inline Box bounds(const Triangle& t) {

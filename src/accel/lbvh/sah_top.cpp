@@ -5,7 +5,9 @@
 //
 // Optional (Config::sah_top_cluster, off by default): the levels above the
 // Morton subtrees of at most that many triangles rebuilt by a triangle-weighted
-// binned SAH over the subtrees' boxes, kept where that lowers the SAH cost.
+// binned SAH over the subtrees' boxes (the binned SAH of I. Wald 2007, which
+// SahBuilder shares: accel/bvh/binned_sah.h), kept where that lowers the SAH
+// cost.
 #include "accel/lbvh/sah_top.h"
 
 #include <algorithm>
@@ -16,6 +18,8 @@
 
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+
+#include "accel/bvh/binned_sah.h"
 
 namespace canopy::lbvh {
 namespace {
@@ -102,87 +106,47 @@ bool emit_with_sah_top(KarrasTree& tree, const LbvhBuilder::Config& config, Larg
         return p;
     };
     // Partitions items [begin, end) (described by `whole`) at the best of
-    // the 3 x 15 bin boundaries, in one pass over the items for all three
-    // axes; returns the first of the right part, and both parts'
-    // descriptions, taken from the bins.
+    // the 3 x 15 bin boundaries, binned in one pass over the items for all
+    // three axes (binned_sah.h: 16 bins, each cluster weighing its
+    // triangles); returns the first of the right part, and both parts'
+    // descriptions: their boxes and triangles taken from the bins, their
+    // centres' boxes from the partition. The LBVH's Box grows as join()
+    // does, so every box is its items' joined in item order.
+    auto sse = [](const glm::vec3& v) { return _mm_setr_ps(v.x, v.y, v.z, 0.0f); };
+    // This top's cost: area(left) * tris(left) + area(right) * tris(right),
+    // without the node's own term (the same for every candidate); only a
+    // finite one is taken, and where none is, the items are halved. Empty
+    // bins are passed over: deep in the top most of the 16 are.
+    constexpr binned_sah::Sweep kSweep{.node_term = false, .take_first = false, .skip_empty = true};
+    auto centres_of = [&](uint32_t begin, uint32_t end) {
+        Box b{centre[items[begin]], centre[items[begin]]};
+        for (uint32_t k = begin + 1; k < end; ++k) b = join(b, Box{centre[items[k]], centre[items[k]]});
+        return b;
+    };
     auto split = [&](uint32_t begin, uint32_t end, const Part& whole, Part& left, Part& right) -> uint32_t {
-        const Box& cb = whole.centres;
-        Part bins[3][kBins];
-        bool used[3][kBins] = {};
-        float scale[3];
-        for (int a = 0; a < 3; ++a) {
-            const float extent = cb.hi[a] - cb.lo[a];
-            scale[a] = extent > 0.0f ? kBins / extent : 0.0f;
-        }
-        for (uint32_t k = begin; k < end; ++k) {
+        const binned_sah::Mapping mapping(sse(whole.centres.lo), sse(whole.centres.hi), kBins);
+        binned_sah::Bins<Box, kBins> bins;
+        bins.clear(kBins);
+        binned_sah::fill(bins, mapping, begin, end, kBins, UINT32_MAX, [&](uint32_t k) {
             const uint32_t c = items[k];
-            const Box centre_box{centre[c], centre[c]};
-            for (int a = 0; a < 3; ++a) {
-                const int bin = std::min(kBins - 1, static_cast<int>((centre[c][a] - cb.lo[a]) * scale[a]));
-                Part& b = bins[a][bin];
-                if (used[a][bin]) {
-                    b.box = join(b.box, box[c]);
-                    b.centres = join(b.centres, centre_box);
-                    b.tris += weight[c];
-                } else {
-                    b = Part{box[c], centre_box, weight[c]};
-                    used[a][bin] = true;
-                }
-            }
-        }
-        float best = INFINITY;
-        int best_axis = -1, best_bin = 0;
-        for (int a = 0; a < 3; ++a) {
-            if (!(scale[a] > 0.0f)) continue;
-            float right_cost[kBins] = {};
-            Part acc{};
-            bool any = false;
-            for (int k = kBins - 1; k > 0; --k) {
-                if (used[a][k]) {
-                    acc = any ? Part{join(acc.box, bins[a][k].box), {}, acc.tris + bins[a][k].tris} : bins[a][k];
-                    any = true;
-                }
-                right_cost[k] = any ? acc.box.area() * static_cast<float>(acc.tris) : 0.0f;
-            }
-            any = false;
-            for (int k = 0; k + 1 < kBins; ++k) {
-                if (used[a][k]) {
-                    acc = any ? Part{join(acc.box, bins[a][k].box), {}, acc.tris + bins[a][k].tris} : bins[a][k];
-                    any = true;
-                }
-                if (!any || acc.tris == whole.tris) continue;  // one side empty
-                const float cost = acc.box.area() * static_cast<float>(acc.tris) + right_cost[k + 1];
-                if (cost < best) {
-                    best = cost;
-                    best_axis = a;
-                    best_bin = k;
-                }
-            }
-        }
-        if (best_axis < 0) {
+            return binned_sah::Item<Box>{sse(centre[c]), box[c], weight[c]};
+        });
+        const binned_sah::Split s = binned_sah::best_split(bins, kBins, mapping, 0.0f, kSweep);
+        if (s.axis < 0) {
             // All centres equal: halves.
             const uint32_t mid = begin + (end - begin) / 2;
             left = part_of(begin, mid);
             right = part_of(mid, end);
             return mid;
         }
-        const int a = best_axis;
-        bool have[2] = {false, false};
-        for (int k = 0; k < kBins; ++k) {
-            if (!used[a][k]) continue;
-            const int side = k <= best_bin ? 0 : 1;
-            Part& p = side == 0 ? left : right;
-            const Part& b = bins[a][k];
-            p = have[side] ? Part{join(p.box, b.box), join(p.centres, b.centres), p.tris + b.tris} : b;
-            have[side] = true;
-        }
-        const float lo = cb.lo[a], sa = scale[a];
-        return static_cast<uint32_t>(
+        const binned_sah::Sides<Box> sides = binned_sah::sides(bins, kBins, s, kSweep);
+        const uint32_t mid = static_cast<uint32_t>(
             std::partition(items.begin() + begin, items.begin() + end,
-                           [&](uint32_t c) {
-                               return std::min(kBins - 1, static_cast<int>((centre[c][a] - lo) * sa)) <= best_bin;
-                           }) -
+                           [&](uint32_t c) { return mapping.bin(s.axis, sse(centre[c])) <= s.bin; }) -
             items.begin());
+        left = Part{sides.left, centres_of(begin, mid), sides.left_count};
+        right = Part{sides.right, centres_of(mid, end), sides.right_count};
+        return mid;
     };
     struct Result {
         double area;

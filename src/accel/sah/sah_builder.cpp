@@ -6,10 +6,11 @@
 // centroids are binned along all three axes in one pass, the SAH cost of every
 // bin boundary is swept in both directions, and the cheapest split is taken
 // unless a leaf is cheaper (and the node fits in a leaf): the binned SAH of
-// accel/bvh/binned_sah.h. Costs are compared multiplied by the node's area
-// rather than divided by it, so flat or point-like nodes (area 0) need no
-// special case. A child's box comes out of the sweep and its centroid box
-// out of the partition, so no node ever re-scans its primitives for them.
+// accel/bvh/binned_sah.h, which the LBVH's SAH-built top shares. Costs are
+// compared multiplied by the node's area rather than divided by it, so flat
+// or point-like nodes (area 0) need no special case. A child's box comes out
+// of the sweep and its centroid box out of the partition, so no node ever
+// re-scans its primitives for them.
 //
 // Parallel on all cores (TBB): large nodes bin in parallel (per-task bins,
 // merged), and the two children of a node are built as parallel tasks.
