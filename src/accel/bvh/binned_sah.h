@@ -51,8 +51,7 @@ inline float lane(__m128 v, int i) {
 
 // Which bin a centroid falls in, on all three axes at once (lane 3 carries
 // no meaning); the one mapping binning and partitioning share, so both see
-// the same split. Bin k holds positions [k, k + 1) of (c - lo) * nb / extent,
-// the first and last bins also what rounding puts beyond the box.
+// the same split. A flat axis (extent 0) has scale 0 and no split.
 struct Mapping {
     __m128 lo, scale, top;
     Mapping(__m128 centroids_lo, __m128 centroids_hi, int nbins)
@@ -115,18 +114,21 @@ struct Bins {
     }
 };
 
-// Bins items [begin, end) of a node into `bins` (cleared), in order; item(i)
-// returns item i's {centroid, box, weight} (Item). From two_sets_from items
-// on, items alternate between `bins` and a second set merged into it at the
-// end: neighbouring items mostly share bins, and two sets halve the chains
-// of read-modify-writes to one bin (the grown boxes may then differ from
-// item-order folding in the sign of a zero coordinate).
+// What fill() needs of an item: its centroid (as Mapping takes it), box and
+// weight.
 template <class Box>
 struct Item {
     __m128 centroid;
     Box box;
     uint32_t weight;
 };
+
+// Bins items [begin, end) of a node into `bins` (cleared), in order; item(i)
+// returns item i's Item. From two_sets_from items on, items alternate
+// between `bins` and a second set merged into it at the end: neighbouring
+// items mostly share bins, and two sets halve the chains of
+// read-modify-writes to one bin (the grown boxes may then differ from
+// item-order folding in the sign of a zero coordinate).
 
 template <class Box, int kMaxBins, class GetItem>
 void fill(Bins<Box, kMaxBins>& bins, const Mapping& mapping, uint32_t begin, uint32_t end, int nb,

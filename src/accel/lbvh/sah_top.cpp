@@ -105,29 +105,31 @@ bool emit_with_sah_top(KarrasTree& tree, const LbvhBuilder::Config& config, Larg
         }
         return p;
     };
-    // Partitions items [begin, end) (described by `whole`) at the best of
-    // the 3 x 15 bin boundaries, binned in one pass over the items for all
-    // three axes (binned_sah.h: 16 bins, each cluster weighing its
-    // triangles); returns the first of the right part, and both parts'
-    // descriptions: their boxes and triangles taken from the bins, their
-    // centres' boxes from the partition. The LBVH's Box grows as join()
-    // does, so every box is its items' joined in item order.
-    auto sse = [](const glm::vec3& v) { return _mm_setr_ps(v.x, v.y, v.z, 0.0f); };
+    auto sse = [](const glm::vec3& v) { return _mm_setr_ps(v.x, v.y, v.z, 0.0f); };  // as binned_sah takes it
     // This top's cost: area(left) * tris(left) + area(right) * tris(right),
     // without the node's own term (the same for every candidate); only a
     // finite one is taken, and where none is, the items are halved. Empty
     // bins are passed over: deep in the top most of the 16 are.
     constexpr binned_sah::Sweep kSweep{.node_term = false, .take_first = false, .skip_empty = true};
+    // The box of the centres of items [begin, end).
     auto centres_of = [&](uint32_t begin, uint32_t end) {
         Box b{centre[items[begin]], centre[items[begin]]};
         for (uint32_t k = begin + 1; k < end; ++k) b = join(b, Box{centre[items[k]], centre[items[k]]});
         return b;
     };
+    // Partitions items [begin, end) (described by `whole`) at the best of
+    // the 3 x 15 bin boundaries, binned in one pass over the items for all
+    // three axes, in item order (binned_sah.h: 16 bins, each cluster
+    // weighing its triangles); returns the first of the right part, and both
+    // parts' descriptions: their boxes and triangles taken from the bins,
+    // their centres' boxes from the partition. The LBVH's Box grows as
+    // join() does, so a bin's box is its items' joined in item order, and a
+    // part's its bins' joined in bin order.
     auto split = [&](uint32_t begin, uint32_t end, const Part& whole, Part& left, Part& right) -> uint32_t {
         const binned_sah::Mapping mapping(sse(whole.centres.lo), sse(whole.centres.hi), kBins);
         binned_sah::Bins<Box, kBins> bins;
         bins.clear(kBins);
-        binned_sah::fill(bins, mapping, begin, end, kBins, UINT32_MAX, [&](uint32_t k) {
+        binned_sah::fill(bins, mapping, begin, end, kBins, UINT32_MAX /* one set */, [&](uint32_t k) {
             const uint32_t c = items[k];
             return binned_sah::Item<Box>{sse(centre[c]), box[c], weight[c]};
         });
