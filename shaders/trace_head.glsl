@@ -6,6 +6,15 @@
 // record out: the closest hit, or with kAnyHit (a specialisation constant:
 // shadow rays) the first hit found; with kCountWork, also its traversal work;
 // with kShadeHits, the one-wave render's pixel instead of the hit (layout.h).
+//
+// A family's walk declares its structure buffer at kTraceBindingNodes (or
+// reads it through range.nodes, by address), its own specialisation constants
+// (the ids the host sets from GpuView::spec), and
+//   bool traverse(RayPrep r, inout TraceHit hit, inout uvec2 counted)
+// which keeps the best hit in `hit` (through test_slot, the leaf loop's body,
+// from no_hit()), returns at the first hit with kAnyHit, counts its work in
+// `counted` with kCountWork (x: the family's work unit, y: triangles tested),
+// and returns false only when the driver cut its loops short.
 #include "layout.h"
 
 layout(constant_id = kSpecAnyHit) const bool kAnyHit = false;
