@@ -40,15 +40,18 @@ void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
     }
     for (const Knob& k : registered_knobs()) {
         double& value = knobs[k.name] = k.value;
-        CLI::Option* o = cmd.add_option(k.name, value, k.help)->check(CLI::Range(k.min, k.max))->capture_default_str();
-        if (k.integer)
-            o->check(CLI::Validator(
-                [](std::string& text) {
-                    double v = 0.0;
-                    return CLI::detail::lexical_cast(text, v) && v == std::floor(v) ? std::string()
-                                                                                   : text + " is not an integer";
-                },
-                "INT"));
+        CLI::Option* o = cmd.add_option(k.name, value, k.help)->capture_default_str();
+        if (!k.integer) {
+            o->check(CLI::Range(k.min, k.max));
+            continue;
+        }
+        o->type_name("INT")->check(CLI::Validator(
+            [](std::string& text) {
+                double v = 0.0;
+                return CLI::detail::lexical_cast(text, v) && v == std::floor(v) ? std::string() : text + " is not an integer";
+            },
+            ""));
+        o->check(CLI::Range(int(k.min), int(k.max)));
     }
 }
 
