@@ -20,6 +20,7 @@
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"
+#include "verify/verify.h"
 
 namespace canopy {
 namespace {
@@ -581,6 +582,26 @@ TEST(GridStats, CountsReferencesAndNonEmptyCells) {
     EXPECT_GT(s.stats.references, soup.size());  // triangles of size 0.2 in cells of ~0.13 span several
     EXPECT_FALSE(s.stats.sah_cost);
     EXPECT_EQ(s.stats.bytes, g.bytes());
+}
+
+// The verify suite's grid-boundary case (H20) puts its triangles and rays on
+// the integer planes of [0, 24]^3: they must be this grid's cell planes, as
+// the grid builds itself over that scene by default.
+TEST(GridBuilder, VerifysGridBoundarySceneHasItsPlanesAtTheIntegers) {
+    for (uint64_t seed : {20u, 21u, 1234u}) {
+        std::mt19937_64 rng(seed);
+        const TriangleSoup soup = verify::grid_boundary_scene(rng);
+        const Grid grid = GridBuilder::build(soup);
+        const int n = verify::kGridBoundaryCells;
+        ASSERT_EQ(grid.res, glm::ivec3(n)) << seed;
+        EXPECT_EQ(grid.bounds.lo, glm::vec3(0.0f));
+        EXPECT_EQ(grid.bounds.hi, glm::vec3(float(n)));
+        for (int i = 0; i < n; ++i) {
+            const Aabb c = grid.cell_bounds(i, i, i);
+            EXPECT_EQ(c.lo, glm::vec3(float(i))) << i;
+            EXPECT_EQ(c.hi, glm::vec3(float(i + 1))) << i;
+        }
+    }
 }
 
 }  // namespace

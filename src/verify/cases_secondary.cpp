@@ -18,7 +18,6 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/grid/grid_builder.h"
 #include "render/ray_offset.h"
 #include "verify/case_support.h"
 #include "verify/oracle.h"
@@ -967,14 +966,15 @@ CaseReport run_inside_boxes(TracerFactory& factory, const Options& options) {
 
 // ---------------------------------------------------------- grid-boundary --
 
-CaseReport run_grid_boundary(TracerFactory& factory, const Options& options) {
-    std::mt19937_64 rng = make_rng(options, 20);
+}  // namespace
+
+TriangleSoup grid_boundary_scene(std::mt19937_64& rng) {
+    constexpr int kRes = kGridBoundaryCells, kTriangles = 512;
     // The scene box is [0, 24]^3 and holds 512 triangles, so the default
     // grid (density 3: 3 * 512^(1/3) = 24 cells per axis) has unit cells and
     // every cell plane at an integer. Triangles lie in those planes (axis-
     // aligned, corners on the integer and half-integer lattice), the faces of
     // the box included; the rest cross them.
-    constexpr int kRes = 24, kTriangles = 512;
     TriangleSoup soup;
     auto lattice = [&](int lo, int hi) { return float(lo + int(pick(rng, size_t(2 * (hi - lo)) + 1))) * 0.5f; };
     // The box's faces: a triangle on each, reaching its corners' planes.
@@ -1008,17 +1008,22 @@ CaseReport run_grid_boundary(TracerFactory& factory, const Options& options) {
         if (cr == glm::vec3(0.0f)) continue;
         soup.add(v[0], v[1], v[2], 0);
     }
-    // Where the default grid's planes really are (the structure under test
-    // may not be a grid, but the rays are the grid's hard ones).
-    const Grid grid = GridBuilder::build(soup);
-    const Aabb gb = grid.bounds;
-    auto plane = [&](int a, int i) { return grid.cell_bounds(a == 0 ? i : 0, a == 1 ? i : 0, a == 2 ? i : 0).lo[a]; };
+    return soup;
+}
+
+namespace {
+
+CaseReport run_grid_boundary(TracerFactory& factory, const Options& options) {
+    std::mt19937_64 rng = make_rng(options, 20);
+    constexpr int kRes = kGridBoundaryCells;
+    const TriangleSoup soup = grid_boundary_scene(rng);
+    // The cell planes of the default uniform grid over this scene (unit cells
+    // of [0, 24]^3, planes at the integers; the grid's own suite holds the
+    // grid to it): the structure under test may not be a grid, but the rays
+    // are the grid's hard ones.
+    const Aabb gb{glm::vec3(0.0f), glm::vec3(float(kRes))};
     auto max_plane = [&](int a) { return gb.hi[a]; };
-    auto random_plane = [&](int a) {
-        const int i = int(pick(rng, size_t(grid.res[a]) + 1));
-        return i == grid.res[a] ? max_plane(a) : plane(a, i);
-    };
-    const bool integer_planes = grid.res == glm::ivec3(kRes) && gb.lo == glm::vec3(0.0f) && gb.hi == glm::vec3(float(kRes));
+    auto random_plane = [&](int) { return float(pick(rng, size_t(kRes) + 1)); };
 
     std::string error;
     std::unique_ptr<Tracer> tracer = make_tracer(factory, soup, error);
@@ -1098,9 +1103,8 @@ CaseReport run_grid_boundary(TracerFactory& factory, const Options& options) {
     report.failures = tally.failures;
     report.passed = tally.failures == 0 && tally.checked > 0;
     report.measured =
-        strprintf("%llu of %llu rays disagree with the oracle (%s); grid %dx%dx%d%s; %llu near an edge or at tmin not judged",
-               (unsigned long long)tally.failures, (unsigned long long)tally.checked, parts.c_str(), grid.res.x,
-               grid.res.y, grid.res.z, integer_planes ? ", planes at integers" : ", planes NOT at integers",
+        strprintf("%llu of %llu rays disagree with the oracle (%s); %llu near an edge or at tmin not judged",
+               (unsigned long long)tally.failures, (unsigned long long)tally.checked, parts.c_str(),
                (unsigned long long)tally.skipped) +
         tally.first.suffix();
     return report;

@@ -10,6 +10,7 @@
 
 #include <functional>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -78,5 +79,11 @@ std::vector<SuiteRow> run_suite(const std::vector<TracerFactory*>& tracers, cons
 // The cases of each group (verify/cases_*.cpp); hard_cases() concatenates them.
 std::vector<HardCase> geometry_cases();   // watertightness, slabs, signs, invalid rays
 std::vector<HardCase> secondary_cases();  // self-intersection, leaks, degenerate, extents, grid
+
+// The grid-boundary case's scene (H20), drawn from `rng`: the box [0, 24]^3
+// (a triangle on each face) and triangles on the integer planes, those of
+// the default uniform grid's unit cells over it, and crossing them.
+constexpr int kGridBoundaryCells = 24;
+TriangleSoup grid_boundary_scene(std::mt19937_64& rng);
 
 }  // namespace canopy::verify
