@@ -11,6 +11,8 @@
 #include "accel/structure.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
+#include "accel/bvh/bvh_overlay.h"
+#include "accel/bvh/flat_bvh.h"
 #include "test_support.h"
 #include "trace/embree_bvh.h"
 
@@ -111,6 +113,91 @@ TEST(Stats, SahBuilderQualityMatchesEmbreeBvh2) {
         const Structure lbvh = build_structure(s, "lbvh");
         EXPECT_LE(*lbvh.stats.sah_cost, 1.5 * *embree.sah_cost) << name;
     }
+}
+
+// --- The viewer's boxes: the BVH's nodes by depth (bvh_overlay.h). ---
+
+// The canonical tree's node boxes by depth (root 0), and the count of its
+// interior nodes by depth, by a walk of its own.
+void canonical_levels(const Bvh& bvh, uint32_t node, int depth, std::vector<std::vector<Aabb>>& boxes,
+                      std::vector<size_t>& interior) {
+    if (size_t(depth) >= boxes.size()) {
+        boxes.resize(depth + 1);
+        interior.resize(depth + 1, 0);
+    }
+    const BvhNode& n = bvh.nodes[node];
+    boxes[depth].push_back(n.box);
+    if (n.is_leaf()) return;
+    ++interior[depth];
+    canonical_levels(bvh, n.first, depth + 1, boxes, interior);
+    canonical_levels(bvh, n.first + 1, depth + 1, boxes, interior);
+}
+
+void check_levels(const Bvh& bvh, const TriangleSoup& soup, const char* what) {
+    SCOPED_TRACE(what);
+    const FlatBvh flat = flatten_child_bounds(bvh, soup);
+    std::vector<std::vector<Aabb>> want;
+    std::vector<size_t> interior;
+    canonical_levels(bvh, 0, 0, want, interior);
+    const int levels = int(want.size());
+    EXPECT_EQ(bvh_depth(flat), levels);
+    EXPECT_EQ(bvh_depth(flat), flat.depth);
+    ASSERT_GT(levels, 3);  // a real tree, not a trivial one
+    bool some_leaf_above = false;
+    std::vector<Aabb> previous;
+    for (int d = 0; d < levels; ++d) {
+        std::vector<Aabb> got = bvh_boxes_at_depth(flat, d);
+        ASSERT_EQ(got.size(), want[d].size()) << "depth " << d;
+        if (d > 0) {
+            ASSERT_EQ(got.size(), 2 * interior[d - 1]) << "depth " << d;
+            some_leaf_above |= interior[d - 1] < want[d - 1].size();
+            // Every box lies inside a box of the level above.
+            for (const Aabb& b : got) {
+                ASSERT_TRUE(std::any_of(previous.begin(), previous.end(), [&](const Aabb& p) { return test::inside(b, p); }))
+                    << "depth " << d;
+            }
+        } else {
+            ASSERT_EQ(got.size(), 1u);
+            EXPECT_TRUE(test::same_box(got[0], bvh.nodes[0].box));
+            EXPECT_TRUE(test::same_box(got[0], soup.bounds()));
+        }
+        previous = got;
+        std::vector<Aabb> w = want[d];
+        std::sort(got.begin(), got.end(), test::box_less);
+        std::sort(w.begin(), w.end(), test::box_less);
+        for (size_t i = 0; i < w.size(); ++i) ASSERT_TRUE(test::same_box(got[i], w[i])) << "depth " << d << " box " << i;
+    }
+    EXPECT_TRUE(some_leaf_above);  // the leaves-above-depth rule was exercised
+    EXPECT_TRUE(bvh_boxes_at_depth(flat, levels).empty());
+    EXPECT_TRUE(bvh_boxes_at_depth(flat, levels + 5).empty());
+    EXPECT_TRUE(bvh_boxes_at_depth(flat, -1).empty());
+}
+
+TEST(BvhBoxes, AreTheCanonicalNodesAtEachDepth) {
+    const TriangleSoup soup = test::clustered_soup();
+    check_levels(SahBuilder::build(soup), soup, "SAH");
+    check_levels(LbvhBuilder::build(soup), soup, "LBVH");
+    LbvhBuilder::Config raw;
+    raw.collapse_leaves = false;
+    check_levels(LbvhBuilder::build(soup, raw), soup, "LBVH, one triangle per leaf");
+}
+
+TEST(BvhBoxes, SingleLeafAndEmptyTrees) {
+    TriangleSoup soup;
+    soup.add({0, 0, 0}, {1, 0, 2}, {0, 3, 1}, 0);
+    const FlatBvh one = flatten_child_bounds(SahBuilder::build(soup), soup);
+    ASSERT_EQ(one.nodes.size(), 1u);  // the single-leaf encoding: a root with one leaf child
+    ASSERT_EQ(one.nodes[0].right_index, gl::kInvalidChild);
+    EXPECT_EQ(one.depth, 1);
+    EXPECT_EQ(bvh_depth(one), 1);
+    const std::vector<Aabb> root = bvh_boxes_at_depth(one, 0);
+    ASSERT_EQ(root.size(), 1u);
+    EXPECT_TRUE(test::same_box(root[0], soup.bounds()));
+    EXPECT_TRUE(bvh_boxes_at_depth(one, 1).empty());
+    const TriangleSoup none;
+    const FlatBvh empty = flatten_child_bounds(SahBuilder::build(none), none);
+    EXPECT_EQ(bvh_depth(empty), 0);
+    EXPECT_TRUE(bvh_boxes_at_depth(empty, 0).empty());
 }
 
 }  // namespace

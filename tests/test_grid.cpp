@@ -19,6 +19,7 @@
 #include "accel/sah/sah_builder.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
+#include "accel/grid/grid_overlay.h"
 #include "test_support.h"
 #include "verify/verify.h"
 
@@ -602,6 +603,61 @@ TEST(GridBuilder, VerifysGridBoundarySceneHasItsPlanesAtTheIntegers) {
             EXPECT_EQ(c.hi, glm::vec3(float(i + 1))) << i;
         }
     }
+}
+
+// --- The viewer's boxes: the grid's non-empty cells (grid_overlay.h). ---
+
+void check_grid_cells(const TriangleSoup& soup) {
+    const Grid grid = GridBuilder::build(soup);
+    const FlatGrid flat = flatten_grid(grid, soup);
+    std::vector<Aabb> want;
+    for (int z = 0; z < grid.res.z; ++z) {
+        for (int y = 0; y < grid.res.y; ++y) {
+            for (int x = 0; x < grid.res.x; ++x) {
+                const size_t c = grid.cell_index(x, y, z);
+                if (grid.cell_start[c + 1] > grid.cell_start[c]) want.push_back(grid.cell_bounds(x, y, z));
+            }
+        }
+    }
+    ASSERT_GT(want.size(), 10u);
+    ASSERT_LT(want.size(), grid.cell_count());  // the soup leaves cells empty: the test can tell
+    size_t left = 12345;
+    const std::vector<Aabb> all = grid_cells(flat, std::numeric_limits<size_t>::max(), &left);
+    EXPECT_EQ(left, 0u);
+    ASSERT_EQ(all.size(), want.size());
+    for (size_t i = 0; i < want.size(); ++i) ASSERT_TRUE(test::same_box(all[i], want[i])) << "cell " << i;
+    // Every cell box lies in the grid's box.
+    for (const Aabb& b : all) ASSERT_TRUE(test::inside(b, grid.bounds));
+    // A limit: the first cells in order, and how many were left out.
+    for (size_t limit : {size_t(0), size_t(1), want.size() / 3, want.size() - 1, want.size()}) {
+        const std::vector<Aabb> some = grid_cells(flat, limit, &left);
+        ASSERT_EQ(some.size(), limit);
+        EXPECT_EQ(left, want.size() - limit);
+        for (size_t i = 0; i < limit; ++i) ASSERT_TRUE(test::same_box(some[i], want[i]));
+    }
+    EXPECT_EQ(grid_cells(flat, 3).size(), 3u);  // left_out is optional
+}
+
+TEST(GridCells, AreExactlyTheNonEmptyCells) {
+    check_grid_cells(test::clustered_soup());
+    // A grid whose far plane lo + res * cell_size rounds away from hi on some
+    // axis (the builder uses hi itself there): small triangles in two opposite
+    // corners of random boxes, until one is found.
+    std::mt19937_64 rng(30);
+    bool found = false;
+    for (int attempt = 0; attempt < 200 && !found; ++attempt) {
+        const glm::vec3 lo(test::uniform(rng, -3, 3), test::uniform(rng, -3, 3), test::uniform(rng, -3, 3));
+        const glm::vec3 hi = lo + glm::vec3(test::uniform(rng, 0.5, 4), test::uniform(rng, 0.5, 4), test::uniform(rng, 0.5, 4));
+        TriangleSoup soup;
+        add_random_soup(soup, Aabb{lo, lo + 0.1f * (hi - lo)}, 200, 0.02f, 2 * attempt, 0);
+        add_random_soup(soup, Aabb{hi - 0.1f * (hi - lo), hi}, 200, 0.02f, 2 * attempt + 1, 0);
+        const FlatGrid flat = flatten_grid(GridBuilder::build(soup), soup);
+        const gl::GpuGridHeader& h = flat.header;
+        found = h.lo.x + float(h.res_x) * h.cell_size.x != h.hi.x || h.lo.y + float(h.res_y) * h.cell_size.y != h.hi.y ||
+                h.lo.z + float(h.res_z) * h.cell_size.z != h.hi.z;
+        if (found) check_grid_cells(soup);
+    }
+    EXPECT_TRUE(found);
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <unistd.h>
@@ -34,6 +35,7 @@
 #include "gpu/context.h"
 #include "render/image_io.h"
 #include "trace/compare.h"
+#include "scene/generators.h"
 #include "scene/triangle_soup.h"
 
 namespace canopy {
@@ -64,6 +66,28 @@ inline std::vector<const StructureType*> one_per_family() {
             out.push_back(t);
     return out;
 }
+// Three clusters of different sizes and densities, and a sphere apart.
+inline TriangleSoup clustered_soup() {
+    TriangleSoup soup;
+    add_random_soup(soup, Aabb{glm::vec3(0.0f), glm::vec3(1.0f)}, 1500, 0.05f, 7, 0);
+    add_random_soup(soup, Aabb{glm::vec3(5.0f, 0.0f, 0.0f), glm::vec3(5.5f, 3.0f, 0.5f)}, 700, 0.1f, 8, 0);
+    add_uv_sphere(soup, glm::vec3(2.0f, 4.0f, 1.0f), 0.7f, 24, 12, 0);
+    return soup;
+}
+inline double uniform(std::mt19937_64& rng, double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng);
+}
+
+// Boxes compared exactly, ordered (to compare sets of them), nested.
+inline bool same_box(const Aabb& a, const Aabb& b) { return a.lo == b.lo && a.hi == b.hi; }
+inline bool box_less(const Aabb& a, const Aabb& b) {
+    return std::tie(a.lo.x, a.lo.y, a.lo.z, a.hi.x, a.hi.y, a.hi.z) <
+           std::tie(b.lo.x, b.lo.y, b.lo.z, b.hi.x, b.hi.y, b.hi.z);
+}
+inline bool inside(const Aabb& inner, const Aabb& outer) {
+    return glm::all(glm::greaterThanEqual(inner.lo, outer.lo)) && glm::all(glm::lessThanEqual(inner.hi, outer.hi));
+}
+
 inline std::vector<Backend> as_backends(const std::vector<const StructureType*>& types) {
     std::vector<Backend> out;
     for (const StructureType* t : types) out.push_back(Backend{t});

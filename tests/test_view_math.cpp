@@ -18,12 +18,6 @@
 
 #include <glm/glm.hpp>
 
-#include "accel/bvh/bvh_overlay.h"
-#include "accel/bvh/flat_bvh.h"
-#include "accel/grid/grid_builder.h"
-#include "accel/grid/grid_overlay.h"
-#include "accel/lbvh/lbvh_builder.h"
-#include "accel/sah/sah_builder.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "view/camera_control.h"
@@ -122,17 +116,6 @@ const Aabb kUnitScene{glm::vec3(-1.0f), glm::vec3(1.0f)};
 double max_diff(const glm::vec3& a, const glm::vec3& b) {
     const glm::vec3 d = glm::abs(a - b);
     return std::max({d.x, d.y, d.z});
-}
-
-bool same_box(const Aabb& a, const Aabb& b) { return a.lo == b.lo && a.hi == b.hi; }
-
-bool box_less(const Aabb& a, const Aabb& b) {
-    return std::tie(a.lo.x, a.lo.y, a.lo.z, a.hi.x, a.hi.y, a.hi.z) <
-           std::tie(b.lo.x, b.lo.y, b.lo.z, b.hi.x, b.hi.y, b.hi.z);
-}
-
-bool inside(const Aabb& inner, const Aabb& outer) {
-    return glm::all(glm::greaterThanEqual(inner.lo, outer.lo)) && glm::all(glm::lessThanEqual(inner.hi, outer.hi));
 }
 
 // --- The camera controller. ---
@@ -642,154 +625,6 @@ TEST(Projection, InvisibleBoxesGiveNothing) {
     // A flat box: 8 edges, its 4 of zero length left out.
     const Aabb flat{glm::vec3(-1.0f, -1.0f, -5.0f), glm::vec3(1.0f, 1.0f, -5.0f)};
     EXPECT_EQ(project_boxes({flat}, cam, 200, 100).size(), 8u);
-}
-
-// --- BVH boxes by depth. ---
-
-// The canonical tree's node boxes by depth (root 0), and the count of its
-// interior nodes by depth, by a walk of its own.
-void canonical_levels(const Bvh& bvh, uint32_t node, int depth, std::vector<std::vector<Aabb>>& boxes,
-                      std::vector<size_t>& interior) {
-    if (size_t(depth) >= boxes.size()) {
-        boxes.resize(depth + 1);
-        interior.resize(depth + 1, 0);
-    }
-    const BvhNode& n = bvh.nodes[node];
-    boxes[depth].push_back(n.box);
-    if (n.is_leaf()) return;
-    ++interior[depth];
-    canonical_levels(bvh, n.first, depth + 1, boxes, interior);
-    canonical_levels(bvh, n.first + 1, depth + 1, boxes, interior);
-}
-
-void check_levels(const Bvh& bvh, const TriangleSoup& soup, const char* what) {
-    SCOPED_TRACE(what);
-    const FlatBvh flat = flatten_child_bounds(bvh, soup);
-    std::vector<std::vector<Aabb>> want;
-    std::vector<size_t> interior;
-    canonical_levels(bvh, 0, 0, want, interior);
-    const int levels = int(want.size());
-    EXPECT_EQ(bvh_depth(flat), levels);
-    EXPECT_EQ(bvh_depth(flat), flat.depth);
-    ASSERT_GT(levels, 3);  // a real tree, not a trivial one
-    bool some_leaf_above = false;
-    std::vector<Aabb> previous;
-    for (int d = 0; d < levels; ++d) {
-        std::vector<Aabb> got = bvh_boxes_at_depth(flat, d);
-        ASSERT_EQ(got.size(), want[d].size()) << "depth " << d;
-        if (d > 0) {
-            ASSERT_EQ(got.size(), 2 * interior[d - 1]) << "depth " << d;
-            some_leaf_above |= interior[d - 1] < want[d - 1].size();
-            // Every box lies inside a box of the level above.
-            for (const Aabb& b : got) {
-                ASSERT_TRUE(std::any_of(previous.begin(), previous.end(), [&](const Aabb& p) { return inside(b, p); }))
-                    << "depth " << d;
-            }
-        } else {
-            ASSERT_EQ(got.size(), 1u);
-            EXPECT_TRUE(same_box(got[0], bvh.nodes[0].box));
-            EXPECT_TRUE(same_box(got[0], soup.bounds()));
-        }
-        previous = got;
-        std::vector<Aabb> w = want[d];
-        std::sort(got.begin(), got.end(), box_less);
-        std::sort(w.begin(), w.end(), box_less);
-        for (size_t i = 0; i < w.size(); ++i) ASSERT_TRUE(same_box(got[i], w[i])) << "depth " << d << " box " << i;
-    }
-    EXPECT_TRUE(some_leaf_above);  // the leaves-above-depth rule was exercised
-    EXPECT_TRUE(bvh_boxes_at_depth(flat, levels).empty());
-    EXPECT_TRUE(bvh_boxes_at_depth(flat, levels + 5).empty());
-    EXPECT_TRUE(bvh_boxes_at_depth(flat, -1).empty());
-}
-
-TriangleSoup clustered_soup() {
-    TriangleSoup soup;
-    add_random_soup(soup, Aabb{glm::vec3(0.0f), glm::vec3(1.0f)}, 1500, 0.05f, 7, 0);
-    add_random_soup(soup, Aabb{glm::vec3(5.0f, 0.0f, 0.0f), glm::vec3(5.5f, 3.0f, 0.5f)}, 700, 0.1f, 8, 0);
-    add_uv_sphere(soup, glm::vec3(2.0f, 4.0f, 1.0f), 0.7f, 24, 12, 0);
-    return soup;
-}
-
-TEST(BvhBoxes, AreTheCanonicalNodesAtEachDepth) {
-    const TriangleSoup soup = clustered_soup();
-    check_levels(SahBuilder::build(soup), soup, "SAH");
-    check_levels(LbvhBuilder::build(soup), soup, "LBVH");
-    LbvhBuilder::Config raw;
-    raw.collapse_leaves = false;
-    check_levels(LbvhBuilder::build(soup, raw), soup, "LBVH, one triangle per leaf");
-}
-
-TEST(BvhBoxes, SingleLeafAndEmptyTrees) {
-    TriangleSoup soup;
-    soup.add({0, 0, 0}, {1, 0, 2}, {0, 3, 1}, 0);
-    const FlatBvh one = flatten_child_bounds(SahBuilder::build(soup), soup);
-    ASSERT_EQ(one.nodes.size(), 1u);  // the single-leaf encoding: a root with one leaf child
-    ASSERT_EQ(one.nodes[0].right_index, gl::kInvalidChild);
-    EXPECT_EQ(one.depth, 1);
-    EXPECT_EQ(bvh_depth(one), 1);
-    const std::vector<Aabb> root = bvh_boxes_at_depth(one, 0);
-    ASSERT_EQ(root.size(), 1u);
-    EXPECT_TRUE(same_box(root[0], soup.bounds()));
-    EXPECT_TRUE(bvh_boxes_at_depth(one, 1).empty());
-    const TriangleSoup none;
-    const FlatBvh empty = flatten_child_bounds(SahBuilder::build(none), none);
-    EXPECT_EQ(bvh_depth(empty), 0);
-    EXPECT_TRUE(bvh_boxes_at_depth(empty, 0).empty());
-}
-
-// --- Grid cells. ---
-
-void check_grid_cells(const TriangleSoup& soup) {
-    const Grid grid = GridBuilder::build(soup);
-    const FlatGrid flat = flatten_grid(grid, soup);
-    std::vector<Aabb> want;
-    for (int z = 0; z < grid.res.z; ++z) {
-        for (int y = 0; y < grid.res.y; ++y) {
-            for (int x = 0; x < grid.res.x; ++x) {
-                const size_t c = grid.cell_index(x, y, z);
-                if (grid.cell_start[c + 1] > grid.cell_start[c]) want.push_back(grid.cell_bounds(x, y, z));
-            }
-        }
-    }
-    ASSERT_GT(want.size(), 10u);
-    ASSERT_LT(want.size(), grid.cell_count());  // the soup leaves cells empty: the test can tell
-    size_t left = 12345;
-    const std::vector<Aabb> all = grid_cells(flat, std::numeric_limits<size_t>::max(), &left);
-    EXPECT_EQ(left, 0u);
-    ASSERT_EQ(all.size(), want.size());
-    for (size_t i = 0; i < want.size(); ++i) ASSERT_TRUE(same_box(all[i], want[i])) << "cell " << i;
-    // Every cell box lies in the grid's box.
-    for (const Aabb& b : all) ASSERT_TRUE(inside(b, grid.bounds));
-    // A limit: the first cells in order, and how many were left out.
-    for (size_t limit : {size_t(0), size_t(1), want.size() / 3, want.size() - 1, want.size()}) {
-        const std::vector<Aabb> some = grid_cells(flat, limit, &left);
-        ASSERT_EQ(some.size(), limit);
-        EXPECT_EQ(left, want.size() - limit);
-        for (size_t i = 0; i < limit; ++i) ASSERT_TRUE(same_box(some[i], want[i]));
-    }
-    EXPECT_EQ(grid_cells(flat, 3).size(), 3u);  // left_out is optional
-}
-
-TEST(GridCells, AreExactlyTheNonEmptyCells) {
-    check_grid_cells(clustered_soup());
-    // A grid whose far plane lo + res * cell_size rounds away from hi on some
-    // axis (the builder uses hi itself there): small triangles in two opposite
-    // corners of random boxes, until one is found.
-    std::mt19937_64 rng(30);
-    bool found = false;
-    for (int attempt = 0; attempt < 200 && !found; ++attempt) {
-        const glm::vec3 lo(uniform(rng, -3, 3), uniform(rng, -3, 3), uniform(rng, -3, 3));
-        const glm::vec3 hi = lo + glm::vec3(uniform(rng, 0.5, 4), uniform(rng, 0.5, 4), uniform(rng, 0.5, 4));
-        TriangleSoup soup;
-        add_random_soup(soup, Aabb{lo, lo + 0.1f * (hi - lo)}, 200, 0.02f, 2 * attempt, 0);
-        add_random_soup(soup, Aabb{hi - 0.1f * (hi - lo), hi}, 200, 0.02f, 2 * attempt + 1, 0);
-        const FlatGrid flat = flatten_grid(GridBuilder::build(soup), soup);
-        const gl::GpuGridHeader& h = flat.header;
-        found = h.lo.x + float(h.res_x) * h.cell_size.x != h.hi.x || h.lo.y + float(h.res_y) * h.cell_size.y != h.hi.y ||
-                h.lo.z + float(h.res_z) * h.cell_size.z != h.hi.z;
-        if (found) check_grid_cells(soup);
-    }
-    EXPECT_TRUE(found);
 }
 
 }  // namespace
