@@ -13,6 +13,7 @@
 #include "scene/scene.h"
 #include "accel/bvh/bvh_overlay.h"
 #include "accel/bvh/flat_bvh.h"
+#include "bvh_support.h"
 #include "test_support.h"
 #include "trace/embree_bvh.h"
 

@@ -10,7 +10,7 @@
 #include <atomic>
 #include <cmath>
 
-#include "accel/bvh/bvh_traversal.h"
+#include "accel/brute_force.h"
 #include "accel/intersect.h"
 #include "accel/structure.h"
 #include "scene/generators.h"

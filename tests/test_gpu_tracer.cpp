@@ -6,7 +6,7 @@
 
 #include <glm/gtc/matrix_transform.hpp>
 
-#include "accel/bvh/bvh_traversal.h"
+#include "accel/brute_force.h"
 #include "accel/intersect.h"
 #include "render/renderer.h"
 #include "scene/generators.h"

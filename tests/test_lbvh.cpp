@@ -19,6 +19,7 @@
 #include "accel/bvh/bvh_stats.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
+#include "bvh_support.h"
 #include "test_support.h"
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"

@@ -11,6 +11,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include "scene/generators.h"
+#include "bvh_support.h"
 #include "test_support.h"
 
 namespace canopy {

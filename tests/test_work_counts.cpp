@@ -8,7 +8,6 @@
 #include <numeric>
 #include <random>
 
-#include "accel/bvh/bvh_traversal.h"
 #include "render/renderer.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
