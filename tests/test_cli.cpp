@@ -712,7 +712,7 @@ TEST_F(Cli, StatsWithAccelShowsThatStructureOnly) {
         std::vector<std::string> args{"stats", "builtin", "--accel", type->name, "--repeat", "1"};
         for (const canopy::Knob& k : type->knobs) {  // its own knobs, at values other than their defaults
             args.push_back(k.name);
-            args.push_back(std::to_string(k.integer ? int(k.value) + 1 : k.value * 0.75));
+            args.push_back(k.integer ? std::to_string(int(k.value) + 1) : std::to_string(k.value * 0.75));
         }
         const Result r = run(args);
         ASSERT_EQ(r.code, 0) << r;
