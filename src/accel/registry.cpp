@@ -19,13 +19,28 @@ std::string lower(std::string s) {
     return s;
 }
 
-std::string format_value(double v) {
-    char text[32];
-    std::snprintf(text, sizeof text, "%g", v);
-    return text;
+// Every knob once, in `list`'s order; a knob two structures declare must be
+// declared alike (it is one option).
+std::vector<Knob> knobs_of(const std::vector<const StructureType*>& list) {
+    std::vector<Knob> knobs;
+    for (const StructureType* t : list)
+        for (const Knob& k : t->knobs) {
+            const auto same = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& s) { return s.name == k.name; });
+            if (same == knobs.end())
+                knobs.push_back(k);
+            else if (same->value != k.value || same->min != k.min || same->max != k.max || same->integer != k.integer)
+                throw std::logic_error("knob " + k.name + " is declared differently by two structures");
+        }
+    return knobs;
 }
 
 }  // namespace
+
+std::string knob_value_text(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.9g", v);
+    return text;
+}
 
 const std::vector<const StructureType*>& structures() {
     static const std::vector<const StructureType*> list = [] {
@@ -34,16 +49,7 @@ const std::vector<const StructureType*>& structures() {
 #include "accel/structures.def"
 #undef CANOPY_STRUCTURE
         };
-        // A shared knob is one option: its declarations must agree.
-        std::vector<Knob> seen;
-        for (const StructureType* t : l)
-            for (const Knob& k : t->knobs) {
-                auto same = std::find_if(seen.begin(), seen.end(), [&](const Knob& s) { return s.name == k.name; });
-                if (same == seen.end())
-                    seen.push_back(k);
-                else if (same->value != k.value || same->min != k.min || same->max != k.max || same->integer != k.integer)
-                    throw std::logic_error("knob " + k.name + " is declared differently by two structures");
-            }
+        knobs_of(l);  // a shared knob's declarations must agree before anything uses the list
         return l;
     }();
     return list;
@@ -79,12 +85,8 @@ std::string structure_list(const std::string& last_word) {
     return s;
 }
 
-std::vector<Knob> registered_knobs() {
-    std::vector<Knob> knobs;
-    for (const StructureType* t : structures())
-        for (const Knob& k : t->knobs)
-            if (std::none_of(knobs.begin(), knobs.end(), [&](const Knob& s) { return s.name == k.name; }))
-                knobs.push_back(k);
+const std::vector<Knob>& registered_knobs() {
+    static const std::vector<Knob> knobs = knobs_of(structures());
     return knobs;
 }
 
@@ -96,8 +98,8 @@ void Params::set(const std::string& knob, double value, bool check_range) {
     for (const Knob& k : registered_knobs()) {
         if (k.name != knob) continue;
         if ((check_range && !(value >= k.min && value <= k.max)) || (k.integer && value != std::floor(value)))
-            throw std::invalid_argument(knob + " " + format_value(value) + ": not " + (k.integer ? "an integer " : "") +
-                                        "in [" + format_value(k.min) + ", " + format_value(k.max) + "]");
+            throw std::invalid_argument(knob + " " + knob_value_text(value) + ": not " + (k.integer ? "an integer " : "") +
+                                        "in [" + knob_value_text(k.min) + ", " + knob_value_text(k.max) + "]");
         values_[knob] = value;
         return;
     }

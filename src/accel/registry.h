@@ -107,8 +107,10 @@ const StructureType& structure_type(const std::string& name);
 std::vector<std::string> structure_names();
 // "sah, lbvh or grid".
 std::string structure_list(const std::string& last_word = "or");
-// Every registered knob once, in registration order (the first
-// declaration of a shared knob).
-std::vector<Knob> registered_knobs();
+// Every registered knob once, in registration order (a knob that
+// structures share is declared alike by each: structures() checks it).
+const std::vector<Knob>& registered_knobs();
+// A knob's value as the messages and `canopy structures` write it.
+std::string knob_value_text(double v);
 
 }  // namespace canopy

@@ -12,12 +12,6 @@
 namespace canopy::app {
 namespace {
 
-std::string number(double v) {
-    char text[32];
-    std::snprintf(text, sizeof text, "%.9g", v);
-    return text;
-}
-
 std::string registry_json() {
     std::ostringstream j;
     j << "{\"structures\": [";
@@ -27,8 +21,8 @@ std::string registry_json() {
           << ", \"knobs\": [";
         for (size_t i = 0; i < t->knobs.size(); ++i) {
             const Knob& k = t->knobs[i];
-            j << (i ? ", " : "") << "{\"name\": " << json_string(k.name) << ", \"default\": " << number(k.value)
-              << ", \"min\": " << number(k.min) << ", \"max\": " << number(k.max)
+            j << (i ? ", " : "") << "{\"name\": " << json_string(k.name) << ", \"default\": " << knob_value_text(k.value)
+              << ", \"min\": " << knob_value_text(k.min) << ", \"max\": " << knob_value_text(k.max)
               << ", \"integer\": " << (k.integer ? "true" : "false") << ", \"help\": " << json_string(k.help) << "}";
         }
         j << "], \"work_unit\": " << json_string(t->work_unit) << ", \"family\": " << json_string(t->family)
@@ -47,8 +41,8 @@ void print_registry() {
     for (const StructureType* t : structures()) {
         std::printf("%s: %s\n", t->name.c_str(), t->summary.c_str());
         for (const Knob& k : t->knobs)
-            std::printf("  %s (default %s, %s..%s): %s\n", k.name.c_str(), number(k.value).c_str(),
-                        number(k.min).c_str(), number(k.max).c_str(), k.help.c_str());
+            std::printf("  %s (default %s, %s..%s): %s\n", k.name.c_str(), knob_value_text(k.value).c_str(),
+                        knob_value_text(k.min).c_str(), knob_value_text(k.max).c_str(), k.help.c_str());
         std::printf("  work unit: %s\n  kernels:", t->work_unit.c_str());
         for (const std::string& k : shaders::family_kernels(t->family)) std::printf(" %s", k.c_str());
         std::printf("\n");

@@ -1,17 +1,17 @@
 #include "trace/backend.h"
 
-#include <algorithm>
-#include <cctype>
+#include <strings.h>
+
 #include <stdexcept>
 
 namespace canopy {
 
 Backend parse_backend(const std::string& name) {
     if (const StructureType* t = find_structure(name)) return Backend{t};
-    std::string n = name;
-    std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return std::tolower(c); });
-    if (n == kEmbreeName) return Backend::embree();
-    throw std::invalid_argument("unknown structure '" + name + "' (" + structure_list(",") + " or " + kEmbreeName + ")");
+    if (strcasecmp(name.c_str(), kEmbreeName) == 0) return Backend::embree();
+    std::string choices;
+    for (const StructureType* t : structures()) choices += t->name + ", ";
+    throw std::invalid_argument("unknown structure '" + name + "' (" + choices + "or " + kEmbreeName + ")");
 }
 
 std::vector<Backend> backends() {
