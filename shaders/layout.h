@@ -213,7 +213,8 @@ bvec3 still_axes(vec3 d) { return lessThan(abs(d), vec3(kStillDir)); }
 bool still_axis(vec3 d) { return any(still_axes(d)); }
 #endif
 CANOPY_CONST(uint, kTriangleMollerTrumbore, 0u);
-CANOPY_CONST(uint, kTriangleWatertight, 1u);
+CANOPY_CONST(uint, kTriangleWatertight, 1u);  // Woop et al.'s edge test, t from the plane
+CANOPY_CONST(uint, kTriangleWoop, 2u);        // the same edge test, t from the sheared coordinates
 CANOPY_CONST(uint, kBoxPlain, 0u);
 CANOPY_CONST(uint, kBoxRobust, 1u);
 CANOPY_CONST(uint, kOriginByEpsilon, 0u);

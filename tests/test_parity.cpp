@@ -147,9 +147,10 @@ protected:
     // Runs the parity kernel's `op` on `records` in the given modes; returns
     // kOutStride result words per record.
     std::vector<uint32_t> run(const std::vector<Record>& records, uint32_t op, BoxTest box,
-                              OriginMethod origin = OriginMethod::Offset) {
+                              OriginMethod origin = OriginMethod::Offset,
+                              TriangleTest triangle = TriangleTest::Watertight) {
         const std::vector<gpu::SpecConstant> spec = {
-            {gl::kSpecTriangleTest, gl::kTriangleWatertight},
+            {gl::kSpecTriangleTest, static_cast<uint32_t>(triangle)},
             {gl::kSpecBoxTest, static_cast<uint32_t>(box)},
             {gl::kSpecOriginMethod, static_cast<uint32_t>(origin)},
             {gl::kSpecOriginEpsilon, bits_of(Accuracy{}.epsilon)},
@@ -412,9 +413,10 @@ Record box_record(Inputs& in, bool odd_rays) {
     return r;
 }
 
-RayPrep cpu_prep(const Record& r, BoxTest box) {
+RayPrep cpu_prep(const Record& r, BoxTest box, TriangleTest triangle = TriangleTest::Watertight) {
     Accuracy acc;
     acc.box = box;
+    acc.triangle = triangle;
     return RayPrep(make_ray(r.vec(kInA), r.vec(kInB), r.f[kInS], r.f[kInTmax]), acc);
 }
 float tmax_argument(const Record& r, const RayPrep& prep) { return r.f[kInV] == 1.0f ? prep.tmax : r.f[kInU]; }
@@ -694,14 +696,16 @@ TEST_F(Parity, WatertightTriangleBitExact) {
     Inputs in(9);
     std::vector<Record> records(2 * kPairs);
     for (size_t i = 0; i < kPairs; ++i) records[2 * i] = triangle_record(in, &records[2 * i + 1]);
+    // Both ways of taking t (the triangle's plane, the sheared coordinates).
+    for (TriangleTest triangle : {TriangleTest::Watertight, TriangleTest::Woop})
     for (BoxTest box : {BoxTest::Robust, BoxTest::Plain}) {
-        Comparison c(std::string("watertight triangle test, ") + box_test_name(box) + " ray preparation",
-                     [&](size_t i) { return describe_ray(records[i], "v0", "v1", true); });
-        const std::vector<uint32_t> out = run(records, kOpTriangle, box);
+        const std::string mode = std::string(triangle_test_name(triangle)) + " triangle test, " + box_test_name(box);
+        Comparison c(mode + " ray preparation", [&](size_t i) { return describe_ray(records[i], "v0", "v1", true); });
+        const std::vector<uint32_t> out = run(records, kOpTriangle, box, OriginMethod::Offset, triangle);
         size_t hits = 0, edge_pairs_hit = 0;
         for (size_t i = 0; i < records.size(); ++i) {
             const Record& r = records[i];
-            const RayPrep prep = cpu_prep(r, box);
+            const RayPrep prep = cpu_prep(r, box, triangle);
             const uint32_t* g = &out[i * kOutStride];
             float t = kInf, u = 0.0f, v = 0.0f;
             const bool hit = intersect_triangle_watertight(prep, r.vec(kInC), r.vec(kInD), r.vec(kInE),
@@ -721,7 +725,7 @@ TEST_F(Parity, WatertightTriangleBitExact) {
             if (i % 2 == 1 && hit && g[0] == 1u && out[(i - 1) * kOutStride] == 1u) ++edge_pairs_hit;
         }
         std::printf("[ parity ] %s ray preparation: %zu of %zu rays hit; %zu edge pairs hit on both sides\n",
-                    box_test_name(box), hits, records.size(), edge_pairs_hit);
+                    mode.c_str(), hits, records.size(), edge_pairs_hit);
         EXPECT_GE(hits, records.size() / 4);
         expect_clean(c, records.size() * 8);
     }

@@ -12,7 +12,14 @@ Accuracy Accuracy::fast() {
     return a;
 }
 
-const char* triangle_test_name(TriangleTest t) { return t == TriangleTest::Watertight ? "watertight" : "mt"; }
+const char* triangle_test_name(TriangleTest t) {
+    switch (t) {
+        case TriangleTest::Watertight: return "watertight";
+        case TriangleTest::Woop: return "woop";
+        case TriangleTest::MollerTrumbore: break;
+    }
+    return "mt";
+}
 const char* box_test_name(BoxTest b) { return b == BoxTest::Robust ? "robust" : "plain"; }
 const char* origin_method_name(OriginMethod o) { return o == OriginMethod::Offset ? "offset" : "epsilon"; }
 
@@ -36,7 +43,9 @@ Accuracy parse_accuracy(const std::string& preset, const std::string& triangle, 
     else if (preset != "robust") throw std::invalid_argument("unknown accuracy preset '" + preset + "' (fast or robust)");
     if (triangle == "mt") a.triangle = TriangleTest::MollerTrumbore;
     else if (triangle == "watertight") a.triangle = TriangleTest::Watertight;
-    else if (!triangle.empty()) throw std::invalid_argument("unknown triangle test '" + triangle + "' (mt or watertight)");
+    else if (triangle == "woop") a.triangle = TriangleTest::Woop;
+    else if (!triangle.empty())
+        throw std::invalid_argument("unknown triangle test '" + triangle + "' (mt, watertight or woop)");
     if (box == "plain") a.box = BoxTest::Plain;
     else if (box == "robust") a.box = BoxTest::Robust;
     else if (!box.empty()) throw std::invalid_argument("unknown box test '" + box + "' (plain or robust)");

@@ -9,9 +9,17 @@
 //                         Ray/Triangle Intersection"), as most GPU tracers
 //                         write it: not watertight, the GPU may contract it
 //                         into FMAs.
-//             watertight  Woop, Benthin and Wald 2013 ("Watertight
-//                         Ray/Triangle Intersection", JCGT 2(1)) with every
-//                         product `precise` (contraction breaks it).
+//             watertight  the edge test of Woop, Benthin and Wald 2013
+//                         ("Watertight Ray/Triangle Intersection", JCGT
+//                         2(1)) with every product `precise` (contraction
+//                         breaks it), and t from the triangle's plane
+//                         relative to the ray origin, n . (v0 - o) / n . d:
+//                         accurate wherever the float input is.
+//             woop        the same edge test with the paper's t, from the
+//                         sheared, scaled coordinates: where the vertices
+//                         lie far from the origin along the ray's major axis
+//                         (1e11 away, t 1e5) their cancellation loses most
+//                         of t's bits, so a t can be far off, even negative.
 //   box       plain       slab test in FMA form, t = fma(b, 1/d, -o/d),
 //                         min/max built-ins, infinities as they come.
 //             robust      (b - o) * (1/d) unfused, far side padded by
@@ -37,7 +45,11 @@
 
 namespace canopy {
 
-enum class TriangleTest : uint32_t { MollerTrumbore = gl::kTriangleMollerTrumbore, Watertight = gl::kTriangleWatertight };
+enum class TriangleTest : uint32_t {
+    MollerTrumbore = gl::kTriangleMollerTrumbore,
+    Watertight = gl::kTriangleWatertight,
+    Woop = gl::kTriangleWoop,
+};
 enum class BoxTest : uint32_t { Plain = gl::kBoxPlain, Robust = gl::kBoxRobust };
 enum class OriginMethod : uint32_t { Epsilon = gl::kOriginByEpsilon, Offset = gl::kOriginByOffset };
 
@@ -49,7 +61,8 @@ struct Accuracy {
 
     static Accuracy fast();
     static Accuracy robust() { return {}; }
-    bool watertight() const { return triangle == TriangleTest::Watertight; }
+    // Woop et al.'s edge test, whichever way it takes t.
+    bool watertight() const { return triangle != TriangleTest::MollerTrumbore; }
     bool robust_box() const { return box == BoxTest::Robust; }
     // Whether Embree gets RTC_SCENE_FLAG_ROBUST in this mode.
     bool embree_robust() const { return watertight() && robust_box(); }
@@ -58,12 +71,12 @@ struct Accuracy {
     bool operator==(const Accuracy&) const = default;
 };
 
-const char* triangle_test_name(TriangleTest t);  // "mt", "watertight"
+const char* triangle_test_name(TriangleTest t);  // "mt", "watertight", "woop"
 const char* box_test_name(BoxTest b);            // "plain", "robust"
 const char* origin_method_name(OriginMethod o);  // "epsilon", "offset"
 
 // `preset` ("fast" or "robust"), then each knob that is not empty overrides
-// it ("mt"|"watertight", "plain"|"robust", "epsilon"|"offset"); epsilon > 0
+// it ("mt"|"watertight"|"woop", "plain"|"robust", "epsilon"|"offset"); epsilon > 0
 // overrides the default epsilon. Throws std::invalid_argument naming the
 // bad value.
 Accuracy parse_accuracy(const std::string& preset, const std::string& triangle = "", const std::string& box = "",

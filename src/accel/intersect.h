@@ -24,11 +24,11 @@ struct RayPrep {
     int kx, ky, kz;         // watertight test: axis of largest |dir| is kz
     glm::vec3 shear;        // (dir[kx]/dir[kz], dir[ky]/dir[kz], 1/dir[kz])
     float tmin, tmax;
-    bool watertight, robust_box;
+    bool watertight, sheared_t, robust_box;  // sheared_t: the watertight test takes t as Woop et al. publish it
 
     explicit RayPrep(const Ray& r, const Accuracy& acc = {})
         : org(origin(r)), dir(direction(r)), tmin(r.tmin), tmax(r.tmax), watertight(acc.watertight()),
-          robust_box(acc.robust_box()) {
+          sheared_t(acc.triangle == TriangleTest::Woop), robust_box(acc.robust_box()) {
         if (robust_box) {
             // A ray with a NaN or infinite component, a zero direction or an
             // empty interval can hit nothing: it is made inactive here (its
@@ -108,6 +108,55 @@ inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec
 // shear so the ray is +z, then 2D edge functions. Edges shared by two triangles
 // are never missed (the library is built with -ffp-contract=off; the GLSL is
 // `precise`). Accepts tmin <= t < tmax; writes t and Embree-style u, v.
+//
+// t: the paper's, from the sheared z of the vertices weighted by the edge
+// functions, cancels terms as large as the vertices' distance along the
+// ray's major axis: 1e11 away with t near 1e5 it keeps few of t's bits (or its
+// sign, and a ray from inside a closed mesh leaks). By default t comes from
+// the triangle's plane instead, t = n . (v0 - o) / n . d, with
+// n = (v1 - v0) x (v2 - v0) from the untranslated vertices (nearby vertices
+// subtract exactly or nearly) and each component of the cross product a
+// difference of products rounded once, so a needle's normal keeps its
+// direction. Every rounding left is then a relative float rounding of an
+// input-sized term: t is as exact as the float triangle and ray allow. The
+// edge test alone decides hit or miss; t only has to be in [tmin, tmax).
+//
+// a * b - c * d, each product split exactly into a float and its rounding
+// error (Dekker, "A floating-point technique for extending the available
+// precision", Numer. Math. 18, 1971, with Veltkamp's splitting), the two
+// differences then added: within about 2 ulp of the exact value, whatever the
+// cancellation. No FMA: GLSL's fma() may be a multiply and an add (llvmpipe's
+// is), and Kahan's two-FMA form would lose its correction.
+struct SplitFloat {
+    float hi, lo;  // hi holds the upper 12 significand bits, lo the rest: x = hi + lo
+};
+inline SplitFloat split(float x) {
+    const float c = 4097.0f * x;  // 2^12 + 1
+    const float hi = c - (c - x);
+    return {hi, x - hi};
+}
+// p = a * b rounded, and the error e with a * b = p + e exactly.
+inline void two_product(float a, float b, float& p, float& e) {
+    p = a * b;
+    const SplitFloat sa = split(a), sb = split(b);
+    e = sa.lo * sb.lo - (((p - sa.hi * sb.hi) - sa.lo * sb.hi) - sa.hi * sb.lo);
+}
+inline float difference_of_products(float a, float b, float c, float d) {
+    float ab, ab_err, cd, cd_err;
+    two_product(a, b, ab, ab_err);
+    two_product(c, d, cd, cd_err);
+    return (ab - cd) + (ab_err - cd_err);
+}
+
+inline float plane_t(const glm::vec3& a, const glm::vec3& v0, const glm::vec3& v1, const glm::vec3& v2,
+                     const glm::vec3& dir) {
+    const glm::vec3 e1 = v1 - v0, e2 = v2 - v0;
+    const float nx = difference_of_products(e1.y, e2.z, e1.z, e2.y);
+    const float ny = difference_of_products(e1.z, e2.x, e1.x, e2.z);
+    const float nz = difference_of_products(e1.x, e2.y, e1.y, e2.x);
+    return ((nx * a.x + ny * a.y) + nz * a.z) / ((nx * dir.x + ny * dir.y) + nz * dir.z);
+}
+
 inline bool intersect_triangle_watertight(const RayPrep& r, const glm::vec3& v0, const glm::vec3& v1,
                                           const glm::vec3& v2, float tmax, float& t_out, float& u_out, float& v_out) {
     const glm::vec3 a = v0 - r.org, b = v1 - r.org, c = v2 - r.org;
@@ -120,8 +169,13 @@ inline bool intersect_triangle_watertight(const RayPrep& r, const glm::vec3& v0,
     if ((u < 0.0f || v < 0.0f || w < 0.0f) && (u > 0.0f || v > 0.0f || w > 0.0f)) return false;
     const float det = u + v + w;
     if (det == 0.0f) return false;
-    const float az = r.shear.z * a[r.kz], bz = r.shear.z * b[r.kz], cz = r.shear.z * c[r.kz];
-    const float t = (u * az + v * bz + w * cz) / det;
+    float t;
+    if (r.sheared_t) {
+        const float az = r.shear.z * a[r.kz], bz = r.shear.z * b[r.kz], cz = r.shear.z * c[r.kz];
+        t = (u * az + v * bz + w * cz) / det;
+    } else {
+        t = plane_t(a, v0, v1, v2, r.dir);
+    }
     if (!(t >= r.tmin && t < tmax)) return false;
     t_out = t;
     u_out = v / det;

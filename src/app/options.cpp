@@ -67,8 +67,10 @@ void AccuracyOptions::add_to(CLI::App& cmd, bool secondary) {
                    "or fast (Moller-Trumbore, plain FMA slab test, fixed-epsilon origins); the flags below override it")
         ->check(CLI::IsMember({"fast", "robust"}))
         ->capture_default_str();
-    cmd.add_option("--triangle", triangle, "Triangle test: mt (Moller-Trumbore) or watertight (Woop et al. 2013)")
-        ->check(CLI::IsMember({"mt", "watertight"}));
+    cmd.add_option("--triangle", triangle,
+                   "Triangle test: mt (Moller-Trumbore), watertight (Woop et al. 2013's edge test, t from the "
+                   "triangle's plane) or woop (the same edge test, t from the sheared coordinates as published)")
+        ->check(CLI::IsMember({"mt", "watertight", "woop"}));
     cmd.add_option("--box", box, "Box test: plain (FMA slabs) or robust (padded, NaN-safe, finite sentinels)")
         ->check(CLI::IsMember({"plain", "robust"}));
     if (!secondary) return;

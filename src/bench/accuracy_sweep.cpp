@@ -55,12 +55,13 @@ std::string describe(const SweepErrors& e) {
 
 std::vector<SweepMode> sweep_modes() {
     const Accuracy fast = Accuracy::fast();
-    Accuracy watertight = fast, box = fast, offset = fast;
+    Accuracy watertight = fast, woop = fast, box = fast, offset = fast;
     watertight.triangle = TriangleTest::Watertight;
+    woop.triangle = TriangleTest::Woop;  // the same edge test, t as published: what the plane's t costs
     box.box = BoxTest::Robust;
     offset.origin = OriginMethod::Offset;
-    return {{"fast", fast}, {"fast+watertight", watertight}, {"fast+robust-box", box}, {"fast+offset", offset},
-            {"robust", Accuracy::robust()}};
+    return {{"fast", fast},       {"fast+woop", woop},     {"fast+watertight", watertight},
+            {"fast+robust-box", box}, {"fast+offset", offset}, {"robust", Accuracy::robust()}};
 }
 
 AccuracySweep accuracy_sweep(gpu::Context& ctx, const Scene& scene, const SweepOptions& options,

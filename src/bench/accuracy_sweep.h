@@ -18,7 +18,7 @@
 namespace canopy {
 
 struct SweepMode {
-    std::string name;  // "fast", "fast+watertight", "fast+robust-box", "fast+offset", "robust"; Embree: "none", "robust"
+    std::string name;  // "fast", "fast+woop", "fast+watertight", "fast+robust-box", "fast+offset", "robust"; Embree: "none", "robust"
     Accuracy accuracy;
 };
 // Ours: fast, each robust knob alone on top of fast, robust.
