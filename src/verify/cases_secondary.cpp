@@ -1,8 +1,9 @@
 // The secondary group of `canopy verify`'s hard cases (robustness.md H9, H10,
 // H12, H14, H15, H16, H20): rays that leave a surface (self-intersection and
 // light leaks, spawned exactly as the shade kernel spawns them), degenerate
-// and needle triangles, coincident copies, huge extents, origins on the
-// planes a structure is built from, and triangles on the uniform grid's cell
+// and needle triangles, coincident copies, huge extents (hit from above and
+// from inside a closed box of needles), origins on the planes a structure is
+// built from, and triangles on the uniform grid's cell
 // planes. Each case builds its own triangles and rays from Options::seed.
 #include "verify/verify.h"
 
@@ -838,6 +839,198 @@ CaseReport run_huge_extents(TracerFactory& factory, const Options& options) {
     return report;
 }
 
+// ------------------------------------------------------------- needle-box --
+
+constexpr int kNeedleBoxGrid = 32;          // the top face's quads per side
+constexpr double kNeedleBoxHeight = 1e5;
+constexpr double kNeedleBoxTurn = 0.5;      // radians about z, the second orientation
+
+// A closed box S wide (x, y in [-S/2, S/2] before the turn) and 1e5 tall (z in
+// [0, 1e5]), turned about z: the top face a 32 x 32 grid of quads, the bottom
+// face one quad, each side a fan of needles from its two bottom corners to the
+// top grid's edge vertices, which they share (no T-junction: the mesh is
+// closed). At S = 1e12 a needle is 3e10 long at the top, up to 1e12 along its
+// sides and 1e5 tall.
+struct NeedleBox {
+    TriangleSoup soup;
+    double half = 0.0, cos_turn = 1.0, sin_turn = 0.0;
+    uint32_t top_end = 0;     // ids [0, top_end): the top face
+    uint32_t side_begin = 0;  // ids from here on: the side fans
+    glm::vec3 place(double x, double y, double z) const {
+        return glm::vec3(float(cos_turn * x - sin_turn * y), float(sin_turn * x + cos_turn * y), float(z));
+    }
+};
+
+NeedleBox needle_box(double size, double turn) {
+    NeedleBox b;
+    b.half = 0.5 * size;
+    b.cos_turn = std::cos(turn);
+    b.sin_turn = std::sin(turn);
+    const int g = kNeedleBoxGrid;
+    const double h = b.half, top_z = kNeedleBoxHeight;
+    std::vector<glm::vec3> top((g + 1) * (g + 1));
+    auto at = [&](int i, int j) -> glm::vec3& { return top[size_t(j) * (g + 1) + size_t(i)]; };
+    for (int j = 0; j <= g; ++j)
+        for (int i = 0; i <= g; ++i) at(i, j) = b.place(-h + size * i / g, -h + size * j / g, top_z);
+    for (int j = 0; j < g; ++j)
+        for (int i = 0; i < g; ++i) {
+            b.soup.add(at(i, j), at(i + 1, j), at(i + 1, j + 1), 0);
+            b.soup.add(at(i, j), at(i + 1, j + 1), at(i, j + 1), 0);
+        }
+    b.top_end = uint32_t(b.soup.size());
+    const glm::vec3 corner[4] = {b.place(-h, -h, 0), b.place(h, -h, 0), b.place(h, h, 0), b.place(-h, h, 0)};
+    b.soup.add(corner[0], corner[2], corner[1], 0);
+    b.soup.add(corner[0], corner[3], corner[2], 0);
+    b.side_begin = uint32_t(b.soup.size());
+    for (int side = 0; side < 4; ++side) {
+        // The side's top edge, from above corner `side` to above the next one.
+        std::vector<glm::vec3> edge;
+        for (int k = 0; k <= g; ++k) {
+            const int i = side == 0 ? k : side == 1 ? g : side == 2 ? g - k : 0;
+            const int j = side == 0 ? 0 : side == 1 ? k : side == 2 ? g : g - k;
+            edge.push_back(at(i, j));
+        }
+        const glm::vec3 b0 = corner[side], b1 = corner[(side + 1) % 4];
+        for (int k = 0; k < g; ++k) b.soup.add(k < g / 2 ? b0 : b1, edge[k + 1], edge[k], 0);
+        b.soup.add(b0, b1, edge[g / 2], 0);
+    }
+    return b;
+}
+
+// A point strictly inside the box: uniform, or within 1e-6 .. 1e-1 of its
+// extent from a side, the top or the bottom (every face is at least 8 float
+// roundings of the coordinates away).
+glm::vec3 inside_needle_box(std::mt19937_64& rng, const NeedleBox& b) {
+    auto near_face = [&](double extent) { return extent * (1.0 - std::pow(10.0, uniform(rng, -6.0, -1.0))); };
+    double x = uniform(rng, -0.999, 0.999) * b.half, y = uniform(rng, -0.999, 0.999) * b.half;
+    double z = uniform(rng, 0.001, 0.999) * kNeedleBoxHeight;
+    switch (pick(rng, 4)) {
+        case 0: x = (pick(rng, 2) ? 1.0 : -1.0) * near_face(b.half); break;
+        case 1: y = (pick(rng, 2) ? 1.0 : -1.0) * near_face(b.half); break;
+        case 2: z = pick(rng, 2) ? near_face(kNeedleBoxHeight) : kNeedleBoxHeight - near_face(kNeedleBoxHeight); break;
+        default: break;
+    }
+    return b.place(x, y, z);
+}
+
+CaseReport run_needle_box(TracerFactory& factory, const Options& options) {
+    std::mt19937_64 rng = make_rng(options, 21);
+    constexpr int kKinds = 5;
+    enum Kind { kRandom, kLevel, kVertex, kEdge, kTilted };
+    const char* kind_name[kKinds] = {"random", "level", "vertex", "edge", "tilted"};
+    const size_t per_box = std::clamp<size_t>(options.rays / 14, 100, 8000);
+    uint64_t checked = 0, leaks = 0, wrong_t = 0, wrong_triangle = 0, neighbours = 0;
+    uint64_t kind_failed[kKinds] = {};
+    std::string per;
+    FirstFailure first;
+    for (int e = 6; e <= 12; ++e) {
+        const double size = std::pow(10.0, e);
+        uint64_t scale_failed = 0;
+        for (double turn : {0.0, kNeedleBoxTurn}) {
+            const NeedleBox box = needle_box(size, turn);
+            const TriangleSoup& soup = box.soup;
+            std::string error;
+            std::unique_ptr<Tracer> tracer = make_tracer(factory, soup, error);
+            if (!tracer) return build_failed(strprintf("the needle box of size %g", size), error);
+            std::vector<Ray> rays;
+            std::vector<Kind> kinds;
+            const size_t sides = soup.size() - box.side_begin;
+            for (size_t i = 0; i < per_box; ++i) {
+                const Kind kind = i % 8 < 2 ? kRandom : i % 8 == 2 ? kLevel : i % 8 == 3 ? kVertex
+                                : i % 8 == 4 ? kEdge : kTilted;
+                glm::vec3 o = inside_needle_box(rng, box);
+                glm::dvec3 d = random_unit(rng);
+                if (kind == kLevel) {
+                    // Nearly level, so that it reaches a side before the top or bottom.
+                    d.z = uniform(rng, -1.0, 1.0) * kNeedleBoxHeight / size;
+                } else if (kind == kVertex || kind == kEdge) {
+                    const Triangle& t = soup.triangles[box.side_begin + pick(rng, sides)];
+                    const size_t k = pick(rng, 3);
+                    const glm::dvec3 target = kind == kVertex ? glm::dvec3(t.v[k])
+                                                              : 0.5 * (glm::dvec3(t.v[k]) + glm::dvec3(t.v[(k + 1) % 3]));
+                    d = target - glm::dvec3(o);
+                } else if (kind == kTilted) {
+                    // 100 .. 1000 above the top, 10 .. 85 degrees from straight down.
+                    const double x = uniform(rng, -0.9, 0.9) * box.half, y = uniform(rng, -0.9, 0.9) * box.half;
+                    o = box.place(x, y, kNeedleBoxHeight + std::pow(10.0, uniform(rng, 2.0, 3.0)));
+                    const double tilt = uniform(rng, 10.0, 85.0) * 3.14159265358979 / 180.0;
+                    const double azimuth = uniform(rng, 0.0, 2.0 * 3.14159265358979);
+                    d = glm::dvec3(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth), -std::cos(tilt));
+                }
+                if (glm::vec3(d) == glm::vec3(0.0f)) d = glm::dvec3(0.0, 0.0, 1.0);
+                rays.push_back(make_ray(o, glm::vec3(d)));
+                kinds.push_back(kind);
+            }
+            const std::vector<Hit> hits = tracer->trace(rays, Query::Closest);
+            const std::vector<OracleHit> oracle = trace_oracle(soup, rays);
+            for (size_t i = 0; i < rays.size(); ++i) {
+                ++checked;
+                const Ray& ray = rays[i];
+                const Hit& h = hits[i];
+                const OracleHit& o = oracle[i];
+                std::string why;
+                if (!o.hit) {
+                    why = "the oracle itself misses the box";  // the scene is not what this case says
+                } else if (!is_hit(h) || h.triangle >= soup.size()) {
+                    why = kinds[i] == kTilted ? "missed the top face" : "leaked out of the closed box";
+                    ++leaks;
+                } else {
+                    const Triangle& tri = soup.triangles[h.triangle];
+                    const double exact = plane_t(tri, ray);
+                    const double tol = std::max(1e-5 * std::fabs(exact), plane_t_conditioning(tri, ray, exact));
+                    // Another triangle than the oracle's is a matter of rounding where the ray's line
+                    // passes within the float test's band of the reported one (oracle.h: line_test) and,
+                    // if the reported hit lies beyond the oracle's, within that of the oracle's too; or
+                    // where the oracle flags an edge or a tie and the ray passes within its edge band of
+                    // the reported one.
+                    bool triangle_ok = h.triangle == o.triangle;
+                    if (!triangle_ok) {
+                        const LineTest mine = line_test(tri, ray), right = line_test(soup.triangles[o.triangle], ray);
+                        TriangleSoup alone;
+                        alone.add(tri.v[0], tri.v[1], tri.v[2], 0);
+                        const OracleHit own = trace_oracle(alone, ray);
+                        triangle_ok = ((o.near_edge || o.tie) && (own.hit || own.near_edge)) ||
+                                      (mine.valid && mine.margin >= -mine.float_band &&
+                                       (double(h.t) <= o.t + tol || right.margin <= right.float_band));
+                        neighbours += triangle_ok;
+                    }
+                    if (!(std::fabs(double(h.t) - exact) <= tol)) {
+                        why = strprintf("t off its triangle's exact %.9g by %.3g (allowed %.3g)", exact,
+                                        std::fabs(double(h.t) - exact), tol);
+                        ++wrong_t;
+                    } else if (!triangle_ok) {
+                        why = "the wrong triangle";
+                        ++wrong_triangle;
+                    }
+                }
+                if (why.empty()) continue;
+                ++kind_failed[kinds[i]];
+                ++scale_failed;
+                first.note(strprintf("size %g%s, %s ray ", size, turn != 0.0 ? " turned" : "", kind_name[kinds[i]]) +
+                           describe(ray) + ": " + why + "; expected " + describe(o) + ", got " + describe(h));
+            }
+        }
+        if (scale_failed) per += strprintf("%s %g: %llu", per.empty() ? "" : ",", size, (unsigned long long)scale_failed);
+    }
+    uint64_t failures = 0;  // the three kinds of error, and any ray the oracle itself misses
+    for (uint64_t k : kind_failed) failures += k;
+    std::string parts;
+    for (int k = 0; k < kKinds; ++k)
+        parts += strprintf("%s%s %llu", k ? ", " : "", kind_name[k], (unsigned long long)kind_failed[k]);
+    CaseReport report;
+    report.checked = checked;
+    report.failures = failures;
+    report.passed = report.failures == 0 && checked > 0;
+    report.measured = strprintf("%llu of %llu rays wrong (%s): %llu leaks or misses, %llu t, %llu triangle (sizes "
+                                "1e6..1e12, level and turned); %llu hit a neighbour of the oracle's within rounding",
+                                (unsigned long long)report.failures, (unsigned long long)checked, parts.c_str(),
+                                (unsigned long long)leaks, (unsigned long long)wrong_t,
+                                (unsigned long long)wrong_triangle, (unsigned long long)neighbours);
+    if (!per.empty()) report.measured += "; per size:" + per;
+    report.measured += first.suffix();
+    return report;
+}
+
 // ----------------------------------------------------------- inside-boxes --
 
 // Directions: random, and a third with one or two components exactly zero.
@@ -1141,6 +1334,14 @@ std::vector<HardCase> secondary_cases() {
          "H15: a box of x, y extent E (1e3 .. 1e12) and z 0 .. 120000, rays straight down from z = 120500",
          "every ray hits the top face at t = 500 (16 ulp, per the oracle), nothing else",
          run_huge_extents},
+        {"needle-box",
+         "H15 inside: closed boxes of size S (1e6 .. 1e12) by 1e5, needle fans for sides, level and turned 0.5 rad "
+         "about z; rays from inside (random, nearly level, aimed at the fans' vertices and edge midpoints) and "
+         "tilted onto the top from 100 .. 1000 above",
+         "every ray hits (none leaks from inside), its t within 1e-5 (relative) of its triangle's exact t or "
+         "within 8 float roundings of the input (verify/oracle.h), its triangle the oracle's unless the oracle "
+         "flags an edge or a tie (then one the ray passes within the edge band of)",
+         run_needle_box},
         {"inside-boxes",
          "H16: origins on vertex-coordinate planes and at triangle bounds' centres, directions with zero "
          "components, in a random soup and a closed sphere",

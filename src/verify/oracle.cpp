@@ -21,6 +21,7 @@ struct Candidate {
     bool inside = false;
     bool degenerate = false;  // det == 0: zero area seen along the ray, or parallel
     double t = 0.0, u = 0.0, v = 0.0, margin = 0.0;
+    double det = 0.0;  // the sum of the edge functions: the projected triangle's doubled area
 };
 
 struct DoubleRay {
@@ -49,11 +50,18 @@ Candidate test(const DoubleRay& r, const Triangle& tri) {
         c.degenerate = true;
         return c;
     }
+    c.det = det;
     const double b0 = e0 / det, b1 = e1 / det, b2 = e2 / det;
     c.margin = std::min({b0, b1, b2});
     c.inside = c.margin >= 0.0;
-    const double az = r.shear.z * a[r.kz], bz = r.shear.z * b[r.kz], cz = r.shear.z * cc[r.kz];
-    c.t = (e0 * az + e1 * bz + e2 * cz) / det;
+    // t from the plane, relative to the origin (intersect.h): the sheared
+    // form would cancel terms as large as the vertices' distance from it.
+    const dvec3 n = glm::cross(dvec3(tri.v[1]) - dvec3(tri.v[0]), dvec3(tri.v[2]) - dvec3(tri.v[0]));
+    c.t = glm::dot(n, a) / glm::dot(n, r.dir);
+    if (!std::isfinite(c.t)) {
+        c.degenerate = true;
+        return c;
+    }
     c.u = b1;
     c.v = b2;
     return c;
@@ -65,6 +73,45 @@ double float_ulp(double x) {
 }
 
 }  // namespace
+
+LineTest line_test(const Triangle& tri, const Ray& ray) {
+    LineTest out;
+    const DoubleRay r(ray);
+    const Candidate c = test(r, tri);
+    if (c.degenerate) return out;
+    double largest = 0.0;
+    for (const glm::vec3& v : tri.v) {
+        const dvec3 a = glm::abs(dvec3(v) - r.org);
+        largest = std::max({largest, a.x, a.y, a.z});
+    }
+    out.valid = true;
+    out.margin = c.margin;
+    out.float_band = 32.0 * 0x1p-24 * largest * largest / std::fabs(c.det);
+    return out;
+}
+
+double plane_t(const Triangle& tri, const Ray& ray) {
+    const dvec3 v0(tri.v[0]);
+    const dvec3 n = glm::cross(dvec3(tri.v[1]) - v0, dvec3(tri.v[2]) - v0);
+    const double along = glm::dot(n, dvec3(direction(ray)));
+    if (along == 0.0 || !std::isfinite(along)) return std::numeric_limits<double>::quiet_NaN();
+    return glm::dot(n, v0 - dvec3(origin(ray))) / along;
+}
+
+double plane_t_conditioning(const Triangle& tri, const Ray& ray, double t, double roundings) {
+    const dvec3 v0(tri.v[0]);
+    const dvec3 cross = glm::cross(dvec3(tri.v[1]) - v0, dvec3(tri.v[2]) - v0);
+    const double len = glm::length(cross);
+    if (!(len > 0.0)) return std::numeric_limits<double>::infinity();
+    const dvec3 n = glm::abs(cross / len);
+    const dvec3 o(origin(ray)), d(direction(ray));
+    const double along = std::fabs(glm::dot(cross / len, d));
+    if (!(along > 0.0)) return std::numeric_limits<double>::infinity();
+    double vertices = 0.0;
+    for (const glm::vec3& v : tri.v) vertices = std::max(vertices, glm::dot(n, glm::abs(dvec3(v))));
+    const double moved = vertices + glm::dot(n, glm::abs(o)) + std::fabs(t) * glm::dot(n, glm::abs(d));
+    return roundings * 0x1p-24 * moved / along;
+}
 
 bool within_ulps(double a, double b, double ulps) {
     if (a == b) return true;

@@ -1,10 +1,10 @@
 // The double-precision oracle of `canopy verify` and the tests: every
-// triangle, Woop, Benthin and Wald's watertight test evaluated in double
-// (the float ray and vertices are exact in double, and the test's rounding is
-// 2^-29 times smaller than float's), so its answer stands for the exact one
-// except where the exact answer itself is on a knife's edge. Those rays are
-// flagged, so a comparison can leave them out or judge them by what the
-// geometry guarantees instead.
+// triangle, Woop, Benthin and Wald's watertight edge test evaluated in double,
+// t from the triangle's plane (the float ray and vertices are exact in double,
+// and the test's rounding is 2^-29 times smaller than float's), so its answer
+// stands for the exact one except where the exact answer itself is on a
+// knife's edge. Those rays are flagged, so a comparison can leave them out or
+// judge them by what the geometry guarantees instead.
 #pragma once
 
 #include <cstdint>
@@ -40,6 +40,32 @@ OracleHit trace_oracle(const TriangleSoup& soup, const Ray& ray, const OracleOpt
 // All rays, on all cores.
 std::vector<OracleHit> trace_oracle(const TriangleSoup& soup, std::span<const Ray> rays,
                                     const OracleOptions& options = {});
+
+// The exact t at which the ray's line meets the triangle's plane (the float
+// triangle and ray, in double), NaN when the ray is parallel to it or the
+// triangle has no plane.
+double plane_t(const Triangle& triangle, const Ray& ray);
+
+// How far the t of a float tracer may honestly stray from plane_t on a hit
+// of this triangle: the change of t when each coordinate of the vertices, the
+// origin and the direction moves by `roundings` float roundings of itself
+// (the plane moves by sum |n_j| |x_j| eps, n the unit normal, seen along the
+// ray over |n . d|). Where the triangle sits far from the origin along its
+// normal, or the ray grazes it, float input pins t no better than this.
+double plane_t_conditioning(const Triangle& triangle, const Ray& ray, double t, double roundings = 8.0);
+
+// One triangle against the ray's line, in double: `margin`, the least
+// barycentric weight (>= 0: the line meets it), and `float_band`, the margin
+// within which a float watertight test's rounding of its sheared coordinates
+// and edge functions can flip that answer (32 float roundings of the largest
+// translated coordinate, squared, over the determinant: wide for a needle seen
+// edge-on, where the projected triangle is thinner than the rounding).
+// `valid` is false where the determinant is 0.
+struct LineTest {
+    bool valid = false;
+    double margin = 0.0, float_band = 0.0;
+};
+LineTest line_test(const Triangle& triangle, const Ray& ray);
 
 // |a - b| <= ulps * ulp(max(|a|, |b|)) in float, the tolerance Embree's
 // verify uses for t (16 ulp).
