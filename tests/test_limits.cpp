@@ -152,6 +152,40 @@ TEST_F(Limits, SceneLargerThanTheDeviceFailsBeforeTheBuild) {
                 double(heap) / 1048576.0);
 }
 
+// The pre-build check counts the structure's own buffer beside the triangles:
+// on a device (capped) just too small for both, each structure is refused
+// before its build, the message naming the structure and its estimate, and
+// one byte more lets it through. The estimate is a lower bound: the built
+// structure's buffer is at least that large.
+TEST_F(Limits, StructureBeyondTheDeviceIsRefusedBeforeItsBuild) {
+    Scene scene = terrain_scene(120);
+    const Params params;
+    for (const StructureType* listed : structures()) {
+        const StructureType& type = *listed;
+        ASSERT_TRUE(type.gpu_bytes) << type.name << " has no estimate of its buffer";
+        const uint64_t own = type.gpu_bytes(scene.soup, params);
+        const Structure built = build_structure(scene.soup, type, params);
+        EXPECT_GE(built.gpu.data.size(), own) << type.name << ": the estimate is not a lower bound";
+        EXPECT_GT(own, 0u) << type.name;
+        const VkDeviceSize triangles = scene.soup.size() * (sizeof(gl::GpuTriangle) + sizeof(gl::GpuShadeTriangle));
+        ctx_->cap_device_memory(triangles + own - 1);
+        expect_gpu_error([&] { check_scene_fits(*ctx_, scene.soup, &type, params, true); },
+                         {"the scene's " + std::to_string(scene.soup.size()) + " triangles",
+                          "its " + type.name + " structure (at least", "the scene is too large for this device"});
+        RenderOptions o;
+        o.width = 32;
+        o.height = 24;
+        o.backend.structure = &type;
+        expect_gpu_error([&] { render(*ctx_, scene, o); }, {"its " + type.name + " structure"});
+        ctx_->cap_device_memory(triangles + own);
+        EXPECT_NO_THROW(check_scene_fits(*ctx_, scene.soup, &type, params, true)) << type.name;
+        // Embree traces: only the shading triangles count.
+        ctx_->cap_device_memory(scene.soup.size() * sizeof(gl::GpuShadeTriangle));
+        EXPECT_NO_THROW(check_scene_fits(*ctx_, scene.soup, nullptr, params, true));
+        ctx_->cap_device_memory(0);
+    }
+}
+
 // 3 million triangles: the triangle buffer (144 MB) and the shading buffer
 // (192 MB) exceed lavapipe's 128 MiB storage-buffer range; the trace and
 // shade kernels read them as texel buffers (up to 2^27 16-byte texels on

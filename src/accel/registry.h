@@ -80,6 +80,11 @@ struct StructureType {
     // triangles (build_structure leaves them out first). The result's `type`
     // and `stats` are filled in by build_structure.
     std::function<Structure(const TriangleSoup&, const Params&)> build;
+    // A lower bound on the bytes of its own structure buffer (nodes, or cells
+    // and references) for this soup, found before the build and in a small
+    // fraction of its time: a scene too large for the device is refused
+    // before it is built (GpuTracer, the renderer).
+    std::function<uint64_t(const TriangleSoup&, const Params&)> gpu_bytes;
     // Its figures (`canopy stats`), read from the built structure; build_ms is
     // filled in by build_structure.
     std::function<StructureStats(const Structure&, const Params&)> stats;

@@ -320,7 +320,7 @@ VkDeviceSize Context::device_memory_bytes() const {
     VkDeviceSize best = 0;
     for (uint32_t i = 0; i < memory_.memoryHeapCount; ++i)
         if (memory_.memoryHeaps[i].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) best = std::max(best, memory_.memoryHeaps[i].size);
-    return best;
+    return memory_cap_ > 0 ? std::min(best, memory_cap_) : best;
 }
 
 void Context::reserve_memory(uint32_t type, VkDeviceSize bytes, const std::string& what) {

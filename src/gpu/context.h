@@ -114,8 +114,12 @@ public:
     // The largest single allocation and buffer the device allows.
     VkDeviceSize max_allocation_bytes() const { return max_allocation_; }
     VkDeviceSize max_buffer_bytes() const { return max_buffer_; }
-    // Size of the device-local memory heap (the largest, where there are several).
+    // Size of the device-local memory heap (the largest, where there are several),
+    // or the cap, if lower.
     VkDeviceSize device_memory_bytes() const;
+    // Caps device_memory_bytes(), and with it check_fits, at `bytes` (0: no
+    // cap): a test plays a device smaller than this one with it.
+    void cap_device_memory(VkDeviceSize bytes) { memory_cap_ = bytes; }
     // Bookkeeping of the bytes each memory heap holds for this context's buffers:
     // reserve_memory throws GpuError naming `what` when the heap of memory type
     // `type` cannot hold `bytes` more, so that a scene larger than the device
@@ -152,6 +156,7 @@ private:
     uint32_t timestamp_bits_ = 0;
     VkDeviceSize max_allocation_ = 0, max_buffer_ = 0;
     std::vector<VkDeviceSize> heap_used_;
+    VkDeviceSize memory_cap_ = 0;
     double timeout_s_ = 300.0;
     VkCommandPool pool_ = VK_NULL_HANDLE;
     VkFence fence_ = VK_NULL_HANDLE;

@@ -294,8 +294,9 @@ struct Renderer::Impl {
     std::unique_ptr<TileBuffers> buffers;
 
     static const Scene& checked(gpu::Context& ctx, const Scene& scene, const RenderOptions& options) {
-        // Before the build: the triangles alone must fit in device memory.
-        check_triangles_fit(ctx, scene.soup.size(), !options.backend.is_embree(), true);
+        // Before the build: the triangles and the structure must fit in device memory.
+        check_scene_fits(ctx, scene.soup, options.backend.is_embree() ? nullptr : options.backend.structure,
+                         options.build, true);
         return scene;
     }
 

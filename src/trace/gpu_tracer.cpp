@@ -8,19 +8,26 @@
 
 namespace canopy {
 
-void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool shaded) {
+void check_scene_fits(gpu::Context& ctx, const TriangleSoup& soup, const StructureType* structure,
+                      const Params& params, bool shaded) {
+    const VkDeviceSize triangles = soup.size();
     std::string per_triangle;
     VkDeviceSize bytes = 0;
-    if (traced) {
+    if (structure) {
         per_triangle = std::to_string(sizeof(gl::GpuTriangle)) + " bytes each to trace";
-        bytes += sizeof(gl::GpuTriangle);
+        bytes += triangles * sizeof(gl::GpuTriangle);
     }
     if (shaded) {
-        per_triangle += (traced ? ", " : "") + std::to_string(sizeof(gl::GpuShadeTriangle)) + " bytes each to shade";
-        bytes += sizeof(gl::GpuShadeTriangle);
+        per_triangle += (structure ? ", " : "") + std::to_string(sizeof(gl::GpuShadeTriangle)) + " bytes each to shade";
+        bytes += triangles * sizeof(gl::GpuShadeTriangle);
     }
-    ctx.check_fits(VkDeviceSize(triangles) * bytes,
-                   "the scene's " + std::to_string(triangles) + " triangles (" + per_triangle + ")");
+    std::string what = "the scene's " + std::to_string(triangles) + " triangles (" + per_triangle + ")";
+    if (structure && structure->gpu_bytes) {
+        const VkDeviceSize own = structure->gpu_bytes(soup, params);
+        bytes += own;
+        what += " and its " + structure->name + " structure (at least " + gpu::mib_text(own) + ")";
+    }
+    ctx.check_fits(bytes, what);
 }
 
 namespace {
@@ -28,7 +35,7 @@ namespace {
 // The structure, built only once the device is known to have room for the
 // triangles (the build of a scene that cannot fit would be wasted time).
 Structure build_if_it_fits(gpu::Context& ctx, const TriangleSoup& soup, const StructureType& type, const Params& params) {
-    check_triangles_fit(ctx, soup.size(), true, false);
+    check_scene_fits(ctx, soup, &type, params, false);
     return build_structure(soup, type, params);
 }
 

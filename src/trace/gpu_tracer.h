@@ -21,10 +21,13 @@
 
 namespace canopy {
 
-// Throws GpuError, before any structure is built, when `triangles` triangles
-// alone need more device memory than the device has: sizeof(GpuTriangle) each
-// when `traced` by our kernels, sizeof(GpuShadeTriangle) each when `shaded`.
-void check_triangles_fit(gpu::Context& ctx, size_t triangles, bool traced, bool shaded);
+// Throws GpuError, before any structure is built, when the scene's buffers
+// need more device memory than the device has: sizeof(GpuTriangle) per
+// triangle and the structure's own buffer (StructureType::gpu_bytes, a lower
+// bound) when `structure` traces it (null: Embree does), sizeof(GpuShadeTriangle)
+// per triangle when it is `shaded`. The message gives each part and the limit.
+void check_scene_fits(gpu::Context& ctx, const TriangleSoup& soup, const StructureType* structure,
+                      const Params& params, bool shaded);
 
 // What the closest-hit kernel needs to shade its own hits (kSpecShadeHits in
 // shaders/layout.h: the one-wave render of a scene without lights): the

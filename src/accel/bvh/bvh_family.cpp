@@ -17,6 +17,13 @@ StructureType bvh_structure_type(BvhStructure own) {
     t.build = [build = std::move(own.build)](const TriangleSoup& soup, const Params& p) {
         return bvh_structure(build(soup, p));
     };
+    t.gpu_bytes = [](const TriangleSoup& soup, const Params& p) {
+        // Leaves of at most --leaf-size triangles: at least n / size of them,
+        // one node (two child boxes) fewer.
+        const uint64_t size = uint64_t(std::max(p.integer("--leaf-size"), 1));
+        const uint64_t leaves = (uint64_t(soup.size()) + size - 1) / size;
+        return (std::max<uint64_t>(leaves, 2) - 1) * sizeof(gl::GpuBvhNode);
+    };
     t.family = "bvh";
     t.work_unit = "nodes";
     t.traits.packed_stack = true;

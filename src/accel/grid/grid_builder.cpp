@@ -202,7 +202,7 @@ Aabb Grid::cell_bounds(int x, int y, int z) const {
     return b;
 }
 
-Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
+Grid GridBuilder::shape(const TriangleSoup& soup, const Config& config) {
     Grid grid;
     const size_t n = soup.size();
 
@@ -260,8 +260,15 @@ Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
     const double eps = cell_epsilon(grid.bounds);
     for (int a = 0; a < 3; ++a)
         grid.res[a] = std::clamp(int(std::min(double(ext[a]) / (4.0 * eps), double(grid.res[a]))), 1, grid.res[a]);
+    return grid;
+}
+
+Grid GridBuilder::build(const TriangleSoup& soup, const Config& config) {
+    Grid grid = shape(soup, config);
+    const size_t n = soup.size();
     const CellPlanes planes(grid.bounds, grid.res);
     const size_t cells = grid.cell_count();
+    const double eps = cell_epsilon(grid.bounds);
 
     // Pass 1: the accepted (cell, triangle) pairs of each triangle range, in
     // triangle order, in the range's slot of one pool of 4 pairs per triangle

@@ -41,6 +41,9 @@ public:
     };
 
     static Grid build(const TriangleSoup& soup, const Config& config);
+    // The grid's bounds and resolution alone, no cell filled: what build
+    // starts from (one pass over the vertices).
+    static Grid shape(const TriangleSoup& soup, const Config& config);
     static Grid build(const TriangleSoup& soup) { return build(soup, Config{}); }
 };
 
