@@ -204,6 +204,7 @@ add_library(canopy_lib STATIC
   src/view/camera_control.cpp
   src/view/overlay_geometry.cpp
   src/view/heatmap.cpp
+  src/util/input_file.cpp
   src/util/output_file.cpp
   src/bench/bench.cpp
   src/bench/accuracy_sweep.cpp

@@ -20,6 +20,7 @@ add_library(canopy_fuzz_lib STATIC
   ${CMAKE_SOURCE_DIR}/src/scene/builtin_scenes.cpp
   ${CMAKE_SOURCE_DIR}/src/scene/generators.cpp
   ${CMAKE_SOURCE_DIR}/src/trace/ray_io.cpp
+  ${CMAKE_SOURCE_DIR}/src/util/input_file.cpp
   ${CMAKE_SOURCE_DIR}/src/util/output_file.cpp)
 target_include_directories(canopy_fuzz_lib PUBLIC ${CMAKE_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/shaders ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(canopy_fuzz_lib PUBLIC glm::glm TinyGLTF::TinyGLTF)

@@ -244,6 +244,7 @@ void add_bench_command(CLI::App& app) {
             std::printf("no ../shared/scenes folder: benchmarking the built-in scene\n");
             scenes.push_back("builtin");
         }
+        for (const std::string& path : scenes) check_scene_path(path);
         gpu::Context ctx(args->gpu.context());
         const std::string device = ctx.description();
         std::printf("device: %s\n", device.c_str());

@@ -53,6 +53,10 @@ int finish(const gpu::Context& ctx);
 
 // load_scene, then each of the scene's warnings on stderr ("warning: ...").
 Scene load_scene_and_warn(const std::string& path);
+// Throws InputError unless `path` is the built-in scene or a file canopy can
+// read (check_input_path): for commands that check their scene before work
+// that comes ahead of loading it.
+void check_scene_path(const std::string& path);
 
 
 void add_render_command(CLI::App& app);

@@ -6,6 +6,7 @@
 
 #include "app/commands.h"
 #include "scene/scene.h"
+#include "util/input_file.h"
 
 namespace canopy::app {
 
@@ -14,6 +15,10 @@ Scene load_scene_and_warn(const std::string& path) {
     Scene scene = load_scene(path);
     for (const std::string& w : scene.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
     return scene;
+}
+
+void check_scene_path(const std::string& path) {
+    if (!path.empty() && path != "builtin") check_input_path(path, "glTF");
 }
 
 void GpuOptions::add_to(CLI::App& cmd) {

@@ -181,8 +181,9 @@ void add_render_command(CLI::App& app) {
         ro.effects.reflections = !args->no_reflections;
         ro.reflection_order = parse_reflection_order(args->reflection_order);
         ro.capture = !args->save_rays.empty();
-        // Every output is checked before the render, and each is replaced whole
-        // or not at all.
+        // The scene and every output are checked before the render (and before
+        // the ray folder is made), and each output is replaced whole or not at all.
+        check_scene_path(args->scene);
         check_output_path(args->out, "PNG");
         if (!args->json.empty()) check_output_path(args->json, "JSON");
         if (!args->save_rays.empty()) prepare_ray_folder(args->save_rays);

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "app/commands.h"
+#include "util/input_file.h"
 #include "util/output_file.h"
 #include "scene/scene.h"
 #include "trace/cpu_tracer.h"
@@ -47,6 +48,8 @@ void add_trace_command(CLI::App& app) {
         const Accuracy accuracy = args->accuracy.accuracy();
         if (args->cpu && backend.is_embree()) throw CLI::ValidationError("--cpu", "traces our own structures, not Embree");
         const Query query = args->any_hit ? Query::Any : Query::Closest;
+        check_scene_path(args->scene);
+        check_input_path(args->rays, "ray");
         check_output_path(args->out, "hit");
         const Scene scene = load_scene_and_warn(args->scene);
         const std::vector<Ray> rays = read_rays(args->rays, args->text);

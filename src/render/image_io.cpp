@@ -7,6 +7,7 @@
 #include <stb/stb_image_write.h>
 
 #include "scene/scene.h"
+#include "util/input_file.h"
 #include "util/output_file.h"
 
 namespace canopy {
@@ -22,6 +23,7 @@ void write_png(const std::string& path, const Image& image) {
 }
 
 Image read_png(const std::string& path) {
+    check_input_path(path, "PNG");
     int w = 0, h = 0, n = 0;
     unsigned char* data = stbi_load(path.c_str(), &w, &h, &n, 4);
     if (!data) throw InputError(path + ": cannot read the image (" + stbi_failure_reason() + ")");

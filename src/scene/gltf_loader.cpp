@@ -24,6 +24,7 @@
 #include <glm/gtc/type_ptr.hpp>
 
 #include "scene/scene.h"
+#include "util/input_file.h"
 
 namespace canopy {
 namespace {
@@ -125,11 +126,7 @@ void Loader::check_json_depth(const char* data, size_t size) const {
 }
 
 void Loader::parse() {
-    std::error_code ec;
-    auto status = std::filesystem::status(file_, ec);
-    if (ec || !std::filesystem::exists(status)) fail("no such file");
-    if (std::filesystem::is_directory(status)) fail("is a directory, not a glTF file");
-
+    check_input_path(file_.string(), "glTF");
     std::ifstream in(file_, std::ios::binary);
     if (!in) fail("cannot open file");
     unsigned char header[20] = {};

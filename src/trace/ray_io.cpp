@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "scene/scene.h"
+#include "util/input_file.h"
 #include "util/output_file.h"
 
 namespace canopy {
@@ -15,7 +16,8 @@ namespace {
 
 static_assert(std::endian::native == std::endian::little, "the binary formats are read in place");
 
-std::string read_file(const std::string& path) {
+std::string read_file(const std::string& path, const char* what) {
+    check_input_path(path, what);
     std::ifstream in(path, std::ios::binary);
     if (!in) throw InputError(path + ": cannot open (" + std::strerror(errno) + ")");
     std::ostringstream ss;
@@ -26,8 +28,8 @@ std::string read_file(const std::string& path) {
 
 // Reads records of `fields` numbers (floats; field `uint_field` an integer) per line.
 template <class Record>
-std::vector<Record> read_text(const std::string& path, int fields, int uint_field) {
-    std::istringstream in(read_file(path));
+std::vector<Record> read_text(const std::string& path, const char* what, int fields, int uint_field) {
+    std::istringstream in(read_file(path, what));
     std::vector<Record> out;
     std::string line;
     for (size_t number = 1; std::getline(in, line); ++number) {
@@ -65,11 +67,11 @@ std::vector<Record> read_text(const std::string& path, int fields, int uint_fiel
 }
 
 template <class Record>
-std::vector<Record> read_binary(const std::string& path, const char* what) {
-    const std::string bytes = read_file(path);
+std::vector<Record> read_binary(const std::string& path, const char* what, const char* record) {
+    const std::string bytes = read_file(path, what);
     if (bytes.size() % sizeof(Record) != 0)
         throw InputError(path + ": size " + std::to_string(bytes.size()) + " bytes is not a multiple of " +
-                         std::to_string(sizeof(Record)) + " (one " + what + ")");
+                         std::to_string(sizeof(Record)) + " (one " + record + ")");
     std::vector<Record> out(bytes.size() / sizeof(Record));
     if (!bytes.empty()) std::memcpy(out.data(), bytes.data(), bytes.size());  // (an empty vector's data() may be null)
     return out;
@@ -99,7 +101,8 @@ static FileRay to_file(const Ray& r) {
 }
 
 std::vector<Ray> read_rays(const std::string& path, bool text) {
-    std::vector<FileRay> f = text ? read_text<FileRay>(path, 8, -1) : read_binary<FileRay>(path, "ray is 32 bytes");
+    std::vector<FileRay> f =
+        text ? read_text<FileRay>(path, "ray", 8, -1) : read_binary<FileRay>(path, "ray", "ray is 32 bytes");
     std::vector<Ray> rays;
     rays.reserve(f.size());
     for (const FileRay& r : f) rays.push_back(from_file(r));
@@ -119,7 +122,7 @@ void write_rays(const std::string& path, const std::vector<Ray>& rays, bool text
 }
 
 std::vector<Hit> read_hits(const std::string& path, bool text) {
-    return text ? read_text<Hit>(path, 4, 1) : read_binary<Hit>(path, "hit is 16 bytes");
+    return text ? read_text<Hit>(path, "hit", 4, 1) : read_binary<Hit>(path, "hit", "hit is 16 bytes");
 }
 
 void write_hits(const std::string& path, const std::vector<Hit>& hits, bool text) {
