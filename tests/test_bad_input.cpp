@@ -298,7 +298,7 @@ TEST_F(BadInput, OutputIntoAMissingFolderOrOntoAFolder) {
     Result r = run({"render", "--out", path("no_such_folder/x.png")});
     expect_input_error(r, "no_such_folder/x.png", {"does not exist"});
     r = run({"render", "--out", dir_.string()});
-    expect_input_error(r, dir_.string(), {"is a folder"});
+    expect_input_error(r, dir_.string(), {"is a directory"});
     r = run({"render", "--out", path("ok.png"), "--json", path("no_such_folder/x.json")});
     expect_input_error(r, "no_such_folder/x.json", {"does not exist"});
     r = run({"trace", "builtin", "--rays", path("existing.hits"), "--out", path("no_such_folder/h")});

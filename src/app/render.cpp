@@ -78,9 +78,7 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
 // Each kind (and depth) of captured rays as one ray file and its hit file:
 // primary, shadow_d<D>, reflection_d<D>.
 void prepare_ray_folder(const std::string& dir) {
-    std::error_code ec;
-    std::filesystem::create_directories(dir, ec);
-    if (ec) throw InputError(dir + ": cannot create the directory (" + ec.message() + ")");
+    make_output_folder(dir, "ray");
     check_output_path((std::filesystem::path(dir) / "primary.rays").string(), "ray");
 }
 
