@@ -5,6 +5,10 @@
 // is tested in test_gltf_loader; here it is the program's answer.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -99,13 +103,16 @@ protected:
     }
 
     // Every file under the test directory and its bytes, except the captured
-    // stdout and stderr of the runs.
+    // stdout and stderr of the runs. Only regular files are read (a named
+    // pipe, opened, would wait for a writer).
     std::map<std::string, std::string> snapshot() const {
         std::map<std::string, std::string> files;
         for (const auto& e : fs::recursive_directory_iterator(dir_)) {
             const std::string name = fs::relative(e.path(), dir_).string();
             if (name.rfind("stdout_", 0) == 0 || name.rfind("stderr_", 0) == 0) continue;
-            files[name] = e.is_regular_file() ? slurp(e.path()) : std::string("<folder>");
+            files[name] = e.is_regular_file() ? slurp(e.path())
+                          : e.is_directory()  ? std::string("<folder>")
+                                              : std::string("<not a regular file>");
         }
         return files;
     }
@@ -120,6 +127,34 @@ protected:
     void input(const std::string& name, const std::string& bytes) {
         write_file(name, bytes);
         before_ = snapshot();
+    }
+    // A directory, and a named pipe, where a file is expected (the baseline in step).
+    void input_folder(const std::string& name) {
+        ASSERT_TRUE(fs::create_directory(path(name))) << path(name);
+        before_ = snapshot();
+    }
+    void input_fifo(const std::string& name) {
+        ASSERT_EQ(::mkfifo(path(name).c_str(), 0644), 0) << path(name) << ": mkfifo: " << std::strerror(errno);
+        before_ = snapshot();
+    }
+    // A ray file of one ray, for the runs whose other paths are at fault.
+    void input_rays(const std::string& name) {
+        canopy::write_rays(path(name), {canopy::Ray{{0.5f, 0.5f, 3.0f}, 0.0f, {0.0f, 0.0f, -1.0f}, 1e30f}}, false);
+        before_ = snapshot();
+    }
+    // `trace SCENE --rays RAYS --out OUT`; by default into a new hit file.
+    Result trace(const std::string& scene, const std::string& rays, const std::string& out = "") {
+        return run({"trace", scene, "--rays", rays, "--out", out.empty() ? path("new.hits") : out}, 30);
+    }
+    // A path that is not what canopy needs there: exit 2 (within the time
+    // limit: nothing waited on a named pipe), one line naming `file` and saying
+    // what it is, and nothing written or created.
+    void expect_path_error(const Result& r, const std::string& file, const std::string& said) {
+        EXPECT_FALSE(r.timed_out) << r;
+        expect_input_error(r, file, {said});
+        EXPECT_FALSE(fs::exists(path("new.hits"))) << "a hit file was written";
+        EXPECT_FALSE(fs::exists(path("new.png"))) << "an image was written";
+        expect_disk_untouched();
     }
     // `render SCENE` into the existing outputs.
     Result render(const std::string& scene, std::vector<std::string> more = {}, int timeout_s = 60,
@@ -322,6 +357,119 @@ TEST_F(BadInput, FailedWriteKeepsTheEarlierFile) {
     EXPECT_EQ(r.code, 2) << r;
     EXPECT_NE(r.err.find(path("existing.hits") + ": cannot write"), std::string::npos) << r;
     expect_disk_untouched();
+}
+
+// ------------------------------------------------------------- paths that are not regular files
+
+// A directory, a named pipe or an unreadable file where canopy reads a file,
+// and a directory or a named pipe where it writes one (or where the folder of
+// an output should be), is found before the file is opened and before any
+// work: canopy never opens a named pipe, which would wait for a writer.
+
+TEST_F(BadInput, RayFileThatIsADirectory) {
+    input_folder("rays");
+    expect_path_error(trace("builtin", path("rays")), path("rays"), "is a directory, not a ray file");
+}
+
+TEST_F(BadInput, RayFileThatIsANamedPipe) {
+    input_fifo("rays.fifo");
+    expect_path_error(trace("builtin", path("rays.fifo")), path("rays.fifo"),
+                      "is a named pipe (FIFO), not a regular file");
+}
+
+TEST_F(BadInput, UnreadableRayFile) {
+    input_rays("locked.rays");
+    fs::permissions(path("locked.rays"), fs::perms::none);
+    if (::access(path("locked.rays").c_str(), R_OK) == 0)
+        GTEST_SKIP() << "this process reads files without read permission (it runs as root, or with "
+                        "CAP_DAC_OVERRIDE), so a file's permission bits cannot make it unreadable here";
+    before_ = snapshot();
+    expect_path_error(trace("builtin", path("locked.rays")), path("locked.rays"), "cannot be read (permission denied)");
+}
+
+TEST_F(BadInput, RenderSceneThatIsADirectory) {
+    input_folder("scene.glb");
+    expect_path_error(render(path("scene.glb")), path("scene.glb"), "is a directory, not a glTF file");
+}
+
+TEST_F(BadInput, RenderSceneThatIsANamedPipe) {
+    input_fifo("scene.glb");
+    expect_path_error(render(path("scene.glb")), path("scene.glb"), "is a named pipe (FIFO), not a regular file");
+}
+
+TEST_F(BadInput, TraceSceneThatIsADirectory) {
+    input_rays("one.rays");
+    input_folder("scene.glb");
+    expect_path_error(trace(path("scene.glb"), path("one.rays")), path("scene.glb"), "is a directory, not a glTF file");
+}
+
+TEST_F(BadInput, TraceSceneThatIsANamedPipe) {
+    input_rays("one.rays");
+    input_fifo("scene.glb");
+    expect_path_error(trace(path("scene.glb"), path("one.rays")), path("scene.glb"),
+                      "is a named pipe (FIFO), not a regular file");
+}
+
+// stats, bench and view read their scene alike (bench every scene before its first).
+TEST_F(BadInput, StatsBenchAndViewSceneThatIsADirectoryOrANamedPipe) {
+    input_folder("folder.glb");
+    input_fifo("pipe.glb");
+    for (const char* command : {"stats", "bench", "view"}) {
+        SCOPED_TRACE(command);
+        expect_path_error(run({command, path("folder.glb")}, 30), path("folder.glb"), "is a directory, not a glTF file");
+        expect_path_error(run({command, path("pipe.glb")}, 30), path("pipe.glb"),
+                          "is a named pipe (FIFO), not a regular file");
+    }
+    expect_path_error(run({"bench", "builtin", path("pipe.glb")}, 30), path("pipe.glb"),
+                      "is a named pipe (FIFO), not a regular file");
+}
+
+TEST_F(BadInput, OutputThatIsADirectory) {
+    input_folder("image.png");
+    expect_path_error(run({"render", "--out", path("image.png")}), path("image.png"), "is a directory, not a PNG file");
+}
+
+TEST_F(BadInput, JsonThatIsADirectory) {
+    input_folder("report.json");
+    expect_path_error(run({"render", "--out", path("new.png"), "--json", path("report.json")}), path("report.json"),
+                      "is a directory, not a JSON file");
+}
+
+TEST_F(BadInput, JsonInsideARegularFile) {
+    input("plain.txt", "a file, not a folder");
+    expect_path_error(run({"render", "--out", path("new.png"), "--json", path("plain.txt/report.json")}),
+                      path("plain.txt/report.json"), path("plain.txt") + " is a regular file, not a directory");
+}
+
+TEST_F(BadInput, SavedRaysInsideARegularFile) {
+    input("plain.txt", "a file, not a folder");
+    expect_path_error(run({"render", "--out", path("new.png"), "--save-rays", path("plain.txt/rays")}),
+                      path("plain.txt/rays"), path("plain.txt") + " is a regular file, not a directory");
+}
+
+TEST_F(BadInput, SavedRaysOntoARegularFile) {
+    input("plain.txt", "a file, not a folder");
+    expect_path_error(run({"render", "--out", path("new.png"), "--save-rays", path("plain.txt")}), path("plain.txt"),
+                      "is a regular file, not a directory");
+}
+
+TEST_F(BadInput, JsonInsideANamedPipe) {
+    input_fifo("pipe");
+    expect_path_error(run({"render", "--out", path("new.png"), "--json", path("pipe/report.json")}),
+                      path("pipe/report.json"), path("pipe") + " is a named pipe (FIFO), not a directory");
+}
+
+TEST_F(BadInput, HitFileThatIsANamedPipe) {
+    input_rays("one.rays");
+    input_fifo("hits.fifo");
+    expect_path_error(trace("builtin", path("one.rays"), path("hits.fifo")), path("hits.fifo"),
+                      "is a named pipe (FIFO), not a regular file");
+}
+
+TEST_F(BadInput, ImageThatIsANamedPipe) {
+    input_fifo("image.fifo");
+    expect_path_error(run({"render", "--out", path("image.fifo")}), path("image.fifo"),
+                      "is a named pipe (FIFO), not a regular file");
 }
 
 // ------------------------------------------------------------- Vulkan faults
