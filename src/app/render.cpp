@@ -78,9 +78,7 @@ std::string to_json(const std::string& scene, const RenderOptions& o, const Rend
 // Each kind (and depth) of captured rays as one ray file and its hit file:
 // primary, shadow_d<D>, reflection_d<D>.
 void prepare_ray_folder(const std::string& dir) {
-    std::error_code ec;
-    std::filesystem::create_directories(dir, ec);
-    if (ec) throw InputError(dir + ": cannot create the directory (" + ec.message() + ")");
+    make_output_folder(dir, "ray");
     check_output_path((std::filesystem::path(dir) / "primary.rays").string(), "ray");
 }
 
@@ -181,8 +179,9 @@ void add_render_command(CLI::App& app) {
         ro.effects.reflections = !args->no_reflections;
         ro.reflection_order = parse_reflection_order(args->reflection_order);
         ro.capture = !args->save_rays.empty();
-        // Every output is checked before the render, and each is replaced whole
-        // or not at all.
+        // The scene and every output are checked before the render (and before
+        // the ray folder is made), and each output is replaced whole or not at all.
+        check_scene_path(args->scene);
         check_output_path(args->out, "PNG");
         if (!args->json.empty()) check_output_path(args->json, "JSON");
         if (!args->save_rays.empty()) prepare_ray_folder(args->save_rays);
