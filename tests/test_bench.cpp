@@ -226,11 +226,12 @@ TEST_F(BenchCli, AccuracySweepTimesEveryModeAndCountsItsErrors) {
     EXPECT_NE(md.find("| sah | robust |"), std::string::npos) << md;
     EXPECT_NE(md.find("| embree | none |"), std::string::npos) << md;
     if (std::system("python3 -c '' 2>/dev/null") != 0) GTEST_SKIP() << "no python3 to read the JSON";
+    const std::string modes = std::to_string(sweep_modes().size());
     const std::string check =
         "python3 -c 'import json,sys; r=json.load(open(sys.argv[1])); s=r[\"scenes\"][0]; "
         "e={(x[\"accel\"],x[\"mode\"]): x for x in s[\"errors\"]}; "
         "rob=e[(\"sah\",\"robust\")]; fast=e[(\"sah\",\"fast\")]; "
-        "ok = len(r[\"modes\"]) == 5 and len(s[\"speed\"]) == 2 * (5 + 2) and "
+        "ok = len(r[\"modes\"]) == " + modes + " and len(s[\"speed\"]) == 2 * (" + modes + " + 2) and "
         "rob[\"watertight_misses\"] + rob[\"self_hits\"] + rob[\"leaks\"] == 0 and rob[\"watertight_rays\"] > 0 and "
         "fast[\"watertight_misses\"] + fast[\"self_hits\"] + fast[\"leaks\"] > 0 and "
         "all(x[\"mrays_s\"] > 0 for x in s[\"speed\"]); sys.exit(0 if ok else 1)' '" +
@@ -255,6 +256,7 @@ TEST_F(BenchCli, OneWaveComparesRendersWithTheirPrimaryRaysAlone) {
     EXPECT_NE(md.find("| no_lights.gltf | 14 | 6144 | grid |"), std::string::npos) << md;
     EXPECT_EQ(md.find("one_mirror"), std::string::npos) << md;
     if (std::system("python3 -c '' 2>/dev/null") != 0) GTEST_SKIP() << "no python3 to read the JSON";
+    const std::string modes = std::to_string(sweep_modes().size());
     const std::string check =
         "python3 -c 'import json,sys; r=json.load(open(sys.argv[1]))[\"one_wave\"]; "
         "ok = len(r) == 2 and all(x[\"same_pixels\"] and x[\"primary_alone_ms\"] > 0 and x[\"render_ms\"] > 0 and "

@@ -9,6 +9,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 
 #include "accel/brute_force.h"
 #include "accel/intersect.h"
@@ -141,6 +142,43 @@ TEST_P(CpuTraversal, MatchesBruteForceFromInsideAndOutsideTheScene) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Structures, CpuTraversal, ::testing::ValuesIn(structures()), test::structure_name);
+
+}  // namespace
+}  // namespace canopy
+
+namespace canopy {
+namespace {
+
+// The watertight test's t comes from the triangle's plane: inside a slab
+// 3e11 wide and 1e5 tall, rays that travel mostly sideways hit its top with
+// t within a few float roundings of the exact (double) t, where the sheared
+// t of Woop et al. (--triangle woop) cancels terms near 1e11 and is off by
+// far more (or misses).
+TEST(TriangleTest, WatertightTakesTFromThePlaneFarFromTheOrigin) {
+    const float h = 1.5e11f, top = 1e5f;
+    const glm::vec3 v0(-h, -h, top), v1(h, -h, top), v2(h, h, top);
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Accuracy woop;
+    woop.triangle = TriangleTest::Woop;
+    int checked = 0, woop_off = 0;
+    for (int i = 0; i < 2000; ++i) {
+        const glm::vec3 o(float(0.9 * h * u(rng)), float(-0.9 * h * std::fabs(u(rng))), float(5e4 * (1.0 + 0.9 * u(rng))));
+        glm::vec3 d(float(u(rng)), float(u(rng)), float(0.05 + 0.05 * std::fabs(u(rng))));
+        const Ray ray = make_ray(o, d);
+        const double exact = (double(top) - double(o.z)) / double(d.z);
+        float t = 0, bu = 0, bv = 0;
+        if (!intersect_triangle_watertight(RayPrep(ray), v0, v1, v2, ray.tmax, t, bu, bv)) continue;  // past the diagonal
+        ++checked;
+        EXPECT_NEAR(double(t), exact, 4.0 * 0x1p-24 * exact) << "ray " << i;
+        float tw = 0;
+        const bool hit = intersect_triangle_watertight(RayPrep(ray, woop), v0, v1, v2, ray.tmax, tw, bu, bv);
+        woop_off += !hit || std::fabs(double(tw) - exact) > 1e-3 * exact;
+    }
+    EXPECT_GT(checked, 500);
+    EXPECT_GT(woop_off, checked / 10) << "the sheared t was accurate on these rays: the case no longer shows its loss";
+    std::printf("[ plane t ] %d rays, the sheared t off by more than 1e-3 (or a miss) on %d\n", checked, woop_off);
+}
 
 }  // namespace
 }  // namespace canopy

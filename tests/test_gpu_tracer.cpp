@@ -266,7 +266,10 @@ TEST_P(GpuTracerTest, SharedModelsMatchEmbree) {
         }
         const Scene scene = load_gltf(file);
         const std::vector<Ray> rays = camera_rays(*ctx_, render_camera(scene), 320, 240);
-        check(scene.soup, rays, rays.size() / 10, std::string(name) + " primary", kPrimaryTolerance);
+        // Grazing-aware: a real model has rays that graze a small triangle, whose t float input
+        // fixes no better than 1 / |cos| times its rounding (toy_car: cos 0.0025, where the plane's
+        // t and Embree's differ by 3e-5, both within that).
+        check(scene.soup, rays, rays.size() / 10, std::string(name) + " primary", kPrimaryTolerance, true);
         check(scene.soup, test::mixed_rays(scene.soup, 40000, 51), 10000, std::string(name) + " incoherent",
               kIncoherentTolerance, true);
         ++checked;

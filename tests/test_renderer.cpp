@@ -419,6 +419,7 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     using glm::vec3;
     add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
     test::add_loop_limit_obstacles(scene.soup, 1);
+    test::add_loop_limit_obstacles(scene.soup, 1);  // twice: the grid's packets must pass the limit too
     scene.camera = eye_level_camera();
     for (const Backend& accel : test::as_backends(test::one_per_family())) {
         SCOPED_TRACE(accel.name());
