@@ -418,8 +418,9 @@ TEST_F(RendererTest, OneWaveRaysFinishedOnTheCpuAreShadedByTheShadePass) {
     scene.materials = {rough({0.7f, 0.6f, 0.5f}), rough({0.2f, 0.4f, 0.8f})};
     using glm::vec3;
     add_quad(scene.soup, vec3(-3, 0, -3), vec3(-3, 0, 3), vec3(3, 0, 3), vec3(3, 0, -3), 0);
-    test::add_loop_limit_obstacles(scene.soup, 1);
-    test::add_loop_limit_obstacles(scene.soup, 1);  // twice: the grid's packets must pass the limit too
+    // Twice the usual stack: at 64 x 48 from eye level few of the grid's packets cross it, and with
+    // 20,000 quads their loops ended within the limit but for one ray.
+    test::add_loop_limit_obstacles(scene.soup, 1, 40000);
     scene.camera = eye_level_camera();
     for (const Backend& accel : test::as_backends(test::one_per_family())) {
         SCOPED_TRACE(accel.name());

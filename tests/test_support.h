@@ -198,13 +198,13 @@ inline TriangleSoup with_duplicates(int others, int copies, uint64_t seed) {
 
 // Work beyond llvmpipe's loop limit (65,535 iterations of a SIMD packet's
 // loops, all loops together): rays from +z through the square x, y in
-// [-0.5, 0.5] x [0.5, 1.5] meet 20,000 coincident quads (`stack_material`),
+// [-0.5, 0.5] x [0.5, 1.5] meet `stack_quads` coincident quads (`stack_material`),
 // which a grid's rays test copy by copy in their cells; through x in [1, 2],
 // y in [0.3, 1.3] but off its diagonal, they enter the boxes of 80,000
 // parallel slivers along that diagonal, 1e-5 apart in z from 0 down, and
 // miss every one, so a BVH walk tests them all whatever its order.
-inline void add_loop_limit_obstacles(TriangleSoup& soup, uint32_t stack_material) {
-    for (int k = 0; k < 20000; ++k) {
+inline void add_loop_limit_obstacles(TriangleSoup& soup, uint32_t stack_material, int stack_quads = 20000) {
+    for (int k = 0; k < stack_quads; ++k) {
         soup.add(glm::vec3(-0.5f, 0.5f, 0), glm::vec3(0.5f, 0.5f, 0), glm::vec3(0.5f, 1.5f, 0), stack_material);
         soup.add(glm::vec3(-0.5f, 0.5f, 0), glm::vec3(0.5f, 1.5f, 0), glm::vec3(-0.5f, 1.5f, 0), stack_material);
     }
