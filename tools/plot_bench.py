@@ -88,7 +88,7 @@ def plot_sweep(report, plt, out):
     kinds = ["primary", "shadow", "reflection"]
     height = 2.6 * len(panels) + 0.8
     fig, axes = plt.subplots(len(panels), 1, figsize=(11, height), squeeze=False)
-    colours = ["#d62728", "#ff7f0e", "#bcbd22", "#17becf", "#1f77b4"]
+    colours = ["#d62728", "#ff7f0e", "#bcbd22", "#17becf", "#1f77b4", "#2ca02c", "#9467bd"]
     for ax, (scene, accel) in zip(axes[:, 0], panels):
         sc = next(x for x in report["scenes"] if x["scene"] == scene)
         rows = [r for r in sc["speed"] if r["accel"] == accel]
