@@ -74,7 +74,9 @@ inline float padded(const RayPrep& r, float t) { return r.robust_box ? t + std::
 // misses otherwise; the interval is narrowed by ordered compares, candidate
 // first, so a NaN slab would be ignored rather than poison it.
 // Plain: fma(b, inv_dir, -org_inv), min/max, no padding.
-inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec3& hi, float tmax) {
+// The same, writing the exit distance to `leave` (undefined on a miss): the
+// interval a cell walk (the kd-tree's) starts from.
+inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec3& hi, float tmax, float& leave_out) {
     if (!r.robust_box) {
         glm::vec3 t0, t1;
         for (int a = 0; a < 3; ++a) {
@@ -84,6 +86,7 @@ inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec
         const glm::vec3 tn = glm::min(t0, t1), tf = glm::max(t0, t1);
         const float enter = std::max(std::max(tn.x, tn.y), std::max(tn.z, r.tmin));
         const float leave = std::min(std::min(tf.x, tf.y), std::min(tf.z, tmax));
+        leave_out = leave;
         return enter <= leave ? enter : gl::kMissT;
     }
     float enter = r.tmin, leave = padded(r, tmax);
@@ -100,7 +103,13 @@ inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec
         enter = near > enter ? near : enter;
         leave = far < leave ? far : leave;
     }
+    leave_out = leave;
     return enter <= leave ? enter : gl::kMissT;
+}
+
+inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec3& hi, float tmax) {
+    float leave;
+    return intersect_box(r, lo, hi, tmax, leave);
 }
 
 // Watertight ray-triangle test of Woop, Benthin and Wald, "Watertight

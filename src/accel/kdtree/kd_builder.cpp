@@ -1,0 +1,361 @@
+#include "accel/kdtree/kd_builder.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <glm/glm.hpp>
+
+#include "accel/intersect.h"
+
+namespace canopy {
+
+float KdTree::split(uint32_t n) const { return std::bit_cast<float>(nodes[2 * n]); }
+
+namespace {
+
+// Rounded outwards: the largest float at most x, the smallest at least x.
+float float_down(double x) {
+    const float f = static_cast<float>(x);
+    return double(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+}
+float float_up(double x) {
+    const float f = static_cast<float>(x);
+    return double(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+
+}  // namespace
+
+Aabb clipped_bounds(const Triangle& t, const Aabb& cell) {
+    // Sutherland-Hodgman against the cell's six planes; a triangle gains at
+    // most one vertex per plane.
+    glm::dvec3 poly[9], next[9];
+    int n = 3;
+    for (int k = 0; k < 3; ++k) poly[k] = glm::dvec3(t.v[k]);
+    for (int axis = 0; axis < 3 && n > 0; ++axis) {
+        for (int side = 0; side < 2 && n > 0; ++side) {
+            const double plane = side == 0 ? double(cell.lo[axis]) : double(cell.hi[axis]);
+            auto inside = [&](const glm::dvec3& p) { return side == 0 ? p[axis] >= plane : p[axis] <= plane; };
+            int m = 0;
+            for (int i = 0; i < n; ++i) {
+                const glm::dvec3& a = poly[i];
+                const glm::dvec3& b = poly[(i + 1) % n];
+                const bool ia = inside(a), ib = inside(b);
+                if (ia) next[m++] = a;
+                if (ia != ib) {
+                    const double s = (plane - a[axis]) / (b[axis] - a[axis]);
+                    glm::dvec3 p = a + s * (b - a);
+                    p[axis] = plane;  // on the plane, whatever the rounding of s
+                    next[m++] = p;
+                }
+            }
+            n = m;
+            std::copy(next, next + n, poly);
+        }
+    }
+    Aabb b;
+    if (n == 0) return b;
+    glm::dvec3 lo(poly[0]), hi(poly[0]);
+    for (int i = 1; i < n; ++i) {
+        lo = glm::min(lo, poly[i]);
+        hi = glm::max(hi, poly[i]);
+    }
+    for (int a = 0; a < 3; ++a) {
+        b.lo[a] = std::max(float_down(lo[a]), cell.lo[a]);
+        b.hi[a] = std::min(float_up(hi[a]), cell.hi[a]);
+    }
+    return b;
+}
+
+namespace {
+
+struct Item {
+    uint32_t id;
+    Aabb box;  // the triangle's part inside the node's cell
+};
+
+// An event of the SAH sweep: where a clipped box starts, ends, or lies flat
+// along the axis. Sorted by position, then ends before flats before starts.
+struct Event {
+    float pos;
+    uint8_t type;  // kEnd, kPlanar, kStart
+    bool operator<(const Event& o) const { return pos < o.pos || (pos == o.pos && type < o.type); }
+};
+constexpr uint8_t kEnd = 0, kPlanar = 1, kStart = 2;
+
+struct SplitChoice {
+    int axis = -1;
+    float pos = 0.0f;
+    bool planar_left = true;  // triangles lying in the plane go below it
+    float cost = std::numeric_limits<float>::infinity();
+};
+
+Aabb below(const Aabb& cell, int axis, float pos) {
+    Aabb b = cell;
+    b.hi[axis] = pos;
+    return b;
+}
+Aabb above(const Aabb& cell, int axis, float pos) {
+    Aabb b = cell;
+    b.lo[axis] = pos;
+    return b;
+}
+
+class Builder {
+public:
+    Builder(const TriangleSoup& soup, const KdBuilder::Config& config, KdTree& out)
+        : soup_(soup), config_(config), out_(out) {
+        const double n = double(std::max<size_t>(soup.size(), 1));
+        max_depth_ = config.max_depth > 0 ? config.max_depth : int(std::lround(8.0 + 1.3 * std::log2(n)));
+        max_depth_ = std::min(max_depth_, int(gl::kStackSize) - 1);
+    }
+
+    void node(std::vector<Item>& items, const Aabb& cell, int depth, int bad_refines) {
+        const uint32_t index = uint32_t(out_.node_count());
+        out_.nodes.push_back(0);
+        out_.nodes.push_back(0);
+        const size_t n = items.size();
+        SplitChoice choice;
+        if (n > size_t(std::max(config_.leaf_size, 0)) && depth < max_depth_) {
+            choice = config_.split == KdBuilder::Split::Sah ? sah_split(items, cell) : median_split(items, cell);
+            if (config_.split == KdBuilder::Split::Sah && choice.axis >= 0) {
+                // pbrt-v3's termination: a split costlier than the leaf is
+                // accepted up to three times down a path, never when it is
+                // over four times the leaf's cost for a small node.
+                const float leaf_cost = config_.intersect_cost * float(n);
+                if (choice.cost > leaf_cost) ++bad_refines;
+                if ((choice.cost > 4.0f * leaf_cost && n < 16) || bad_refines >= 3) choice.axis = -1;
+            }
+        }
+        std::vector<Item> left, right;
+        if (choice.axis >= 0) {
+            classify(items, cell, choice, left, right);
+            // A split that hands every triangle to both sides makes no progress.
+            if (left.size() == n && right.size() == n) choice.axis = -1;
+        }
+        if (choice.axis < 0) {
+            out_.nodes[2 * index] = uint32_t(out_.refs.size());
+            out_.nodes[2 * index + 1] = uint32_t(n) << 2 | KdTree::kLeaf;
+            for (const Item& it : items) out_.refs.push_back(it.id);
+            out_.depth = std::max(out_.depth, depth);
+            return;
+        }
+        std::vector<Item>().swap(items);
+        out_.nodes[2 * index] = std::bit_cast<uint32_t>(choice.pos);
+        node(left, below(cell, choice.axis, choice.pos), depth + 1, bad_refines);
+        const uint32_t above_index = uint32_t(out_.node_count());
+        if (above_index >= (1u << 30)) throw std::runtime_error("kd-tree: more than 2^30 nodes");
+        out_.nodes[2 * index + 1] = above_index << 2 | uint32_t(choice.axis);
+        node(right, above(cell, choice.axis, choice.pos), depth + 1, bad_refines);
+    }
+
+private:
+    // Wald and Havran's sweep over each axis's sorted events, with the
+    // triangles lying in a candidate plane tried on either side.
+    SplitChoice sah_split(const std::vector<Item>& items, const Aabb& cell) const {
+        SplitChoice best;
+        const float area = cell.area();
+        if (!(area > 0.0f)) return best;
+        const size_t n = items.size();
+        std::vector<Event> events;
+        events.reserve(2 * n);
+        for (int axis = 0; axis < 3; ++axis) {
+            const float lo = cell.lo[axis], hi = cell.hi[axis];
+            if (!(hi > lo)) continue;  // a flat cell cannot be cut along its flat axis
+            events.clear();
+            for (const Item& it : items) {
+                if (it.box.lo[axis] == it.box.hi[axis]) {
+                    events.push_back({it.box.lo[axis], kPlanar});
+                } else {
+                    events.push_back({it.box.lo[axis], kStart});
+                    events.push_back({it.box.hi[axis], kEnd});
+                }
+            }
+            std::sort(events.begin(), events.end());
+            size_t n_left = 0, n_right = n;
+            for (size_t i = 0; i < events.size();) {
+                const float p = events[i].pos;
+                size_t ends = 0, planar = 0, starts = 0;
+                for (; i < events.size() && events[i].pos == p && events[i].type == kEnd; ++i) ++ends;
+                for (; i < events.size() && events[i].pos == p && events[i].type == kPlanar; ++i) ++planar;
+                for (; i < events.size() && events[i].pos == p && events[i].type == kStart; ++i) ++starts;
+                n_right -= planar + ends;
+                // Inside the cell; on its faces only to cut off the triangles lying there.
+                if ((p > lo && p < hi) || (planar > 0 && (p == lo || p == hi))) {
+                    const float below_area = below(cell, axis, p).area() / area;
+                    const float above_area = above(cell, axis, p).area() / area;
+                    for (bool planar_left : {true, false}) {
+                        // On a face, the triangles lying there go into the flat cell, or
+                        // nothing would be cut off (the other side is the whole cell).
+                        if ((p == lo && !planar_left) || (p == hi && planar_left)) continue;
+                        const size_t nl = n_left + (planar_left ? planar : 0);
+                        const size_t nr = n_right + (planar_left ? 0 : planar);
+                        const float bonus = nl == 0 || nr == 0 ? 1.0f - config_.empty_bonus : 1.0f;
+                        const float cost = config_.traversal_cost +
+                                           config_.intersect_cost * bonus *
+                                               (below_area * float(nl) + above_area * float(nr));
+                        if (cost < best.cost) best = SplitChoice{axis, p, planar_left, cost};
+                    }
+                }
+                n_left += starts + planar;
+            }
+        }
+        return best;
+    }
+
+    // The lecture's split: the cell's longest axis, at the median of the
+    // triangles' (clipped) centres along it; none where that falls on the
+    // cell's face.
+    SplitChoice median_split(const std::vector<Item>& items, const Aabb& cell) const {
+        SplitChoice c;
+        const int axis = cell.longest_axis();
+        std::vector<float> centres;
+        centres.reserve(items.size());
+        for (const Item& it : items) centres.push_back(0.5f * (it.box.lo[axis] + it.box.hi[axis]));
+        auto mid = centres.begin() + std::ptrdiff_t(centres.size() / 2);
+        std::nth_element(centres.begin(), mid, centres.end());
+        if (*mid > cell.lo[axis] && *mid < cell.hi[axis]) {
+            c.axis = axis;
+            c.pos = *mid;
+            c.cost = 0.0f;
+        }
+        return c;
+    }
+
+    // Below, above or both, by the part of the triangle in the cell: a box
+    // that ends at the plane is below only, one that starts there above only,
+    // one lying in it on the chosen side. Each child's boxes are clipped anew
+    // to its own cell.
+    void classify(const std::vector<Item>& items, const Aabb& cell, const SplitChoice& c, std::vector<Item>& left,
+                  std::vector<Item>& right) const {
+        const Aabb lcell = below(cell, c.axis, c.pos), rcell = above(cell, c.axis, c.pos);
+        for (const Item& it : items) {
+            const float lo = it.box.lo[c.axis], hi = it.box.hi[c.axis];
+            bool to_left, to_right;
+            if (lo == hi && lo == c.pos) {
+                to_left = c.planar_left;
+                to_right = !c.planar_left;
+            } else {
+                to_left = lo < c.pos;
+                to_right = hi > c.pos;
+            }
+            if (to_left) left.push_back({it.id, child_box(it, lcell)});
+            if (to_right) right.push_back({it.id, child_box(it, rcell)});
+        }
+    }
+
+    // The triangle's part in a child cell; where double clipping finds none
+    // (a triangle that only touches the cell, within rounding), the parent's
+    // box held to the cell, so no reference is ever dropped.
+    Aabb child_box(const Item& it, const Aabb& child) const {
+        Aabb b = clipped_bounds(soup_.triangles[it.id], child);
+        if (!b.empty()) return b;
+        for (int a = 0; a < 3; ++a) {
+            b.lo[a] = std::clamp(it.box.lo[a], child.lo[a], child.hi[a]);
+            b.hi[a] = std::clamp(it.box.hi[a], b.lo[a], child.hi[a]);
+        }
+        return b;
+    }
+
+    const TriangleSoup& soup_;
+    const KdBuilder::Config& config_;
+    KdTree& out_;
+    int max_depth_ = 0;
+};
+
+}  // namespace
+
+KdTree KdBuilder::build(const TriangleSoup& soup, const Config& config) {
+    if (config.leaf_size < 1 || config.max_depth < 0 || !(config.traversal_cost > 0.0f) ||
+        !(config.intersect_cost > 0.0f) || !(config.empty_bonus >= 0.0f && config.empty_bonus < 1.0f))
+        throw std::invalid_argument("kd-tree: leaf size >= 1, max depth >= 0, positive costs and an empty bonus "
+                                    "in [0, 1) expected");
+    KdTree tree;
+    for (const Triangle& t : soup.triangles) tree.bounds.grow(t.bounds());
+    if (tree.bounds.empty()) tree.bounds = Aabb{glm::vec3(0.0f), glm::vec3(0.0f)};
+    tree.triangles.resize(soup.size());
+    for (uint32_t i = 0; i < soup.size(); ++i) {
+        const Triangle& t = soup.triangles[i];
+        gl::GpuTriangle& g = tree.triangles[i];
+        g.v0 = to_gl(t.v[0]);
+        g.v1 = to_gl(t.v[1]);
+        g.v2 = to_gl(t.v[2]);
+        g.id = i;
+        g.material = soup.material_of(i);
+        g.pad2 = 0;
+    }
+    std::vector<Item> items;
+    items.reserve(soup.size());
+    for (uint32_t i = 0; i < soup.size(); ++i) items.push_back({i, soup.triangles[i].bounds()});
+    Builder(soup, config, tree).node(items, tree.bounds, 0, 0);
+    return tree;
+}
+
+namespace {
+
+struct Todo {
+    uint32_t node;
+    float tmin, tmax;
+};
+
+}  // namespace
+
+Hit trace_cpu(const KdTree& tree, const Ray& ray, Query query, TraversalCounts* counts, const Accuracy& accuracy) {
+    const RayPrep r(ray, accuracy);
+    Hit hit = miss();
+    float best = r.tmax;
+    float leave = 0.0f;
+    const float enter = intersect_box(r, tree.bounds.lo, tree.bounds.hi, best, leave);
+    if (!(enter < gl::kMissT) || tree.nodes.empty()) return hit;
+    Todo stack[gl::kStackSize];
+    int sp = 0;
+    Todo cur{0, enter, leave};
+    for (;;) {
+        // A cell that starts beyond the best hit holds no closer one. It is
+        // skipped, not taken as the end: a ray lying in a split plane pushes
+        // the second side with its whole interval, below later, farther cells.
+        if (padded(r, best) < cur.tmin) {
+            if (sp == 0) return hit;
+            cur = stack[--sp];
+            continue;
+        }
+        const uint32_t n = cur.node;
+        if (!tree.is_leaf(n)) {
+            if (counts) ++counts->nodes;
+            const uint32_t axis = tree.axis(n);
+            const float p = tree.split(n);
+            const float o = r.org[axis];
+            const bool below_first = o < p || (o == p && r.dir[axis] <= 0.0f);
+            const uint32_t first = below_first ? n + 1 : tree.above(n), second = below_first ? tree.above(n) : n + 1;
+            if (r.still[axis]) {
+                // Along the plane: the side holding the origin, both when it lies in it.
+                if (o == p) stack[sp++] = Todo{second, cur.tmin, cur.tmax};
+                cur.node = first;
+                continue;
+            }
+            const float tp = (p - o) * r.inv_dir[axis];
+            const float pad = r.robust_box ? std::fabs(tp) * gl::kBoxPadding : 0.0f;
+            if (tp - pad > padded(r, cur.tmax) || tp + pad < 0.0f) {
+                cur.node = first;  // the plane lies beyond the interval, or behind the origin
+            } else if (tp + pad < cur.tmin) {
+                cur.node = second;  // crossed before the interval starts
+            } else {
+                stack[sp++] = Todo{second, std::max(tp - pad, cur.tmin), cur.tmax};
+                cur = Todo{first, cur.tmin, std::min(tp + pad, cur.tmax)};
+            }
+            continue;
+        }
+        const uint32_t begin = tree.first_ref(n), end = begin + tree.ref_count(n);
+        for (uint32_t i = begin; i < end; ++i) {
+            if (counts) ++counts->triangles;
+            if (test_triangle(r, tree.triangles[tree.refs[i]], best, hit) && query == Query::Any) return hit;
+        }
+        if (sp == 0) return hit;
+        cur = stack[--sp];
+    }
+}
+
+}  // namespace canopy
