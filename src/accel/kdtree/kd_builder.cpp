@@ -78,13 +78,36 @@ struct Item {
 };
 
 // An event of the SAH sweep: where a clipped box starts, ends, or lies flat
-// along the axis. Sorted by position, then ends before flats before starts.
+// along the axis, for the node's item `item`. Sorted by position, then ends
+// before flats before starts.
 struct Event {
     float pos;
-    uint8_t type;  // kEnd, kPlanar, kStart
-    bool operator<(const Event& o) const { return pos < o.pos || (pos == o.pos && type < o.type); }
+    uint32_t item_type;  // item << 2 | type
+    uint32_t item() const { return item_type >> 2; }
+    uint32_t type() const { return item_type & 3u; }
+    bool operator<(const Event& o) const {
+        return pos < o.pos || (pos == o.pos && (item_type & 3u) < (o.item_type & 3u));
+    }
 };
-constexpr uint8_t kEnd = 0, kPlanar = 1, kStart = 2;
+constexpr uint32_t kEnd = 0, kPlanar = 1, kStart = 2;
+
+void add_events(std::vector<Event>& out, const Aabb& box, int axis, uint32_t item) {
+    if (box.lo[axis] == box.hi[axis]) {
+        out.push_back({box.lo[axis], item << 2 | kPlanar});
+    } else {
+        out.push_back({box.lo[axis], item << 2 | kStart});
+        out.push_back({box.hi[axis], item << 2 | kEnd});
+    }
+}
+
+// A node's triangles and, for the SAH, each axis's events in sweep order.
+// Wald and Havran's O(N log N): the root's events are sorted once; a child
+// keeps its parent's order for the triangles wholly on its side and merges in
+// the freshly sorted events of the (few) triangles clipped on both sides.
+struct NodeData {
+    std::vector<Item> items;
+    std::vector<Event> events[3];
+};
 
 struct SplitChoice {
     int axis = -1;
@@ -113,15 +136,31 @@ public:
         max_depth_ = std::min(max_depth_, int(gl::kStackSize) - 1);
     }
 
-    void node(std::vector<Item>& items, const Aabb& cell, int depth, int bad_refines) {
+    bool sah() const { return config_.split == KdBuilder::Split::Sah; }
+
+    // The root's data: every triangle, whole, and (SAH) its sorted events.
+    NodeData root() const {
+        NodeData d;
+        d.items.reserve(soup_.size());
+        for (uint32_t i = 0; i < soup_.size(); ++i) d.items.push_back({i, soup_.triangles[i].bounds()});
+        if (sah())
+            for (int a = 0; a < 3; ++a) {
+                d.events[a].reserve(2 * d.items.size());
+                for (uint32_t i = 0; i < d.items.size(); ++i) add_events(d.events[a], d.items[i].box, a, i);
+                std::sort(d.events[a].begin(), d.events[a].end());
+            }
+        return d;
+    }
+
+    void node(NodeData& data, const Aabb& cell, int depth, int bad_refines) {
         const uint32_t index = uint32_t(out_.node_count());
         out_.nodes.push_back(0);
         out_.nodes.push_back(0);
-        const size_t n = items.size();
+        const size_t n = data.items.size();
         SplitChoice choice;
         if (n > size_t(std::max(config_.leaf_size, 0)) && depth < max_depth_) {
-            choice = config_.split == KdBuilder::Split::Sah ? sah_split(items, cell) : median_split(items, cell);
-            if (config_.split == KdBuilder::Split::Sah && choice.axis >= 0) {
+            choice = sah() ? sah_split(data, cell) : median_split(data.items, cell);
+            if (sah() && choice.axis >= 0) {
                 // pbrt-v3's termination: a split costlier than the leaf is
                 // accepted up to three times down a path, never when it is
                 // over four times the leaf's cost for a small node.
@@ -130,22 +169,23 @@ public:
                 if ((choice.cost > 4.0f * leaf_cost && n < 16) || bad_refines >= 3) choice.axis = -1;
             }
         }
-        std::vector<Item> left, right;
+        NodeData left, right;
         if (choice.axis >= 0) {
-            classify(items, cell, choice, left, right);
+            split(data, cell, choice, left, right);
             // A split that hands every triangle to both sides makes no progress.
-            if (left.size() == n && right.size() == n) choice.axis = -1;
+            if (left.items.size() == n && right.items.size() == n) choice.axis = -1;
         }
         if (choice.axis < 0) {
             out_.nodes[2 * index] = uint32_t(out_.refs.size());
             out_.nodes[2 * index + 1] = uint32_t(n) << 2 | KdTree::kLeaf;
-            for (const Item& it : items) out_.refs.push_back(it.id);
+            for (const Item& it : data.items) out_.refs.push_back(it.id);
             out_.depth = std::max(out_.depth, depth);
             return;
         }
-        std::vector<Item>().swap(items);
+        data = NodeData{};  // freed before the children are built
         out_.nodes[2 * index] = std::bit_cast<uint32_t>(choice.pos);
         node(left, below(cell, choice.axis, choice.pos), depth + 1, bad_refines);
+        left = NodeData{};
         const uint32_t above_index = uint32_t(out_.node_count());
         if (above_index >= (1u << 30)) throw std::runtime_error("kd-tree: more than 2^30 nodes");
         out_.nodes[2 * index + 1] = above_index << 2 | uint32_t(choice.axis);
@@ -155,33 +195,22 @@ public:
 private:
     // Wald and Havran's sweep over each axis's sorted events, with the
     // triangles lying in a candidate plane tried on either side.
-    SplitChoice sah_split(const std::vector<Item>& items, const Aabb& cell) const {
+    SplitChoice sah_split(const NodeData& data, const Aabb& cell) const {
         SplitChoice best;
         const float area = cell.area();
         if (!(area > 0.0f)) return best;
-        const size_t n = items.size();
-        std::vector<Event> events;
-        events.reserve(2 * n);
+        const size_t n = data.items.size();
         for (int axis = 0; axis < 3; ++axis) {
             const float lo = cell.lo[axis], hi = cell.hi[axis];
             if (!(hi > lo)) continue;  // a flat cell cannot be cut along its flat axis
-            events.clear();
-            for (const Item& it : items) {
-                if (it.box.lo[axis] == it.box.hi[axis]) {
-                    events.push_back({it.box.lo[axis], kPlanar});
-                } else {
-                    events.push_back({it.box.lo[axis], kStart});
-                    events.push_back({it.box.hi[axis], kEnd});
-                }
-            }
-            std::sort(events.begin(), events.end());
+            const std::vector<Event>& events = data.events[axis];
             size_t n_left = 0, n_right = n;
             for (size_t i = 0; i < events.size();) {
                 const float p = events[i].pos;
                 size_t ends = 0, planar = 0, starts = 0;
-                for (; i < events.size() && events[i].pos == p && events[i].type == kEnd; ++i) ++ends;
-                for (; i < events.size() && events[i].pos == p && events[i].type == kPlanar; ++i) ++planar;
-                for (; i < events.size() && events[i].pos == p && events[i].type == kStart; ++i) ++starts;
+                for (; i < events.size() && events[i].pos == p && events[i].type() == kEnd; ++i) ++ends;
+                for (; i < events.size() && events[i].pos == p && events[i].type() == kPlanar; ++i) ++planar;
+                for (; i < events.size() && events[i].pos == p && events[i].type() == kStart; ++i) ++starts;
                 n_right -= planar + ends;
                 // Inside the cell; on its faces only to cut off the triangles lying there.
                 if ((p > lo && p < hi) || (planar > 0 && (p == lo || p == hi))) {
@@ -227,23 +256,59 @@ private:
 
     // Below, above or both, by the part of the triangle in the cell: a box
     // that ends at the plane is below only, one that starts there above only,
-    // one lying in it on the chosen side. Each child's boxes are clipped anew
-    // to its own cell.
-    void classify(const std::vector<Item>& items, const Aabb& cell, const SplitChoice& c, std::vector<Item>& left,
-                  std::vector<Item>& right) const {
+    // one lying in it on the chosen side. A triangle on both sides is
+    // clipped anew to each child's cell; one wholly on a side keeps its box,
+    // and (SAH) its events keep their order.
+    void split(const NodeData& data, const Aabb& cell, const SplitChoice& c, NodeData& left, NodeData& right) const {
         const Aabb lcell = below(cell, c.axis, c.pos), rcell = above(cell, c.axis, c.pos);
-        for (const Item& it : items) {
+        constexpr uint32_t kNone = ~0u;
+        const size_t n = data.items.size();
+        std::vector<uint32_t> to_left(n, kNone), to_right(n, kNone);
+        std::vector<uint32_t> both;
+        for (uint32_t i = 0; i < n; ++i) {
+            const Item& it = data.items[i];
             const float lo = it.box.lo[c.axis], hi = it.box.hi[c.axis];
-            bool to_left, to_right;
+            bool l, r;
             if (lo == hi && lo == c.pos) {
-                to_left = c.planar_left;
-                to_right = !c.planar_left;
+                l = c.planar_left;
+                r = !c.planar_left;
             } else {
-                to_left = lo < c.pos;
-                to_right = hi > c.pos;
+                l = lo < c.pos;
+                r = hi > c.pos;
             }
-            if (to_left) left.push_back({it.id, child_box(it, lcell)});
-            if (to_right) right.push_back({it.id, child_box(it, rcell)});
+            if (l && r) {
+                both.push_back(i);
+                to_left[i] = uint32_t(left.items.size());
+                left.items.push_back({it.id, child_box(it, lcell)});
+                to_right[i] = uint32_t(right.items.size());
+                right.items.push_back({it.id, child_box(it, rcell)});
+            } else if (l) {
+                to_left[i] = uint32_t(left.items.size());
+                left.items.push_back(it);
+            } else {
+                to_right[i] = uint32_t(right.items.size());
+                right.items.push_back(it);
+            }
+        }
+        if (!sah()) return;
+        std::vector<Event> fresh;
+        for (int a = 0; a < 3; ++a) {
+            for (NodeData* side : {&left, &right}) {
+                const std::vector<uint32_t>& map = side == &left ? to_left : to_right;
+                const std::vector<uint32_t>& other = side == &left ? to_right : to_left;
+                std::vector<Event> kept;
+                kept.reserve(data.events[a].size());
+                for (const Event& e : data.events[a]) {
+                    const uint32_t i = e.item();
+                    // Wholly on this side: the event as it was, renumbered.
+                    if (map[i] != kNone && other[i] == kNone) kept.push_back({e.pos, map[i] << 2 | e.type()});
+                }
+                fresh.clear();
+                for (uint32_t i : both) add_events(fresh, side->items[map[i]].box, a, map[i]);
+                std::sort(fresh.begin(), fresh.end());
+                side->events[a].resize(kept.size() + fresh.size());
+                std::merge(kept.begin(), kept.end(), fresh.begin(), fresh.end(), side->events[a].begin());
+            }
         }
     }
 
@@ -287,10 +352,9 @@ KdTree KdBuilder::build(const TriangleSoup& soup, const Config& config) {
         g.material = soup.material_of(i);
         g.pad2 = 0;
     }
-    std::vector<Item> items;
-    items.reserve(soup.size());
-    for (uint32_t i = 0; i < soup.size(); ++i) items.push_back({i, soup.triangles[i].bounds()});
-    Builder(soup, config, tree).node(items, tree.bounds, 0, 0);
+    Builder builder(soup, config, tree);
+    NodeData root = builder.root();
+    builder.node(root, tree.bounds, 0, 0);
     return tree;
 }
 

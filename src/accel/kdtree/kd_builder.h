@@ -5,12 +5,10 @@
 // the left / right / both classification are those of the part of the
 // triangle inside the cell (Wald and Havran, "On building fast kd-trees for
 // ray tracing, and on doing that in O(N log N)", RT 2006; cost model and
-// defaults of pbrt-v3's KdTreeAccel). The lecture's median split ("next to the
-// median object along the longest direction") is the other split method.
-//
-// This builder sorts each node's events afresh (O(N log^2 N)), the simpler
-// form of Wald and Havran's construction; their O(N log N) version keeps the
-// events sorted across levels.
+// defaults of pbrt-v3's KdTreeAccel). The events are sorted once, at the
+// root, and each child inherits its parent's order (their O(N log N) form).
+// The lecture's median split ("next to the median object along the longest
+// direction") is the other split method.
 #pragma once
 
 #include <cstdint>
