@@ -8,6 +8,8 @@
 #include <string>
 
 #include <glm/glm.hpp>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "accel/intersect.h"
 
@@ -109,6 +111,29 @@ struct NodeData {
     std::vector<Event> events[3];
 };
 
+// A subtree's nodes and references, numbered from its own root: built
+// apart (in parallel for large nodes), then appended to its parent's.
+struct Fragment {
+    std::vector<uint32_t> nodes, refs;
+    int depth = 0;
+    uint32_t node_count() const { return uint32_t(nodes.size() / 2); }
+    // `sub` as this fragment's next nodes: its child links and reference
+    // offsets shifted to this fragment's numbering.
+    void append(const Fragment& sub) {
+        const uint32_t node_base = node_count(), ref_base = uint32_t(refs.size());
+        for (size_t i = 0; i < sub.nodes.size(); i += 2) {
+            const bool leaf = (sub.nodes[i + 1] & 3u) == KdTree::kLeaf;
+            nodes.push_back(leaf ? sub.nodes[i] + ref_base : sub.nodes[i]);
+            nodes.push_back(leaf ? sub.nodes[i + 1] : sub.nodes[i + 1] + (node_base << 2));
+        }
+        refs.insert(refs.end(), sub.refs.begin(), sub.refs.end());
+        depth = std::max(depth, sub.depth);
+    }
+};
+
+// Nodes with more triangles than this build their two subtrees in parallel.
+constexpr size_t kParallelNode = 8192;
+
 struct SplitChoice {
     int axis = -1;
     float pos = 0.0f;
@@ -129,8 +154,7 @@ Aabb above(const Aabb& cell, int axis, float pos) {
 
 class Builder {
 public:
-    Builder(const TriangleSoup& soup, const KdBuilder::Config& config, KdTree& out)
-        : soup_(soup), config_(config), out_(out) {
+    Builder(const TriangleSoup& soup, const KdBuilder::Config& config) : soup_(soup), config_(config) {
         const double n = double(std::max<size_t>(soup.size(), 1));
         max_depth_ = config.max_depth > 0 ? config.max_depth : int(std::lround(8.0 + 1.3 * std::log2(n)));
         max_depth_ = std::min(max_depth_, int(gl::kStackSize) - 1);
@@ -152,10 +176,10 @@ public:
         return d;
     }
 
-    void node(NodeData& data, const Aabb& cell, int depth, int bad_refines) {
-        const uint32_t index = uint32_t(out_.node_count());
-        out_.nodes.push_back(0);
-        out_.nodes.push_back(0);
+    void node(NodeData& data, const Aabb& cell, int depth, int bad_refines, Fragment& out) const {
+        const uint32_t index = out.node_count();
+        out.nodes.push_back(0);
+        out.nodes.push_back(0);
         const size_t n = data.items.size();
         SplitChoice choice;
         if (n > size_t(std::max(config_.leaf_size, 0)) && depth < max_depth_) {
@@ -176,20 +200,31 @@ public:
             if (left.items.size() == n && right.items.size() == n) choice.axis = -1;
         }
         if (choice.axis < 0) {
-            out_.nodes[2 * index] = uint32_t(out_.refs.size());
-            out_.nodes[2 * index + 1] = uint32_t(n) << 2 | KdTree::kLeaf;
-            for (const Item& it : data.items) out_.refs.push_back(it.id);
-            out_.depth = std::max(out_.depth, depth);
+            out.nodes[2 * index] = uint32_t(out.refs.size());
+            out.nodes[2 * index + 1] = uint32_t(n) << 2 | KdTree::kLeaf;
+            for (const Item& it : data.items) out.refs.push_back(it.id);
+            out.depth = std::max(out.depth, depth);
             return;
         }
         data = NodeData{};  // freed before the children are built
-        out_.nodes[2 * index] = std::bit_cast<uint32_t>(choice.pos);
-        node(left, below(cell, choice.axis, choice.pos), depth + 1, bad_refines);
-        left = NodeData{};
-        const uint32_t above_index = uint32_t(out_.node_count());
-        if (above_index >= (1u << 30)) throw std::runtime_error("kd-tree: more than 2^30 nodes");
-        out_.nodes[2 * index + 1] = above_index << 2 | uint32_t(choice.axis);
-        node(right, above(cell, choice.axis, choice.pos), depth + 1, bad_refines);
+        out.nodes[2 * index] = std::bit_cast<uint32_t>(choice.pos);
+        const Aabb lcell = below(cell, choice.axis, choice.pos), rcell = above(cell, choice.axis, choice.pos);
+        uint32_t above_index;
+        if (n > kParallelNode) {
+            Fragment lo, hi;
+            tbb::parallel_invoke([&] { node(left, lcell, depth + 1, bad_refines, lo); },
+                                 [&] { node(right, rcell, depth + 1, bad_refines, hi); });
+            out.append(lo);
+            above_index = out.node_count();
+            out.append(hi);
+        } else {
+            node(left, lcell, depth + 1, bad_refines, out);
+            left = NodeData{};
+            above_index = out.node_count();
+            node(right, rcell, depth + 1, bad_refines, out);
+        }
+        if (out.node_count() >= (1u << 30)) throw std::runtime_error("kd-tree: more than 2^30 nodes");
+        out.nodes[2 * index + 1] = above_index << 2 | uint32_t(choice.axis);
     }
 
 private:
@@ -291,24 +326,32 @@ private:
             }
         }
         if (!sah()) return;
-        std::vector<Event> fresh;
-        for (int a = 0; a < 3; ++a) {
-            for (NodeData* side : {&left, &right}) {
-                const std::vector<uint32_t>& map = side == &left ? to_left : to_right;
-                const std::vector<uint32_t>& other = side == &left ? to_right : to_left;
-                std::vector<Event> kept;
-                kept.reserve(data.events[a].size());
-                for (const Event& e : data.events[a]) {
-                    const uint32_t i = e.item();
-                    // Wholly on this side: the event as it was, renumbered.
-                    if (map[i] != kNone && other[i] == kNone) kept.push_back({e.pos, map[i] << 2 | e.type()});
-                }
-                fresh.clear();
-                for (uint32_t i : both) add_events(fresh, side->items[map[i]].box, a, map[i]);
-                std::sort(fresh.begin(), fresh.end());
-                side->events[a].resize(kept.size() + fresh.size());
-                std::merge(kept.begin(), kept.end(), fresh.begin(), fresh.end(), side->events[a].begin());
+        auto axis_events = [&](int a) {
+            // One pass over the parent's events: each triangle wholly on one
+            // side keeps its events, renumbered, in order.
+            std::vector<Event> kept[2];
+            kept[0].reserve(data.events[a].size());
+            kept[1].reserve(data.events[a].size());
+            for (const Event& e : data.events[a]) {
+                const uint32_t i = e.item(), l = to_left[i], r = to_right[i];
+                if (r == kNone) kept[0].push_back({e.pos, l << 2 | e.type()});
+                else if (l == kNone) kept[1].push_back({e.pos, r << 2 | e.type()});
             }
+            for (int k = 0; k < 2; ++k) {
+                NodeData& side = k == 0 ? left : right;
+                const std::vector<uint32_t>& map = k == 0 ? to_left : to_right;
+                std::vector<Event> fresh;
+                fresh.reserve(2 * both.size());
+                for (uint32_t i : both) add_events(fresh, side.items[map[i]].box, a, map[i]);
+                std::sort(fresh.begin(), fresh.end());
+                side.events[a].resize(kept[k].size() + fresh.size());
+                std::merge(kept[k].begin(), kept[k].end(), fresh.begin(), fresh.end(), side.events[a].begin());
+            }
+        };
+        if (n > kParallelNode) {
+            tbb::parallel_for(0, 3, axis_events);
+        } else {
+            for (int a = 0; a < 3; ++a) axis_events(a);
         }
     }
 
@@ -327,7 +370,6 @@ private:
 
     const TriangleSoup& soup_;
     const KdBuilder::Config& config_;
-    KdTree& out_;
     int max_depth_ = 0;
 };
 
@@ -352,9 +394,13 @@ KdTree KdBuilder::build(const TriangleSoup& soup, const Config& config) {
         g.material = soup.material_of(i);
         g.pad2 = 0;
     }
-    Builder builder(soup, config, tree);
+    const Builder builder(soup, config);
     NodeData root = builder.root();
-    builder.node(root, tree.bounds, 0, 0);
+    Fragment all;
+    builder.node(root, tree.bounds, 0, 0, all);
+    tree.nodes = std::move(all.nodes);
+    tree.refs = std::move(all.refs);
+    tree.depth = all.depth;
     return tree;
 }
 
