@@ -17,7 +17,10 @@ float padded(float t) {
     return kBoxTest == kBoxRobust ? p : t;
 }
 
-float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax) {
+// `leave` gets the exit distance (undefined on a miss): the interval a cell
+// walk (the kd-tree's) starts from.
+float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax, out float leave_out) {
+    leave_out = 0.0;
     if (kBoxTest != kBoxRobust) {
         vec3 t0 = fma(lo, r.inv_dir, -r.org_inv);
         vec3 t1 = fma(hi, r.inv_dir, -r.org_inv);
@@ -25,6 +28,7 @@ float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax) {
         vec3 tf = max(t0, t1);
         float enter = max(max(tn.x, tn.y), max(tn.z, r.tmin));
         float leave = min(min(tf.x, tf.y), min(tf.z, tmax));
+        leave_out = leave;
         return enter <= leave ? enter : kMissT;
     }
     precise vec3 t0 = (lo - r.org) * r.inv_dir;
@@ -47,5 +51,11 @@ float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax) {
     leave = tf.x < leave ? tf.x : leave;
     leave = tf.y < leave ? tf.y : leave;
     leave = tf.z < leave ? tf.z : leave;
+    leave_out = leave;
     return enter <= leave ? enter : kMissT;
+}
+
+float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax) {
+    float leave;
+    return intersect_box(r, lo, hi, tmax, leave);
 }

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <random>
@@ -16,10 +17,14 @@
 
 #include "accel/brute_force.h"
 #include "accel/kdtree/kd_builder.h"
+#include "accel/kdtree/kdtree.h"
+#include "accel/structure.h"
 #include "scene/generators.h"
 #include "scene/scene.h"
 #include "test_support.h"
+#include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
+#include "trace/gpu_tracer.h"
 
 namespace canopy {
 namespace {
@@ -257,6 +262,73 @@ TEST(KdTreeSplits, SahTestsFewerTrianglesThanTheMedianSplit) {
                 double(ca.triangles) / double(rays.size()), double(cb.triangles) / double(rays.size()),
                 double(ca.nodes) / double(rays.size()), double(cb.nodes) / double(rays.size()));
     EXPECT_LT(ca.triangles, cb.triangles);
+}
+
+// The kd kernels (shaders/kd/traverse_kd.glsl) run the CPU walk's algorithm:
+// on lavapipe their hits are the CPU twin's bit for bit in the robust mode
+// (closest and any hit), on scenes with rays along split planes too, and a
+// real model's match Embree's.
+class KdGpu : public test::VulkanTest<> {};
+
+TEST_F(KdGpu, KernelsMatchTheCpuWalkBitForBit) {
+    struct Case {
+        const char* name;
+        TriangleSoup soup;
+        std::vector<Ray> rays;
+    };
+    std::vector<Case> cases;
+    {
+        Case c{"random soup", {}, {}};
+        add_random_soup(c.soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 3000, 0.1f, 51, 0);
+        c.rays = test::mixed_rays(c.soup, 30000, 52);
+        cases.push_back(std::move(c));
+    }
+    {
+        Case c{"lattice", test::lattice_faces(800, 53), {}};
+        c.rays = test::mixed_rays(c.soup, 20000, 54);
+        std::mt19937_64 rng(55);
+        std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
+        for (int i = 0; i < 10000; ++i) {
+            glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
+            const int a = axis(rng);
+            o[a] = i % 2 ? -1.0f : 17.0f;
+            d[a] = i % 2 ? 1.0f : -1.0f;
+            c.rays.push_back(make_ray(o, d));
+        }
+        cases.push_back(std::move(c));
+    }
+    for (const Case& c : cases) {
+        GpuTracer gpu(*ctx_, c.soup, kdtree_structure(), Params{}, Accuracy{});
+        CpuTracer cpu(gpu.structure());
+        for (Query q : {Query::Closest, Query::Any}) {
+            const std::vector<Hit> g = gpu.trace(c.rays, q), h = cpu.trace(c.rays, q);
+            size_t differ = 0, hits = 0;
+            for (size_t i = 0; i < c.rays.size(); ++i) {
+                hits += is_hit(h[i]);
+                differ += q == Query::Closest ? std::memcmp(&g[i], &h[i], sizeof(Hit)) != 0
+                                              : is_hit(g[i]) != is_hit(h[i]) || g[i].triangle != h[i].triangle;
+            }
+            std::printf("[ kd gpu, %s, %s ] %zu rays, %zu hits, %zu differ from the CPU walk\n", c.name,
+                        q == Query::Any ? "any hit" : "closest hit", c.rays.size(), hits, differ);
+            EXPECT_EQ(differ, 0u) << c.name;
+            EXPECT_GT(hits, c.rays.size() / 4) << c.name;
+        }
+    }
+}
+
+TEST_F(KdGpu, SharedModelMatchesEmbree) {
+    const std::filesystem::path file = test::shared_scenes() / "stanford_bunny.glb";
+    if (!std::filesystem::exists(file)) GTEST_SKIP() << "shared scene " << file << " is absent";
+    const Scene scene = load_gltf(file);
+    const std::vector<Ray> rays = test::mixed_rays(scene.soup, 40000, 56);
+    GpuTracer gpu(*ctx_, scene.soup, kdtree_structure(), Params{}, Accuracy{});
+    EmbreeTracer embree(scene.soup);
+    const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays);
+    const test::Agreement a = test::compare_hits(rays, e, g, 1e-5, &scene.soup, true);
+    std::printf("[ kd gpu, bunny ] vs Embree: %s\n", a.summary().c_str());
+    EXPECT_GE(a.hit_miss_agreement(), 0.9999) << a.summary();
+    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
+    EXPECT_EQ(a.t_differ, 0u) << a.summary();
 }
 
 TEST(KdTreeConfig, RejectsValuesOutOfRange) {
