@@ -448,8 +448,10 @@ Hit trace_cpu(const KdTree& tree, const Ray& ray, Query query, TraversalCounts* 
             }
             const float tp = (p - o) * r.inv_dir[axis];
             const float pad = r.robust_box ? std::fabs(tp) * gl::kBoxPadding : 0.0f;
-            if (tp - pad > padded(r, cur.tmax) || tp + pad < 0.0f) {
-                cur.node = first;  // the plane lies beyond the interval, or behind the origin
+            // tp's sign is exact (p - o is, where they are close): at or behind
+            // the origin, the ray never leaves the first side.
+            if (tp <= 0.0f || tp - pad > padded(r, cur.tmax)) {
+                cur.node = first;  // the plane lies behind the origin, or beyond the interval
             } else if (tp + pad < cur.tmin) {
                 cur.node = second;  // crossed before the interval starts
             } else {
