@@ -25,6 +25,8 @@
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
+#include "verify/tracers.h"
+#include "verify/verify.h"
 
 namespace canopy {
 namespace {
@@ -329,6 +331,22 @@ TEST_F(KdGpu, SharedModelMatchesEmbree) {
     EXPECT_GE(a.hit_miss_agreement(), 0.9999) << a.summary();
     EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
     EXPECT_EQ(a.t_differ, 0u) << a.summary();
+}
+
+// Every hard case of `canopy verify` in the robust mode, on the kernels and
+// the CPU walk (until the kd-tree is registered, when the shared verify suite
+// takes it over).
+TEST_F(KdGpu, RobustModePassesEveryVerifyCase) {
+    verify::Options vo;
+    vo.rays = 10000;
+    auto gpu = verify::gpu_tracers(*ctx_, kdtree_structure(), Accuracy::robust());
+    auto cpu = verify::cpu_tracers(kdtree_structure(), Accuracy::robust());
+    size_t rows = 0;
+    for (const verify::SuiteRow& row : verify::run_suite({gpu.get(), cpu.get()}, {}, {}, vo)) {
+        ++rows;
+        EXPECT_TRUE(row.report.passed) << row.tracer << " " << row.hard_case->id << ": " << row.report.measured;
+    }
+    EXPECT_EQ(rows, 2 * verify::hard_cases().size());
 }
 
 TEST(KdTreeConfig, RejectsValuesOutOfRange) {
