@@ -231,41 +231,58 @@ private:
     // Wald and Havran's sweep over each axis's sorted events, with the
     // triangles lying in a candidate plane tried on either side.
     SplitChoice sah_split(const NodeData& data, const Aabb& cell) const {
+        SplitChoice best[3];
+        if (!(cell.area() > 0.0f)) return best[0];
+        auto sweep = [&](int axis) { best[axis] = sah_axis(data, cell, axis); };
+        if (data.items.size() > kParallelNode) {
+            tbb::parallel_for(0, 3, sweep);
+        } else {
+            for (int a = 0; a < 3; ++a) sweep(a);
+        }
+        SplitChoice b = best[0];
+        for (int a = 1; a < 3; ++a)
+            if (best[a].cost < b.cost) b = best[a];
+        return b;
+    }
+
+    // One axis's sweep. A side's area, as a fraction of the cell's, is
+    // (2 e1 e2 + 2 (e1 + e2) w) / A for its width w along the axis and the
+    // cell's other extents e1, e2.
+    SplitChoice sah_axis(const NodeData& data, const Aabb& cell, int axis) const {
         SplitChoice best;
-        const float area = cell.area();
-        if (!(area > 0.0f)) return best;
+        const float lo = cell.lo[axis], hi = cell.hi[axis];
+        if (!(hi > lo)) return best;  // a flat cell cannot be cut along its flat axis
+        const glm::vec3 e = cell.extent();
+        const float e1 = e[(axis + 1) % 3], e2 = e[(axis + 2) % 3];
+        const float inv_area = 1.0f / cell.area();
+        const float cap = 2.0f * e1 * e2 * inv_area, side = 2.0f * (e1 + e2) * inv_area;
         const size_t n = data.items.size();
-        for (int axis = 0; axis < 3; ++axis) {
-            const float lo = cell.lo[axis], hi = cell.hi[axis];
-            if (!(hi > lo)) continue;  // a flat cell cannot be cut along its flat axis
-            const std::vector<Event>& events = data.events[axis];
-            size_t n_left = 0, n_right = n;
-            for (size_t i = 0; i < events.size();) {
-                const float p = events[i].pos;
-                size_t ends = 0, planar = 0, starts = 0;
-                for (; i < events.size() && events[i].pos == p && events[i].type() == kEnd; ++i) ++ends;
-                for (; i < events.size() && events[i].pos == p && events[i].type() == kPlanar; ++i) ++planar;
-                for (; i < events.size() && events[i].pos == p && events[i].type() == kStart; ++i) ++starts;
-                n_right -= planar + ends;
-                // Inside the cell; on its faces only to cut off the triangles lying there.
-                if ((p > lo && p < hi) || (planar > 0 && (p == lo || p == hi))) {
-                    const float below_area = below(cell, axis, p).area() / area;
-                    const float above_area = above(cell, axis, p).area() / area;
-                    for (bool planar_left : {true, false}) {
-                        // On a face, the triangles lying there go into the flat cell, or
-                        // nothing would be cut off (the other side is the whole cell).
-                        if ((p == lo && !planar_left) || (p == hi && planar_left)) continue;
-                        const size_t nl = n_left + (planar_left ? planar : 0);
-                        const size_t nr = n_right + (planar_left ? 0 : planar);
-                        const float bonus = nl == 0 || nr == 0 ? 1.0f - config_.empty_bonus : 1.0f;
-                        const float cost = config_.traversal_cost +
-                                           config_.intersect_cost * bonus *
-                                               (below_area * float(nl) + above_area * float(nr));
-                        if (cost < best.cost) best = SplitChoice{axis, p, planar_left, cost};
-                    }
+        const std::vector<Event>& events = data.events[axis];
+        size_t n_left = 0, n_right = n;
+        for (size_t i = 0; i < events.size();) {
+            const float p = events[i].pos;
+            size_t ends = 0, planar = 0, starts = 0;
+            for (; i < events.size() && events[i].pos == p && events[i].type() == kEnd; ++i) ++ends;
+            for (; i < events.size() && events[i].pos == p && events[i].type() == kPlanar; ++i) ++planar;
+            for (; i < events.size() && events[i].pos == p && events[i].type() == kStart; ++i) ++starts;
+            n_right -= planar + ends;
+            // Inside the cell; on its faces only to cut off the triangles lying there.
+            if ((p > lo && p < hi) || (planar > 0 && (p == lo || p == hi))) {
+                const float below_area = cap + side * (p - lo);
+                const float above_area = cap + side * (hi - p);
+                for (bool planar_left : {true, false}) {
+                    // On a face, the triangles lying there go into the flat cell, or
+                    // nothing would be cut off (the other side is the whole cell).
+                    if ((p == lo && !planar_left) || (p == hi && planar_left)) continue;
+                    const size_t nl = n_left + (planar_left ? planar : 0);
+                    const size_t nr = n_right + (planar_left ? 0 : planar);
+                    const float bonus = nl == 0 || nr == 0 ? 1.0f - config_.empty_bonus : 1.0f;
+                    const float cost = config_.traversal_cost +
+                                       config_.intersect_cost * bonus * (below_area * float(nl) + above_area * float(nr));
+                    if (cost < best.cost) best = SplitChoice{axis, p, planar_left, cost};
                 }
-                n_left += starts + planar;
             }
+            n_left += starts + planar;
         }
         return best;
     }
