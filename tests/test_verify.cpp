@@ -68,13 +68,17 @@ TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheGpu) {
 // each of them (the same cases, rays and structure), so every failure is one
 // the robust knobs fix and the suite is not a test that cannot fail.
 TEST_P(VerifySuite, EachCaseTheFastModeFailsTheRobustModeFixes) {
+    // A quarter of the rays: the fast mode's NaN rays open every box on
+    // lavapipe, and at 20,000 rays the invalid-rays case alone took 40 s.
+    verify::Options quarter = test_options();
+    quarter.rays /= 4;
     auto fast = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::fast());
-    const std::vector<SuiteRow> fast_rows = verify::run_suite({fast.get()}, {}, {}, test_options());
+    const std::vector<SuiteRow> fast_rows = verify::run_suite({fast.get()}, {}, {}, quarter);
     const std::set<std::string> failed = failed_cases(fast_rows);
     EXPECT_FALSE(failed.empty()) << "the fast mode passed every case: the suite cannot tell the modes apart";
     auto robust = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::robust());
     const std::vector<SuiteRow> fixed =
-        verify::run_suite({robust.get()}, {}, std::vector<std::string>(failed.begin(), failed.end()), test_options());
+        verify::run_suite({robust.get()}, {}, std::vector<std::string>(failed.begin(), failed.end()), quarter);
     EXPECT_TRUE(failed_cases(fixed).empty()) << failures_of(fixed);
     std::string list;
     for (const std::string& id : failed) list += " " + id;
