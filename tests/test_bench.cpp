@@ -112,12 +112,14 @@ TEST_F(BenchTest, ValidationCatchesAWrongKernel) {
 TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
     const Scene scene = builtin_cornell_box();
     BenchOptions o = small();
-    o.accels = test::one_per_family();  // two kernel families, so two structures
+    o.accels = test::one_per_family();  // one structure per kernel family
+    const size_t n = o.accels.size();
+    ASSERT_GE(n, 2u);
     std::vector<std::string> log;
     const SceneBench sb = bench_scene(*ctx_, scene, o, [&](const std::string& l) { log.push_back(l); });
     ASSERT_EQ(sb.embree.size(), 4u);
-    ASSERT_EQ(sb.rows.size(), 8u);
-    EXPECT_EQ(log.size(), 4u + 8u + 6u);  // Embree per kind, each row, each sorted row
+    ASSERT_EQ(sb.rows.size(), 4 * n);
+    EXPECT_EQ(log.size(), 4 + 4 * n + 3 * n);  // Embree per kind, each row, each sorted row
     for (const BenchRow& r : sb.rows) {
         const EmbreeRow* e = nullptr;
         for (const EmbreeRow& x : sb.embree)
@@ -142,13 +144,13 @@ TEST_F(BenchTest, ReportAgreesWithItsMeasurements) {
     const std::string md = bench_markdown("test device", {sb});
     size_t results = 0;
     for (size_t at = json.find("\"accel\": "); at != std::string::npos; at = json.find("\"accel\": ", at + 1)) ++results;
-    EXPECT_EQ(results, 8u);
+    EXPECT_EQ(results, 4 * n);
     for (const char* key : {"\"device\": \"test device\"", "\"results\": [", "\"embree\": [", "\"mrays_s\": ",
                             "\"mrays_s_min\": ", "\"mrays_s_max\": ", "\"embree_mrays_s\": ", "\"ratio_vs_embree\": ", "\"nodes_per_ray\": ",
                             "\"tris_per_ray\": ", "\"rays\": \"primary\"", "\"rays\": \"shadow\"",
                             "\"rays\": \"reflection\"", "\"rays\": \"random\"", "\"mrays_s_packet8\": "})
         EXPECT_NE(json.find(key), std::string::npos) << key;
-    EXPECT_EQ(std::count(md.begin(), md.end(), '\n'), 4 + 12) << md;
+    EXPECT_EQ(size_t(std::count(md.begin(), md.end(), '\n')), 4 + 4 + 4 * n) << md;  // header, Embree's rows, ours
 }
 
 // morton_order: a permutation, octants in order and, within an octant, origins

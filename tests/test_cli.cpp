@@ -712,7 +712,8 @@ TEST_F(Cli, StatsWithAccelShowsThatStructureOnly) {
         std::vector<std::string> args{"stats", "builtin", "--accel", type->name, "--repeat", "1"};
         for (const canopy::Knob& k : type->knobs) {  // its own knobs, at values other than their defaults
             args.push_back(k.name);
-            args.push_back(k.integer ? std::to_string(int(k.value) + 1) : std::to_string(k.value * 0.75));
+            if (!k.choices.empty()) args.push_back(k.choices[size_t(k.value + 1) % k.choices.size()]);
+            else args.push_back(k.integer ? std::to_string(int(k.value) + 1) : std::to_string(k.value * 0.75));
         }
         const Result r = run(args);
         ASSERT_EQ(r.code, 0) << r;
@@ -749,6 +750,32 @@ TEST_F(Cli, TraversalCostMakesFewerLeaves) {
     EXPECT_GT(declared, 0u);
     const Result bad = run({"stats", "builtin", "--traversal-cost", "0"});
     EXPECT_EQ(bad.code, 2) << bad;
+}
+
+// A choice knob is spelled by name: --kd-split median builds the lecture's
+// median-split tree (another shape than the SAH's), an unknown name is a
+// usage error listing the choices, and `canopy structures --json` lists them.
+TEST_F(Cli, ChoiceKnobTakesItsNames) {
+    const auto nodes = [&](const char* split) {
+        const std::string json = path(std::string("kd-") + split + ".json");
+        const Result r = run({"stats", "builtin", "--accel", "kdtree", "--repeat", "1", "--kd-split", split, "--json", json});
+        EXPECT_EQ(r.code, 0) << r;
+        const std::string text = slurp(json);
+        const size_t field = text.find("\"nodes\": ");
+        EXPECT_NE(field, std::string::npos) << text;
+        return field == std::string::npos ? 0L : std::stol(text.substr(field + 9));
+    };
+    const long sah = nodes("sah"), median = nodes("median");
+    EXPECT_GT(sah, 0);
+    EXPECT_GT(median, 0);
+    EXPECT_NE(sah, median);
+    const Result bad = run({"stats", "builtin", "--accel", "kdtree", "--kd-split", "middle"});
+    EXPECT_EQ(bad.code, 2) << bad;
+    EXPECT_NE(bad.err.find("middle"), std::string::npos) << bad;
+    const std::string json = path("structures.json");
+    const Result listed = run({"structures", "--json", json});
+    EXPECT_EQ(listed.code, 0) << listed;
+    EXPECT_NE(slurp(json).find("\"choices\": [\"sah\", \"median\"]"), std::string::npos) << slurp(json);
 }
 
 TEST_F(Cli, StatsMissingSceneIsInputError) {

@@ -22,10 +22,16 @@ namespace {
 
 class CpuTraversal : public ::testing::TestWithParam<const StructureType*> {
 protected:
+    // Brute force runs once per ray (its closest hits serve both checks).
     test::Agreement check(const TriangleSoup& soup, const std::vector<Ray>& rays) {
         const Structure s = build_structure(soup, *GetParam());
-        check_any_hit(s, soup, rays);
-        return test::expect_matches_brute_force(soup, rays, [&](const Ray& r) { return trace_cpu(s, r); });
+        std::vector<Hit> brute(rays.size()), got(rays.size());
+        tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
+            brute[i] = trace_closest_brute_force(soup, rays[i]);
+            got[i] = trace_cpu(s, rays[i]);
+        });
+        check_any_hit(s, soup, rays, brute);
+        return test::expect_exact(rays, brute, got);
     }
 
     // The any-hit walk (the grid's runs backwards from the segment's end, the
@@ -34,10 +40,11 @@ protected:
     // force does; a segment ending at the closest hit (tmax = t, exclusive)
     // holds no hit, one ending just past it (1e-5 relative) holds one; a
     // reported hit is real.
-    void check_any_hit(const Structure& s, const TriangleSoup& soup, const std::vector<Ray>& rays) {
+    void check_any_hit(const Structure& s, const TriangleSoup& soup, const std::vector<Ray>& rays,
+                       const std::vector<Hit>& brute) {
         std::atomic<size_t> wrong{0}, short_hit{0}, long_miss{0}, not_real{0}, segments{0};
         tbb::parallel_for(size_t(0), rays.size(), [&](size_t i) {
-            const Hit b = trace_closest_brute_force(soup, rays[i]);
+            const Hit& b = brute[i];
             const Hit a = trace_cpu(s, rays[i], Query::Any);
             wrong += is_hit(a) != is_hit(b);
             if (is_hit(a)) {
@@ -50,7 +57,8 @@ protected:
             ++segments;
             Ray cut = rays[i];
             cut.tmax = b.t;
-            short_hit += is_hit(trace_cpu(s, cut, Query::Any)) && is_hit(trace_closest_brute_force(soup, cut)) == false;
+            // Brute force finds nothing there: b is the closest hit, and tmax excludes it.
+            short_hit += is_hit(trace_cpu(s, cut, Query::Any));
             // Just past it: 1e-5 relative, more than the few ulps by which the
             // box, cell and triangle arithmetic may place the same surface.
             cut.tmax = b.t + 1e-5f * std::fabs(b.t) + 1e-30f;

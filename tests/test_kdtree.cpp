@@ -25,8 +25,6 @@
 #include "trace/cpu_tracer.h"
 #include "trace/embree_tracer.h"
 #include "trace/gpu_tracer.h"
-#include "verify/tracers.h"
-#include "verify/verify.h"
 
 namespace canopy {
 namespace {
@@ -268,8 +266,8 @@ TEST(KdTreeSplits, SahTestsFewerTrianglesThanTheMedianSplit) {
 
 // The kd kernels (shaders/kd/traverse_kd.glsl) run the CPU walk's algorithm:
 // on lavapipe their hits are the CPU twin's bit for bit in the robust mode
-// (closest and any hit), on scenes with rays along split planes too, and a
-// real model's match Embree's.
+// (closest and any hit), on rays along split planes too. (The shared suites
+// hold them to Embree on real models and to every verify case.)
 class KdGpu : public test::VulkanTest<> {};
 
 TEST_F(KdGpu, KernelsMatchTheCpuWalkBitForBit) {
@@ -316,37 +314,6 @@ TEST_F(KdGpu, KernelsMatchTheCpuWalkBitForBit) {
             EXPECT_GT(hits, c.rays.size() / 4) << c.name;
         }
     }
-}
-
-TEST_F(KdGpu, SharedModelMatchesEmbree) {
-    const std::filesystem::path file = test::shared_scenes() / "stanford_bunny.glb";
-    if (!std::filesystem::exists(file)) GTEST_SKIP() << "shared scene " << file << " is absent";
-    const Scene scene = load_gltf(file);
-    const std::vector<Ray> rays = test::mixed_rays(scene.soup, 40000, 56);
-    GpuTracer gpu(*ctx_, scene.soup, kdtree_structure(), Params{}, Accuracy{});
-    EmbreeTracer embree(scene.soup);
-    const std::vector<Hit> g = gpu.trace(rays), e = embree.trace(rays);
-    const test::Agreement a = test::compare_hits(rays, e, g, 1e-5, &scene.soup, true);
-    std::printf("[ kd gpu, bunny ] vs Embree: %s\n", a.summary().c_str());
-    EXPECT_GE(a.hit_miss_agreement(), 0.9999) << a.summary();
-    EXPECT_EQ(a.id_differ_not_tie, 0u) << a.summary();
-    EXPECT_EQ(a.t_differ, 0u) << a.summary();
-}
-
-// Every hard case of `canopy verify` in the robust mode, on the kernels and
-// the CPU walk (until the kd-tree is registered, when the shared verify suite
-// takes it over).
-TEST_F(KdGpu, RobustModePassesEveryVerifyCase) {
-    verify::Options vo;
-    vo.rays = 10000;
-    auto gpu = verify::gpu_tracers(*ctx_, kdtree_structure(), Accuracy::robust());
-    auto cpu = verify::cpu_tracers(kdtree_structure(), Accuracy::robust());
-    size_t rows = 0;
-    for (const verify::SuiteRow& row : verify::run_suite({gpu.get(), cpu.get()}, {}, {}, vo)) {
-        ++rows;
-        EXPECT_TRUE(row.report.passed) << row.tracer << " " << row.hard_case->id << ": " << row.report.measured;
-    }
-    EXPECT_EQ(rows, 2 * verify::hard_cases().size());
 }
 
 TEST(KdTreeConfig, RejectsValuesOutOfRange) {

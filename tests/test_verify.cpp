@@ -68,12 +68,16 @@ TEST_P(VerifySuite, RobustModePassesEveryCaseOnTheGpu) {
 // each of them (the same cases, rays and structure), so every failure is one
 // the robust knobs fix and the suite is not a test that cannot fail.
 TEST_P(VerifySuite, EachCaseTheFastModeFailsTheRobustModeFixes) {
-    // A quarter of the rays: the fast mode's NaN rays open every box on
-    // lavapipe, and at 20,000 rays the invalid-rays case alone took 40 s.
+    // A quarter of the rays, and every case but invalid-rays: the fast mode's
+    // NaN rays open every box on lavapipe (at 20,000 rays that case alone took
+    // 40 s). The robust mode passes it in RobustModePassesEveryCaseOnTheGpu.
     verify::Options quarter = test_options();
     quarter.rays /= 4;
+    std::vector<std::string> ids;
+    for (const verify::HardCase& c : verify::hard_cases())
+        if (c.id != "invalid-rays") ids.push_back(c.id);
     auto fast = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::fast());
-    const std::vector<SuiteRow> fast_rows = verify::run_suite({fast.get()}, {}, {}, quarter);
+    const std::vector<SuiteRow> fast_rows = verify::run_suite({fast.get()}, {}, ids, quarter);
     const std::set<std::string> failed = failed_cases(fast_rows);
     EXPECT_FALSE(failed.empty()) << "the fast mode passed every case: the suite cannot tell the modes apart";
     auto robust = verify::gpu_tracers(*ctx_, *GetParam(), Accuracy::robust());

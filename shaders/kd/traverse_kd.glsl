@@ -7,8 +7,8 @@
 //
 // The ray is clipped to the tree's box; a stack holds (node, tmin, tmax) of
 // the far sides still to visit. At a split, the plane's distance tp decides:
-// beyond the interval, or at or behind the origin (its sign is exact), the
-// near side only; before it,
+// beyond the interval or behind the origin (its sign is exact), the near
+// side only (at the origin, the far side too, for t = 0 alone); before it,
 // the far side only; else both, each interval padded by the robust box
 // test's relative padding, so a cell the ray crosses within rounding is
 // visited. A ray lying in a split plane (not moving along its axis, its
@@ -67,7 +67,13 @@ bool traverse(RayPrep r, inout TraceHit hit, inout uvec2 counted) {
             precise float tp = (p - o) * r.inv_dir[axis];
             precise float pad = kBoxTest == kBoxRobust ? abs(tp) * kBoxPadding : 0.0;
             precise float tp_lo = tp - pad, tp_hi = tp + pad;
-            if (tp <= 0.0 || tp_lo > padded(tmax)) {
+            if (tp == 0.0) {
+                if (tmin <= 0.0) {
+                    stack_node[sp] = second; stack_tmin[sp] = tmin; stack_tmax[sp] = tmin;
+                    ++sp;
+                }
+                node = first;
+            } else if (tp < 0.0 || tp_lo > padded(tmax)) {
                 node = first;
             } else if (tp_hi < tmin) {
                 node = second;

@@ -28,7 +28,8 @@ std::vector<Knob> knobs_of(const std::vector<const StructureType*>& list) {
             const auto same = std::find_if(knobs.begin(), knobs.end(), [&](const Knob& s) { return s.name == k.name; });
             if (same == knobs.end())
                 knobs.push_back(k);
-            else if (same->value != k.value || same->min != k.min || same->max != k.max || same->integer != k.integer)
+            else if (same->value != k.value || same->min != k.min || same->max != k.max || same->integer != k.integer ||
+                     same->choices != k.choices)
                 throw std::logic_error("knob " + k.name + " is declared differently by two structures");
         }
     return knobs;
@@ -40,6 +41,27 @@ std::string knob_value_text(double v) {
     char text[32];
     std::snprintf(text, sizeof text, "%.9g", v);
     return text;
+}
+
+std::string knob_value_text(const Knob& knob, double v) {
+    if (!knob.choices.empty() && v >= 0.0 && v < double(knob.choices.size()) && v == std::floor(v))
+        return knob.choices[size_t(v)];
+    return knob_value_text(v);
+}
+
+Knob choice_knob(std::string name, std::string help, std::vector<std::string> names) {
+    Knob k;
+    k.name = std::move(name);
+    help += " (";
+    for (size_t i = 0; i < names.size(); ++i)
+        help += (i == 0 ? "" : i + 1 == names.size() ? " or " : ", ") + names[i];
+    k.help = help + ")";
+    k.value = 0.0;
+    k.min = 0.0;
+    k.max = double(names.size()) - 1.0;
+    k.integer = true;
+    k.choices = std::move(names);
+    return k;
 }
 
 const std::vector<const StructureType*>& structures() {

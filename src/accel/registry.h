@@ -29,7 +29,13 @@ struct Knob {
     double value = 0.0;      // the default
     double min = 0.0, max = 0.0;  // accepted values, inclusive
     bool integer = false;
+    // A choice among names ("--kd-split sah|median"): the value is the
+    // chosen name's index (integer, from 0 to the last index).
+    std::vector<std::string> choices;
 };
+
+// A choice knob over `names`, default the first: help, then " (a, b or c)".
+Knob choice_knob(std::string name, std::string help, std::vector<std::string> names);
 
 // Every registered knob's value, the defaults unless set: what a structure's
 // build reads its configuration from, by name.
@@ -117,5 +123,7 @@ std::string structure_list(const std::string& last_word = "or");
 const std::vector<Knob>& registered_knobs();
 // A knob's value as the messages and `canopy structures` write it.
 std::string knob_value_text(double v);
+// A value of `knob` as the command line spells it: the name for a choice.
+std::string knob_value_text(const Knob& knob, double v);
 
 }  // namespace canopy

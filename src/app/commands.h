@@ -30,6 +30,7 @@ struct GpuOptions {
 struct StructureOptions {
     std::string accel = default_structure().name;
     std::map<std::string, double> knobs;  // by option name, as given (the defaults otherwise)
+    std::map<std::string, std::string> choices;  // choice knobs' names, as given (the defaults otherwise)
     // Without `with_accel` only the knobs (the command has its own --accel list).
     void add_to(CLI::App& cmd, bool with_accel = true);
     Backend backend() const { return parse_backend(accel); }

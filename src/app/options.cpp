@@ -1,6 +1,7 @@
 // The options several subcommands share (app/commands.h): the device, the
 // structure and its knobs (from the registry), the accuracy knobs, and the
 // scene loading and exit status every command reports the same way.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -44,6 +45,11 @@ void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
             ->capture_default_str();
     }
     for (const Knob& k : registered_knobs()) {
+        if (!k.choices.empty()) {
+            std::string& name = choices[k.name] = k.choices[size_t(k.value)];
+            cmd.add_option(k.name, name, k.help)->check(CLI::IsMember(k.choices))->capture_default_str();
+            continue;
+        }
         double& value = knobs[k.name] = k.value;
         CLI::Option* o = cmd.add_option(k.name, value, k.help)->capture_default_str();
         if (!k.integer) {
@@ -63,6 +69,12 @@ void StructureOptions::add_to(CLI::App& cmd, bool with_accel) {
 Params StructureOptions::build() const {
     Params p;
     for (const auto& [name, value] : knobs) p.set(name, value);
+    for (const Knob& k : registered_knobs()) {
+        const auto it = choices.find(k.name);
+        if (it == choices.end()) continue;
+        const auto at = std::find(k.choices.begin(), k.choices.end(), it->second);
+        if (at != k.choices.end()) p.set(k.name, double(at - k.choices.begin()));
+    }
     return p;
 }
 

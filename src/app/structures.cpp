@@ -23,7 +23,14 @@ std::string registry_json() {
             const Knob& k = t->knobs[i];
             j << (i ? ", " : "") << "{\"name\": " << json_string(k.name) << ", \"default\": " << knob_value_text(k.value)
               << ", \"min\": " << knob_value_text(k.min) << ", \"max\": " << knob_value_text(k.max)
-              << ", \"integer\": " << (k.integer ? "true" : "false") << ", \"help\": " << json_string(k.help) << "}";
+              << ", \"integer\": " << (k.integer ? "true" : "false") << ", \"help\": " << json_string(k.help);
+            if (!k.choices.empty()) {
+                // A choice knob: its names, the default and bounds above being indices into them.
+                j << ", \"choices\": [";
+                for (size_t c = 0; c < k.choices.size(); ++c) j << (c ? ", " : "") << json_string(k.choices[c]);
+                j << "]";
+            }
+            j << "}";
         }
         j << "], \"work_unit\": " << json_string(t->work_unit) << ", \"family\": " << json_string(t->family)
           << ", \"colour\": " << json_string(t->colour)
@@ -40,9 +47,14 @@ std::string registry_json() {
 void print_registry() {
     for (const StructureType* t : structures()) {
         std::printf("%s: %s\n", t->name.c_str(), t->summary.c_str());
-        for (const Knob& k : t->knobs)
+        for (const Knob& k : t->knobs) {
+            if (!k.choices.empty()) {
+                std::printf("  %s (default %s): %s\n", k.name.c_str(), knob_value_text(k, k.value).c_str(), k.help.c_str());
+                continue;
+            }
             std::printf("  %s (default %s, %s..%s): %s\n", k.name.c_str(), knob_value_text(k.value).c_str(),
                         knob_value_text(k.min).c_str(), knob_value_text(k.max).c_str(), k.help.c_str());
+        }
         std::printf("  work unit: %s\n  kernels:", t->work_unit.c_str());
         for (const std::string& k : shaders::family_kernels(t->family)) std::printf(" %s", k.c_str());
         std::printf("\n");

@@ -465,9 +465,13 @@ Hit trace_cpu(const KdTree& tree, const Ray& ray, Query query, TraversalCounts* 
             }
             const float tp = (p - o) * r.inv_dir[axis];
             const float pad = r.robust_box ? std::fabs(tp) * gl::kBoxPadding : 0.0f;
-            // tp's sign is exact (p - o is, where they are close): at or behind
-            // the origin, the ray never leaves the first side.
-            if (tp <= 0.0f || tp - pad > padded(r, cur.tmax)) {
+            // tp's sign is exact (p - o is, where they are close). At 0 the origin
+            // lies on the plane: the ray runs in the first side, and meets the
+            // second only at t = 0 (a triangle lying in the plane, there).
+            if (tp == 0.0f) {
+                if (cur.tmin <= 0.0f) stack[sp++] = Todo{second, cur.tmin, cur.tmin};
+                cur.node = first;
+            } else if (tp < 0.0f || tp - pad > padded(r, cur.tmax)) {
                 cur.node = first;  // the plane lies behind the origin, or beyond the interval
             } else if (tp + pad < cur.tmin) {
                 cur.node = second;  // crossed before the interval starts

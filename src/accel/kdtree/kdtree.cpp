@@ -44,6 +44,16 @@ void for_each_leaf(const KdTree& tree, Visit visit) {
 
 }  // namespace
 
+KdBuilder::Config kd_config(const Params& p) {
+    KdBuilder::Config c;
+    c.split = p.integer("--kd-split") == 1 ? KdBuilder::Split::Median : KdBuilder::Split::Sah;
+    c.max_depth = p.integer("--kd-max-depth");
+    c.leaf_size = p.integer("--kd-leaf-size");
+    c.intersect_cost = float(p.number("--kd-intersect-cost"));
+    c.empty_bonus = float(p.number("--kd-empty-bonus"));
+    return c;
+}
+
 Structure kd_structure(KdTree tree) {
     Structure s;
     FlatKd flat;
@@ -130,7 +140,22 @@ const StructureType& kdtree_structure() {
         t.family = "kd";
         t.work_unit = "nodes";
         t.traits.still_ray_code = true;
-        t.build = [](const TriangleSoup& soup, const Params&) { return kd_structure(KdBuilder::build(soup)); };
+        t.knobs = {
+            choice_knob("--kd-split",
+                        "kd-tree split: the surface area heuristic over perfect splits, or the lecture's median "
+                        "split (the median triangle along the cell's longest axis)",
+                        {"sah", "median"}),
+            Knob{"--kd-max-depth", "kd-tree: the deepest leaf (0: pbrt-v3's 8 + 1.3 log2 N)", 0, 0, 63, true},
+            Knob{"--kd-leaf-size", "kd-tree: a node of at most N triangles is a leaf", 1, 1, 64, true},
+            Knob{"--kd-intersect-cost",
+                 "kd-tree SAH: the cost of a triangle test, a traversal step costing 1 (pbrt-v3's 80)", 80, 1, 1000,
+                 false},
+            Knob{"--kd-empty-bonus", "kd-tree SAH: the discount on a split with an empty side (pbrt-v3's 0.5)", 0.5,
+                 0, 0.95, false},
+        };
+        t.build = [](const TriangleSoup& soup, const Params& p) {
+            return kd_structure(KdBuilder::build(soup, kd_config(p)));
+        };
         t.gpu_bytes = [](const TriangleSoup& soup, const Params&) {
             // One leaf holding every reference at least: two node words and one per triangle.
             return uint64_t(2 + soup.size()) * sizeof(uint32_t);

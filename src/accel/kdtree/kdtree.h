@@ -15,6 +15,8 @@ struct Structure;
 
 const StructureType& kdtree_structure();
 
+// The builder's configuration from the kd-tree's knobs.
+KdBuilder::Config kd_config(const Params& p);
 // The tree flattened for the kd kernel family (shaders/kd/kd_layout.h).
 Structure kd_structure(KdTree tree);
 // The tree a kd structure holds.
