@@ -8,6 +8,7 @@
 #include <glm/glm.hpp>
 
 #include "layout.h"
+#include "scene/triangle_soup.h"
 
 namespace canopy {
 
@@ -36,6 +37,13 @@ inline bool is_hit(const Hit& h) { return h.triangle != gl::kNoHit; }
 // The GPU layout's float triples and glm's vectors, both ways.
 inline gl::vec3 to_gl(const glm::vec3& v) { return {v.x, v.y, v.z}; }
 inline glm::vec3 to_glm(const gl::vec3& v) { return {v.x, v.y, v.z}; }
+
+// Triangle `id` of the soup as the kernels read it (GpuTriangle): its
+// vertices, its id and its material.
+inline gl::GpuTriangle gpu_triangle(const TriangleSoup& soup, uint32_t id) {
+    const Triangle& t = soup.triangles[id];
+    return gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup.material_of(id), to_gl(t.v[2]), 0};
+}
 
 inline glm::vec3 origin(const Ray& r) { return {r.origin.x, r.origin.y, r.origin.z}; }
 inline glm::vec3 direction(const Ray& r) { return {r.dir.x, r.dir.y, r.dir.z}; }

@@ -29,9 +29,7 @@ FlatBvh flatten_child_bounds(const Bvh& bvh, const TriangleSoup& soup) {
                 __builtin_prefetch(t);
                 __builtin_prefetch(t + sizeof(Triangle) - 1);
             }
-            const uint32_t id = bvh.prim_indices[i];
-            const Triangle& t = soup.triangles[id];
-            out.triangles[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup.material_of(id), to_gl(t.v[2]), 0};
+            out.triangles[i] = gpu_triangle(soup, bvh.prim_indices[i]);
         }
     });
     const gl::GpuBvhNode nothing{{0, 0, 0}, gl::kInvalidChild, {0, 0, 0}, 0,

@@ -445,16 +445,7 @@ FlatGrid flat_header_and_triangles(const Grid& grid, const TriangleSoup& soup) {
     h.res_z = uint32_t(grid.res.z);
     h.cell_count = uint32_t(grid.cell_count());
     flat.triangles.resize(soup.size());  // every element written below
-    tbb::parallel_for(size_t(0), soup.size(), [&](size_t i) {
-        const Triangle& t = soup.triangles[i];
-        gl::GpuTriangle& g = flat.triangles[i];
-        g.v0 = {t.v[0].x, t.v[0].y, t.v[0].z};
-        g.v1 = {t.v[1].x, t.v[1].y, t.v[1].z};
-        g.v2 = {t.v[2].x, t.v[2].y, t.v[2].z};
-        g.id = uint32_t(i);
-        g.material = soup.material_of(i);
-        g.pad2 = 0;
-    });
+    tbb::parallel_for(size_t(0), soup.size(), [&](size_t i) { flat.triangles[i] = gpu_triangle(soup, uint32_t(i)); });
     return flat;
 }
 

@@ -400,17 +400,8 @@ KdTree KdBuilder::build(const TriangleSoup& soup, const Config& config) {
     KdTree tree;
     for (const Triangle& t : soup.triangles) tree.bounds.grow(t.bounds());
     if (tree.bounds.empty()) tree.bounds = Aabb{glm::vec3(0.0f), glm::vec3(0.0f)};
-    tree.triangles.resize(soup.size());
-    for (uint32_t i = 0; i < soup.size(); ++i) {
-        const Triangle& t = soup.triangles[i];
-        gl::GpuTriangle& g = tree.triangles[i];
-        g.v0 = to_gl(t.v[0]);
-        g.v1 = to_gl(t.v[1]);
-        g.v2 = to_gl(t.v[2]);
-        g.id = i;
-        g.material = soup.material_of(i);
-        g.pad2 = 0;
-    }
+    tree.triangles.reserve(soup.size());
+    for (uint32_t i = 0; i < soup.size(); ++i) tree.triangles.push_back(gpu_triangle(soup, i));
     const Builder builder(soup, config);
     NodeData root = builder.root();
     Fragment all;

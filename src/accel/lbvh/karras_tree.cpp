@@ -223,9 +223,8 @@ inline Box KarrasTree::gather(uint32_t i) {
         if (id < soup_.material.size()) __builtin_prefetch(&soup_.material[id]);
     }
     const uint32_t id = order_[i];
-    const Triangle& t = soup_.triangles[id];
-    sorted_triangles_[i] = gl::GpuTriangle{to_gl(t.v[0]), id, to_gl(t.v[1]), soup_.material_of(id), to_gl(t.v[2]), 0};
-    return bounds(t);
+    sorted_triangles_[i] = gpu_triangle(soup_, id);
+    return bounds(soup_.triangles[id]);
 }
 
 // Step 4: bounds, SAH costs, collapse decisions and emitted sizes, from
