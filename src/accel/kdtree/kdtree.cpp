@@ -17,28 +17,26 @@ struct FlatKd {
     std::vector<uint32_t> words;
 };
 
-// Each leaf's cell, walked from the root.
+// Every node with its cell, walked from the root, each node before its
+// children, the below child first.
 template <class Visit>
-void for_each_leaf(const KdTree& tree, Visit visit) {
+void for_each_node(const KdTree& tree, Visit visit) {
     struct Item {
         uint32_t node;
         Aabb cell;
-        int depth;
     };
     if (tree.nodes.empty()) return;
-    std::vector<Item> todo{{0, tree.bounds, 1}};
+    std::vector<Item> todo{{0, tree.bounds}};
     while (!todo.empty()) {
         const Item it = todo.back();
         todo.pop_back();
-        if (tree.is_leaf(it.node)) {
-            visit(it.node, it.cell, it.depth);
-            continue;
-        }
+        visit(it.node, it.cell);
+        if (tree.is_leaf(it.node)) continue;
         const int a = int(tree.axis(it.node));
         Aabb lo = it.cell, hi = it.cell;
         lo.hi[a] = hi.lo[a] = tree.split(it.node);
-        todo.push_back({tree.above(it.node), hi, it.depth + 1});
-        todo.push_back({it.node + 1, lo, it.depth + 1});
+        todo.push_back({tree.above(it.node), hi});
+        todo.push_back({it.node + 1, lo});
     }
 }
 
@@ -88,32 +86,19 @@ StructureStats kd_stats(const std::string& name, const KdTree& tree) {
     // area over the root's, once per interior node and once per triangle a
     // leaf tests.
     const double root = tree.bounds.area();
-    double cost = 0.0;
+    double leaf_cost = 0.0, interior_cost = 0.0;
     size_t non_empty = 0;
-    for_each_leaf(tree, [&](uint32_t n, const Aabb& cell, int) {
+    for_each_node(tree, [&](uint32_t n, const Aabb& cell) {
+        const double area = root > 0.0 ? double(cell.area()) / root : 0.0;
+        if (!tree.is_leaf(n)) {
+            interior_cost += area;
+            return;
+        }
         ++s.leaves;
         non_empty += tree.ref_count(n) > 0;
-        if (root > 0.0) cost += double(cell.area()) / root * double(tree.ref_count(n));
+        leaf_cost += area * double(tree.ref_count(n));
     });
-    // Interior nodes: every node's cell is the union of its leaves'; walking
-    // again is simplest.
-    struct Item {
-        uint32_t node;
-        Aabb cell;
-    };
-    std::vector<Item> todo;
-    if (!tree.nodes.empty()) todo.push_back({0, tree.bounds});
-    while (!todo.empty()) {
-        const Item it = todo.back();
-        todo.pop_back();
-        if (tree.is_leaf(it.node)) continue;
-        if (root > 0.0) cost += double(it.cell.area()) / root;
-        const int a = int(tree.axis(it.node));
-        Aabb lo = it.cell, hi = it.cell;
-        lo.hi[a] = hi.lo[a] = tree.split(it.node);
-        todo.push_back({tree.above(it.node), hi});
-        todo.push_back({it.node + 1, lo});
-    }
+    const double cost = leaf_cost + interior_cost;
     s.sah_cost = cost;
     s.mean_leaf_tris = non_empty ? double(s.references) / double(non_empty) : 0.0;
     return s;
@@ -122,8 +107,8 @@ StructureStats kd_stats(const std::string& name, const KdTree& tree) {
 std::vector<Aabb> kd_leaf_cells(const KdTree& tree, size_t limit, size_t* left_out) {
     std::vector<Aabb> cells;
     size_t left = 0;
-    for_each_leaf(tree, [&](uint32_t n, const Aabb& cell, int) {
-        if (tree.ref_count(n) == 0) return;
+    for_each_node(tree, [&](uint32_t n, const Aabb& cell) {
+        if (!tree.is_leaf(n) || tree.ref_count(n) == 0) return;
         if (cells.size() < limit) cells.push_back(cell);
         else ++left;
     });
