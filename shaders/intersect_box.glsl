@@ -17,7 +17,7 @@ float padded(float t) {
     return kBoxTest == kBoxRobust ? p : t;
 }
 
-// `leave` gets the exit distance (undefined on a miss): the interval a cell
+// `leave_out` gets the exit distance (undefined on a miss): the interval a cell
 // walk (the kd-tree's) starts from.
 float intersect_box(RayPrep r, vec3 lo, vec3 hi, float tmax, out float leave_out) {
     leave_out = 0.0;

@@ -2,12 +2,6 @@
 // constant; src/accel/accuracy.h). Accepts r.tmin <= t < tmax; u, v weight v1
 // and v2 (Embree's convention). Mirrors src/accel/intersect.h.
 
-// Watertight ray-triangle test of Woop, Benthin and Wald, JCGT 2(1), 2013,
-// every product `precise` (in the precise kernel variants): a contracted edge
-// function is no longer exactly antisymmetric between the two triangles of an
-// edge, and rays through it leak. t (kTriangleWatertight) from the triangle's
-// plane relative to the ray origin, or (kTriangleWoop) the paper's, from the
-// sheared coordinates, which loses t's bits far from the origin (intersect.h).
 // a * b - c * d rounded about once: each product split exactly into a float
 // and its error (Dekker 1971, Veltkamp's splitting; intersect.h), no fma(),
 // which Vulkan lets a driver compute as a multiply and an add.
@@ -29,6 +23,7 @@ float difference_of_products(float a, float b, float c, float d) {
     return r;
 }
 
+// Where the ray meets the triangle's plane: a = v0 - o (intersect.h).
 float plane_t(vec3 a, vec3 v0, vec3 v1, vec3 v2, vec3 dir) {
     CANOPY_PRECISE vec3 e1 = v1 - v0, e2 = v2 - v0;
     float nx = difference_of_products(e1.y, e2.z, e1.z, e2.y);
@@ -38,6 +33,12 @@ float plane_t(vec3 a, vec3 v0, vec3 v1, vec3 v2, vec3 dir) {
     return t;
 }
 
+// Watertight ray-triangle test of Woop, Benthin and Wald, JCGT 2(1), 2013,
+// every product `precise` (in the precise kernel variants): a contracted edge
+// function is no longer exactly antisymmetric between the two triangles of an
+// edge, and rays through it leak. t (kTriangleWatertight) from the triangle's
+// plane relative to the ray origin, or (kTriangleWoop) the paper's, from the
+// sheared coordinates, which loses t's bits far from the origin (intersect.h).
 bool intersect_triangle_watertight(RayPrep r, vec3 v0, vec3 v1, vec3 v2, float tmax,
                                    out float t_out, out float u_out, out float v_out) {
     CANOPY_PRECISE vec3 a = v0 - r.org, b = v1 - r.org, c = v2 - r.org;

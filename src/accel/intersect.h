@@ -74,8 +74,8 @@ inline float padded(const RayPrep& r, float t) { return r.robust_box ? t + std::
 // misses otherwise; the interval is narrowed by ordered compares, candidate
 // first, so a NaN slab would be ignored rather than poison it.
 // Plain: fma(b, inv_dir, -org_inv), min/max, no padding.
-// The same, writing the exit distance to `leave` (undefined on a miss): the
-// interval a cell walk (the kd-tree's) starts from.
+// `leave_out` gets the exit distance (undefined on a miss): the interval a
+// cell walk (the kd-tree's) starts from.
 inline float intersect_box(const RayPrep& r, const glm::vec3& lo, const glm::vec3& hi, float tmax, float& leave_out) {
     if (!r.robust_box) {
         glm::vec3 t0, t1;

@@ -854,7 +854,6 @@ constexpr double kNeedleBoxTurn = 0.5;      // radians about z, the second orien
 struct NeedleBox {
     TriangleSoup soup;
     double half = 0.0, cos_turn = 1.0, sin_turn = 0.0;
-    uint32_t top_end = 0;     // ids [0, top_end): the top face
     uint32_t side_begin = 0;  // ids from here on: the side fans
     glm::vec3 place(double x, double y, double z) const {
         return glm::vec3(float(cos_turn * x - sin_turn * y), float(sin_turn * x + cos_turn * y), float(z));
@@ -877,7 +876,6 @@ NeedleBox needle_box(double size, double turn) {
             b.soup.add(at(i, j), at(i + 1, j), at(i + 1, j + 1), 0);
             b.soup.add(at(i, j), at(i + 1, j + 1), at(i, j + 1), 0);
         }
-    b.top_end = uint32_t(b.soup.size());
     const glm::vec3 corner[4] = {b.place(-h, -h, 0), b.place(h, -h, 0), b.place(h, h, 0), b.place(-h, h, 0)};
     b.soup.add(corner[0], corner[2], corner[1], 0);
     b.soup.add(corner[0], corner[3], corner[2], 0);
