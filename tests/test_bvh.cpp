@@ -91,7 +91,7 @@ TEST(Stats, GpuLayoutGivesTheCanonicalTreesFigures) {
 }
 
 // Quality, not speed: our SAH BVH within 2% of the SAH cost of Embree's own
-// binary BVH (the bar), on a generated and on real geometry.
+// binary BVH, on a generated and on real geometry.
 TEST(Stats, SahBuilderQualityMatchesEmbreeBvh2) {
     TriangleSoup soup;
     add_random_soup(soup, Aabb{glm::vec3(-1), glm::vec3(1)}, 20000, 0.05f, 5, 0);

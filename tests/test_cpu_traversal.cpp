@@ -108,17 +108,7 @@ TEST_P(CpuTraversal, MatchesBruteForceOnDenseMeshInHugeSparseBox) {
 TEST_P(CpuTraversal, MatchesBruteForceOnCellPlanes) {
     const TriangleSoup soup = test::lattice_faces(1000, 16);
     std::vector<Ray> rays = test::mixed_rays(soup, 80000, 17);
-    // Axis-parallel rays along lattice lines, where cell, Morton and slab
-    // boundaries all coincide with triangle edges.
-    std::mt19937_64 rng(18);
-    std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
-    for (int i = 0; i < 20000; ++i) {
-        glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
-        const int a = axis(rng);
-        o[a] = i % 2 ? -1.0f : 17.0f;
-        d[a] = i % 2 ? 1.0f : -1.0f;
-        rays.push_back(make_ray(o, d));
-    }
+    test::add_lattice_line_rays(rays, 20000, 18);
     test::Agreement a = check(soup, rays);
     EXPECT_GT(a.hits, 40000u) << a.summary();
 }

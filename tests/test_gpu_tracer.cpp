@@ -493,7 +493,7 @@ TEST_F(CameraKernelTest, RaysOfEveryPixelOfSeveralTilesFollowThePinholeModel) {
     EXPECT_EQ(bad_ends, 0u);
 }
 
-// The hard cases of the structures issue, 100,000 rays each: triangles lying
+// The hard cases every structure is held to, 100,000 rays each: triangles lying
 // exactly on the planes where grid cells (and Morton cells) meet, all
 // triangles in one axis plane (flat bounds), thousands of duplicates
 // (identical Morton codes), a tiny dense mesh in a huge sparse box; the mixed

@@ -158,16 +158,7 @@ TEST_P(KdTreeTest, RaysFromInsideAClosedSphereAllHit) {
 TEST_P(KdTreeTest, MatchesBruteForceOnTrianglesAndRaysInSplitPlanes) {
     const TriangleSoup soup = test::lattice_faces(800, 34);
     std::vector<Ray> rays = test::mixed_rays(soup, 20000, 35);
-    std::mt19937_64 rng(36);
-    std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
-    for (int i = 0; i < 10000; ++i) {
-        glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
-        const int a = axis(rng);
-        o[a] = i % 2 ? -1.0f : 17.0f;
-        d[a] = i % 2 ? 1.0f : -1.0f;
-        if (i % 3 == 0) d[(a + 1) % 3] = i % 2 ? -0.0f : 0.0f;  // signed zeros along the plane
-        rays.push_back(make_ray(o, d));
-    }
+    test::add_lattice_line_rays(rays, 10000, 36, true);
     const test::Agreement a = check(soup, rays, "lattice");
     EXPECT_GT(a.hits, 10000u) << a.summary();
 }
@@ -286,15 +277,7 @@ TEST_F(KdGpu, KernelsMatchTheCpuWalkBitForBit) {
     {
         Case c{"lattice", test::lattice_faces(800, 53), {}};
         c.rays = test::mixed_rays(c.soup, 20000, 54);
-        std::mt19937_64 rng(55);
-        std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
-        for (int i = 0; i < 10000; ++i) {
-            glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
-            const int a = axis(rng);
-            o[a] = i % 2 ? -1.0f : 17.0f;
-            d[a] = i % 2 ? 1.0f : -1.0f;
-            c.rays.push_back(make_ray(o, d));
-        }
+        test::add_lattice_line_rays(c.rays, 10000, 55);
         cases.push_back(std::move(c));
     }
     for (const Case& c : cases) {

@@ -150,7 +150,7 @@ inline std::vector<Ray> rays_from_inside(const Aabb& inner, size_t count, uint64
     return rays;
 }
 
-// The hard-case scenes every structure is held to (the structures issue).
+// The hard-case scenes every structure is held to.
 
 // `count` unit faces on the integer lattice [0,16]^3: triangles lying exactly
 // on the planes where grid cells (and Morton cells) meet.
@@ -168,6 +168,23 @@ inline TriangleSoup lattice_faces(int count, uint64_t seed) {
         soup.add(p, p + e1 + e2, p + e2, 0);
     }
     return soup;
+}
+
+// Axis-parallel rays along the lines of lattice_faces' unit lattice (the
+// other coordinates integers in [0, 16]), from either end: where cell,
+// Morton, slab and split planes all coincide with triangle edges. With
+// `signed_zeros`, every third ray has a zero of either sign along a second axis.
+inline void add_lattice_line_rays(std::vector<Ray>& rays, int count, uint64_t seed, bool signed_zeros = false) {
+    std::mt19937_64 rng(seed);
+    std::uniform_int_distribution<int> k(0, 16), axis(0, 2);
+    for (int i = 0; i < count; ++i) {
+        glm::vec3 o(k(rng), k(rng), k(rng)), d(0.0f);
+        const int a = axis(rng);
+        o[a] = i % 2 ? -1.0f : 17.0f;
+        d[a] = i % 2 ? 1.0f : -1.0f;
+        if (signed_zeros && i % 3 == 0) d[(a + 1) % 3] = i % 2 ? -0.0f : 0.0f;
+        rays.push_back(make_ray(o, d));
+    }
 }
 
 // `count` small triangles all in the plane y = 0.25: flat bounds everywhere.
